@@ -1,0 +1,100 @@
+"""The `scarab` command line.
+
+    scarab run CASE [--code scarab|yade|liggghts] --out DIR
+    scarab equilibrium CASE --out DIR
+    scarab check CASE            (validate a case file and print its critical step)
+
+Exit codes: 0 success, 1 a run failed, 2 bad input. Errors print as one
+message, never a traceback.
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import CaseError, ScarabError, TimeStepError
+
+
+def _progress(step, n_steps, t):
+    if sys.stderr.isatty():
+        sys.stderr.write(f"\r  step {step}/{n_steps}  t = {t:.6g} s  ({100.0 * step / n_steps:.0f} %)")
+        sys.stderr.flush()
+
+
+def _summary(result, out):
+    info = result.info
+    lines = [f"{info.get('code')} {info.get('version', '')}: case {info.get('case')}"]
+    if "steps" in info:
+        reached = "reached" if info.get("equilibrium_reached") else "not reached"
+        lines.append(
+            f"  {info['steps']} steps of {info['dt']:.4g} s to t = {info['simulated_time']:.6g} s, "
+            f"equilibrium {reached}, {info['wall_clock_s']:.3f} s wall clock"
+        )
+    else:
+        lines.append(
+            f"  static equilibrium, largest residual force {info['max_residual_force_N']:.3g} N "
+            f"after {info['newton_iterations']} Newton iterations"
+        )
+    if result.energy is not None:
+        lines.append(f"  energy balance error at the end: {result.energy['balance_error'][-1]:.3e} J")
+    lines.append(f"  {len(result.contacts.fn)} contacts; results in {out}/")
+    return "\n".join(lines)
+
+
+def _parser():
+    parser = argparse.ArgumentParser(prog="scarab", description="Scarab DEM solver and code-verification harness")
+    commands = parser.add_subparsers(dest="command", required=True)
+    run = commands.add_parser("run", help="run a case through one code")
+    run.add_argument("case", type=Path)
+    run.add_argument("--out", type=Path, required=True, help="run folder to write")
+    run.add_argument("--code", default="scarab", help="scarab (default), yade or liggghts")
+    run.add_argument("--unsafe-dt", action="store_true", help="skip the critical time step guard")
+    run.add_argument("--timeout", type=float, default=3600.0, help="seconds an external code may run")
+    run.add_argument("--precision", default=None, help="YADE precision: double, longdouble, float128")
+    eq = commands.add_parser("equilibrium", help="exact static equilibrium under the final loads")
+    eq.add_argument("case", type=Path)
+    eq.add_argument("--out", type=Path, required=True)
+    check = commands.add_parser("check", help="validate a case file")
+    check.add_argument("case", type=Path)
+    return parser
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    try:
+        from .case import load_case
+
+        case = load_case(args.case)
+        if args.command == "check":
+            from .timestep import critical_time_step
+
+            print(f"{args.case}: valid; {case.n_balls} balls, {len(case.walls)} walls, "
+                  f"dt = {case.dt:.4g} s, estimated critical step {critical_time_step(case):.4g} s")
+            return 0
+        if args.command == "equilibrium":
+            from .equilibrium import solve_equilibrium
+            from .results import write_result
+
+            result = solve_equilibrium(case)
+            write_result(result, args.out)
+        else:
+            from .adapters import run_case
+
+            result = run_case(
+                case, args.code, args.out, progress=_progress, unsafe_dt=args.unsafe_dt,
+                timeout=args.timeout, precision=args.precision,
+            )
+            if sys.stderr.isatty():
+                sys.stderr.write("\n")
+        print(_summary(result, args.out))
+        return 0
+    except (CaseError, TimeStepError) as exc:
+        print(f"scarab: error: {exc}", file=sys.stderr)
+        return 2
+    except ScarabError as exc:
+        print(f"scarab: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

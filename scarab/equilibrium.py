@@ -1,0 +1,138 @@
+"""Exact static equilibrium of a case under its final loads, without time integration.
+
+The equilibrium minimises the total potential energy
+
+    P(x) = sum_contacts 1/2 k_n overlap^2 - sum_balls (F_i + m_i g) . x_i
+
+(only conservative forces: dashpots do no work at rest). It is found by Newton's
+method on the force residual F_net(x) = -grad P with the exact sparse Hessian
+
+    pair:  k e e^T - (k overlap / |l|) (I - e e^T)   (blocks +H on i,i and j,j, -H on i,j)
+    wall:  k n n^T
+
+and a backtracking line search on P. The contact set is re-read at each iterate,
+so contacts may open or close on the way (semi-smooth Newton). This is the
+reference the dynamic codes are judged against.
+"""
+
+import time
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
+
+from . import __version__
+from .errors import ScarabError
+from .forces import normal_contacts, row_dot
+from .neighbours import build
+from .results import RunResult
+from .solver import Scene, contacts_in_touch
+
+TOUCH = 1e-9  # contacts closer than this fraction of R count as touching in the Hessian
+
+
+def _hessian(x, contacts, case):
+    """Sparse stiffness matrix (3n x 3n, N/m) of the contacts at positions x ((3, n))."""
+    n = x.shape[1]
+    kb, kw = case.ball_ball.normal_stiffness, case.ball_wall.normal_stiffness
+    i, j = contacts.i, contacts.j
+    l = (x.take(j, 1) - x.take(i, 1)).T
+    dist = np.linalg.norm(l, axis=1)
+    e = l / dist[:, None]
+    overlap = contacts.radius_sum - dist
+    touch = overlap > -TOUCH * contacts.radius_sum
+    eye = np.eye(3)
+    outer = e[:, :, None] * e[:, None, :]
+    geometric = (kb * np.maximum(overlap, 0.0) / dist)[:, None, None] * (eye - outer)
+    blocks = (kb * outer - geometric)[touch]
+    i, j = i[touch], j[touch]
+
+    gap = row_dot(x.take(contacts.wall_ball, 1), contacts.wall_normal) - contacts.wall_offset
+    wall_touch = contacts.wall_radius - gap > -TOUCH * contacts.wall_radius
+    wb = contacts.wall_ball[wall_touch]
+    nw = contacts.wall_normal[:, wall_touch].T
+    wall_blocks = kw * nw[:, :, None] * nw[:, None, :]
+
+    rows, cols, values = [], [], []
+    a3, b3 = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
+    for p, q, sign, blk in ((i, i, 1, blocks), (j, j, 1, blocks), (i, j, -1, blocks),
+                            (j, i, -1, blocks), (wb, wb, 1, wall_blocks)):
+        rows.append((3 * p[:, None, None] + a3).ravel())
+        cols.append((3 * q[:, None, None] + b3).ravel())
+        values.append(sign * blk.ravel())
+    return scipy.sparse.csc_matrix(
+        (np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n)
+    )
+
+
+def solve_equilibrium(case, force_tolerance=1e-7, max_iterations=100):
+    """Static equilibrium of `case` under full loads and gravity; returns a RunResult.
+
+    Stops when the largest residual force on a ball is below force_tolerance (N).
+    """
+    started = time.perf_counter()
+    scene = Scene.of(case)
+    external = scene.external_forces(case, np.inf)
+    x = np.ascontiguousarray(case.positions.T)
+    rest = np.zeros_like(x)
+    contacts = build(x, scene.radii, scene.wall_points, scene.wall_normals, scene.skin)
+
+    def evaluate(x):
+        nonlocal contacts
+        if contacts.needs_rebuild(x, scene.skin):
+            contacts = build(x, scene.radii, scene.wall_points, scene.wall_normals, scene.skin)
+        state = normal_contacts(x, rest, contacts, case.ball_ball, case.ball_wall, False)
+        energy = sum(state.elastic_energy()) - float(np.sum(external * x))
+        return state, state.on_balls + external, energy
+
+    state, residual, energy = evaluate(x)
+    history = []
+    for iteration in range(max_iterations):
+        worst = float(np.abs(residual).max())
+        history.append(worst)
+        if worst < force_tolerance:
+            break
+        hessian = _hessian(x, contacts, case)
+        try:
+            step = scipy.sparse.linalg.spsolve(hessian, residual.T.ravel())
+        except RuntimeError:
+            step = np.full(3 * case.n_balls, np.nan)
+        if not np.all(np.isfinite(step)):
+            free = np.flatnonzero(np.abs(hessian).sum(axis=0).A.ravel() == 0.0) // 3
+            which = f"balls {sorted(set(case.ids[free].tolist()))[:10]} have no contact" if free.size else "the stiffness matrix is singular"
+            raise ScarabError(
+                f"{case.path}: no static equilibrium can be found: {which}; "
+                "a static reference needs every ball held by contacts or walls"
+            )
+        step = step.reshape(-1, 3).T
+        alpha = 1.0
+        while True:
+            trial = x + alpha * step
+            t_state, t_residual, t_energy = evaluate(trial)
+            if t_energy <= energy or alpha < 1e-8:
+                break
+            alpha *= 0.5
+        x, state, residual, energy = trial, t_state, t_residual, t_energy
+    else:
+        raise ScarabError(
+            f"{case.path}: the equilibrium search did not converge in {max_iterations} Newton "
+            f"iterations (largest residual force {history[-1]:.3g} N)"
+        )
+    info = {
+        "code": "scarab-equilibrium",
+        "version": __version__,
+        "case": case.name,
+        "case_file": str(case.path),
+        "case_sha256": case.sha256,
+        "method": "Newton on the force residual, exact sparse Hessian, line search on potential energy",
+        "newton_iterations": iteration,
+        "residual_history_N": history,
+        "max_residual_force_N": float(np.abs(residual).max()),
+        "wall_clock_s": time.perf_counter() - started,
+        "equilibrium_reached": True,
+        "n_balls": case.n_balls,
+    }
+    return RunResult(
+        ids=case.ids.copy(), positions=x.T.copy(), velocities=None,
+        contacts=contacts_in_touch(case, contacts, state), info=info,
+    )

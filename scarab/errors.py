@@ -1,0 +1,26 @@
+"""Errors a user can act on. The command line prints them without a traceback."""
+
+
+class ScarabError(Exception):
+    """Base class: a problem with the input or a run, explained in the message."""
+
+
+class CaseError(ScarabError):
+    """A case file is invalid: the message names the file, the key and what is valid."""
+
+    def __init__(self, path, key, problem):
+        self.path, self.key, self.problem = str(path), key, problem
+        where = f" [{key}]" if key else ""
+        super().__init__(f"{self.path}{where}: {problem}")
+
+
+class TimeStepError(ScarabError):
+    """The time step is above the estimated critical step of the leapfrog scheme."""
+
+
+class RunError(ScarabError):
+    """A run (native or external code) failed; the message names the log to read."""
+
+
+class NotSupportedError(ScarabError):
+    """A case uses a feature an external code cannot express."""

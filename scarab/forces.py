@@ -1,0 +1,96 @@
+"""Contact forces as pure array functions (paper eq. 1-4, walls as infinite mass).
+
+Ball pair (i, j): l = r_j - r_i, e = l / |l|, overlap = R_i + R_j - |l| (the
+paper's d_ji = -overlap e). Ball-wall: overlap = R_i - (r_i - p) . n with the
+wall's inward unit normal n. Where overlap > 0 the normal force magnitude is
+
+    fn = k_n overlap + c_n approach_speed,
+
+with approach_speed = -(v_j - v_i) . e (or -v_i . n), positive while closing.
+Unless the case sets `damping_may_pull`, fn is clamped at >= 0 (the dashpot
+cannot pull bodies together, as in YADE's ViscEl law). The force on j is +fn e,
+on i -fn e; on a ball touching a wall +fn n.
+
+Vectors are by component, shape (3, n) over balls and (3, m) over contacts.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ContactState:
+    """Normal forces of all candidate contacts (ball pairs first, then walls)."""
+
+    fn: np.ndarray          # N, 0 where not in contact
+    elastic_fn: np.ndarray  # spring part k_n overlap of fn, N, 0 where not in contact
+    overlap: np.ndarray     # m, positive when interpenetrating
+    direction: np.ndarray   # unit vector along which the second body is pushed, (3, m)
+    on_balls: np.ndarray    # total contact force on each ball, N, (3, n)
+    damping_on_balls: np.ndarray  # dashpot part of on_balls, N, (3, n); None without dashpots
+    n_pairs: int            # the first n_pairs contacts are ball pairs, the rest ball-wall
+
+    def elastic_energy(self):
+        """(ball-pair, ball-wall) spring energies, sum 1/2 k_n overlap^2, J."""
+        energy = 0.5 * self.elastic_fn * np.maximum(self.overlap, 0.0)
+        return float(energy[: self.n_pairs].sum()), float(energy[self.n_pairs :].sum())
+
+
+def row_dot(a, b):
+    """Dot products of matching columns of two (3, m) arrays."""
+    return np.add.reduce(a * b, 0)
+
+
+def spring_dashpot(overlap, approach_speed, stiffness, damping, may_pull):
+    """Total and elastic normal force magnitudes (N) of linear spring-dashpots."""
+    elastic = stiffness * np.maximum(overlap, 0.0)
+    if damping == 0.0:
+        return elastic, elastic
+    total = np.where(overlap > 0.0, elastic + damping * approach_speed, 0.0)
+    if not may_pull:
+        total = np.maximum(total, 0.0)
+    return total, elastic
+
+
+def sum_onto_balls(contacts, vectors, n_balls):
+    """Sum per-contact force vectors (force on the second body, (3, m)) onto balls."""
+    m = contacts.n_pairs
+    weights = np.concatenate([-vectors[:, :m], vectors], axis=1)
+    return np.stack([np.bincount(contacts.ball_index, w, n_balls) for w in weights])
+
+
+def normal_contacts(positions, velocities, contacts, ball_ball, ball_wall, may_pull):
+    """Normal forces of every candidate contact in `contacts` (a ContactList).
+
+    `velocities` are those the dashpots see (half-step n-1/2 in the leapfrog).
+    """
+    n = positions.shape[1]
+    i, j, wb = contacts.i, contacts.j, contacts.wall_ball
+    l = positions.take(j, 1) - positions.take(i, 1)
+    dist = np.sqrt(row_dot(l, l))
+    e = l / dist
+    overlap_p = contacts.radius_sum - dist
+    overlap_w = contacts.wall_radius + contacts.wall_offset - row_dot(positions.take(wb, 1), contacts.wall_normal)
+    damped = ball_ball.normal_damping > 0.0 or ball_wall.normal_damping > 0.0
+    if damped:
+        approach_p = -row_dot(velocities.take(j, 1) - velocities.take(i, 1), e)
+        approach_w = -row_dot(velocities.take(wb, 1), contacts.wall_normal)
+    else:
+        approach_p = approach_w = None
+    fn_p, el_p = spring_dashpot(overlap_p, approach_p, ball_ball.normal_stiffness, ball_ball.normal_damping, may_pull)
+    fn_w, el_w = spring_dashpot(overlap_w, approach_w, ball_wall.normal_stiffness, ball_wall.normal_damping, may_pull)
+    fn = np.concatenate([fn_p, fn_w])
+    elastic_fn = np.concatenate([el_p, el_w])
+    direction = np.concatenate([e, contacts.wall_normal], axis=1)
+    on_balls = sum_onto_balls(contacts, fn * direction, n)
+    damping_on_balls = sum_onto_balls(contacts, (fn - elastic_fn) * direction, n) if damped else None
+    return ContactState(
+        fn=fn,
+        elastic_fn=elastic_fn,
+        overlap=np.concatenate([overlap_p, overlap_w]),
+        direction=direction,
+        on_balls=on_balls,
+        damping_on_balls=damping_on_balls,
+        n_pairs=len(fn_p),
+    )

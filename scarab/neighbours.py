@@ -1,0 +1,73 @@
+"""Candidate contacts with a Verlet skin.
+
+The list holds every ball-ball pair closer than R_i + R_j + skin and every
+ball-wall pair closer than R_i + skin. It stays valid until some ball has moved
+more than skin / 2 since it was built (two balls closing in at most skin), so it
+is rebuilt only then. Ball pairs come from SciPy's k-d tree (`cKDTree`), so a
+build costs O(n log n) instead of O(n^2).
+
+Vectors are stored by component, shape (3, n), so that each component is one
+contiguous array (the fastest layout for NumPy's gathers and `bincount`).
+Per-contact forces are summed onto balls with `bincount` over `ball_index`, the
+balls i of all pairs, then j of all pairs, then the balls of the wall contacts.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+@dataclass(frozen=True)
+class ContactList:
+    """Candidate contacts: ball pairs (i < j) and ball-wall pairs, as index arrays."""
+
+    i: np.ndarray            # first ball of each ball pair
+    j: np.ndarray            # second ball of each ball pair
+    radius_sum: np.ndarray   # R_i + R_j, m
+    wall_ball: np.ndarray    # ball of each ball-wall pair
+    wall: np.ndarray         # wall index of each ball-wall pair
+    wall_normal: np.ndarray  # inward unit normal per ball-wall pair, (3, m)
+    wall_offset: np.ndarray  # p . n per ball-wall pair, m
+    wall_radius: np.ndarray  # R of the ball per ball-wall pair, m
+    ball_index: np.ndarray   # concat(i, j, wall_ball), for summing forces onto balls
+    built_at: np.ndarray     # ball positions when built, (3, n)
+
+    @property
+    def n_pairs(self):
+        return len(self.i)
+
+    def needs_rebuild(self, positions, skin):
+        moved = positions - self.built_at
+        return float(np.max(np.add.reduce(moved * moved, 0))) > 0.25 * skin * skin
+
+
+def build(positions, radii, wall_points, wall_normals, skin):
+    """Contact candidates for balls at `positions` (m, (3, n)) with `radii` (m).
+
+    Walls are given by points and inward unit normals, both (walls, 3)."""
+    built_at = positions.copy()
+    positions = positions.T
+    n = len(positions)
+    if n > 1:
+        pairs = cKDTree(positions).query_pairs(2.0 * radii.max() + skin, output_type="ndarray")
+    else:
+        pairs = np.zeros((0, 2), dtype=np.intp)
+    i, j = pairs[:, 0], pairs[:, 1]
+    radius_sum = radii[i] + radii[j]
+    gap = np.linalg.norm(positions[j] - positions[i], axis=1) - radius_sum
+    keep = gap < skin
+    i, j, radius_sum = i[keep], j[keep], radius_sum[keep]
+    order = np.lexsort((j, i))
+    i, j, radius_sum = i[order], j[order], radius_sum[order]
+
+    offsets = np.einsum("wk,wk->w", wall_points, wall_normals)
+    gaps = positions @ wall_normals.T - offsets[None, :] - radii[:, None]  # (n, walls)
+    wall_ball, wall = np.nonzero(gaps < skin)
+
+    return ContactList(
+        i=i, j=j, radius_sum=radius_sum,
+        wall_ball=wall_ball, wall=wall,
+        wall_normal=np.ascontiguousarray(wall_normals[wall].T), wall_offset=offsets[wall],
+        wall_radius=radii[wall_ball], ball_index=np.concatenate([i, j, wall_ball]), built_at=built_at,
+    )

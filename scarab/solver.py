@@ -1,0 +1,260 @@
+"""The native Scarab solver: leapfrog time integration of a case.
+
+Velocities live at half steps (v(n-1/2), v(n+1/2)), positions, forces and
+accelerations at whole steps n, as in the paper's "modified Euler" scheme:
+
+    v(n+1/2) = v(n-1/2) + F_n dt / m
+    x(n+1)   = x(n) + v(n+1/2) dt
+
+A state given at rest or with whole-step velocities v_n (the initial state, a
+relaxation reset) starts with v(n-1/2) = v_n - F_n dt / (2 m), so that free
+flight follows the exact parabola. Each step is array work over all balls and
+candidate contacts; the only Python-level work per step is bookkeeping.
+"""
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import __version__
+from .energy import Ledger, kinetic_energy
+from .forces import normal_contacts
+from .neighbours import build
+from .results import Contacts, RunResult
+from .timestep import check_time_step, critical_time_step
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Arrays compiled once from a case, and the effects it uses."""
+
+    masses: np.ndarray
+    radii: np.ndarray
+    wall_points: np.ndarray
+    wall_normals: np.ndarray
+    weights_full: np.ndarray  # m g at full gravity, N, (3, n); None without gravity
+    load_groups: tuple        # (Load, ball indices, full force) per load
+    skin: float               # Verlet skin, m
+    effects: tuple            # names of the active effects
+
+    @classmethod
+    def of(cls, case):
+        walls = case.walls
+        gravity = bool(np.any(case.gravity.vector != 0.0))
+        groups = tuple((load, case.index_of(load.balls), load.vector) for load in case.loads)
+        damped = case.ball_ball.normal_damping > 0.0 or (walls and case.ball_wall.normal_damping > 0.0)
+        effects = ["normal_spring"] + (["normal_damping"] if damped else [])
+        effects += (["gravity"] if gravity else []) + (["external_loads"] if groups else [])
+        return cls(
+            masses=case.masses,
+            radii=case.radii,
+            wall_points=np.array([w.point for w in walls]).reshape(-1, 3),
+            wall_normals=np.array([w.normal for w in walls]).reshape(-1, 3),
+            weights_full=case.gravity.vector[:, None] * case.masses if gravity else None,
+            load_groups=groups,
+            skin=0.1 * float(case.radii.min()),
+            effects=tuple(effects),
+        )
+
+    def external_forces(self, case, t):
+        """Gravity plus loads on every ball at time t, N, (3, n)."""
+        if self.weights_full is not None:
+            forces = case.gravity.factor(t) * self.weights_full
+        else:
+            forces = np.zeros((3, len(self.masses)))
+        for load, index, full in self.load_groups:
+            forces[:, index] += (load.factor(t) * full)[:, None]
+        return forces
+
+    def external_work(self, case, t0, t1, dx):
+        """Trapezoidal work (J) of gravity and of the loads over a displacement dx
+        ((3, n), m) made between times t0 and t1."""
+        gravity = 0.0
+        if self.weights_full is not None:
+            mean_g = 0.5 * (case.gravity.factor(t0) + case.gravity.factor(t1)) * case.gravity.vector
+            gravity = float(mean_g @ (dx @ self.masses))
+        loads = 0.0
+        for load, index, full in self.load_groups:
+            mean = 0.5 * (load.factor(t0) + load.factor(t1))
+            loads += mean * float(full @ dx[:, index].sum(axis=1))
+        return gravity, loads
+
+
+class Trace:
+    """Positions, velocities and net forces of the traced balls, every `every` steps."""
+
+    def __init__(self, case):
+        self.index = case.index_of(case.trace_balls)
+        self.ids = np.asarray(case.trace_balls, dtype=float)
+        self.every = case.trace_every
+        self.rows = []
+
+    def record(self, t, x, v, forces):
+        if len(self.index):
+            block = np.empty((len(self.index), 11))
+            block[:, 0], block[:, 1] = t, self.ids
+            block[:, 2:5], block[:, 5:8] = x[:, self.index].T, v[:, self.index].T
+            block[:, 8:11] = forces[:, self.index].T
+            self.rows.append(block)
+
+    def table(self):
+        return np.concatenate(self.rows) if self.rows else np.zeros((0, 11))
+
+
+def unbalanced_ratio(forces, state):
+    """max |F_net| over balls divided by the mean normal force of contacts in touch."""
+    touching = state.fn[state.fn > 0.0]
+    if touching.size == 0:
+        return np.inf
+    return float(np.sqrt(np.max(np.add.reduce(forces * forces, 0)))) / float(touching.mean())
+
+
+def contacts_in_touch(case, contacts, state):
+    """The `Contacts` table of candidate contacts that overlap or carry force."""
+    touching = (state.overlap > 0.0) | (state.fn > 0.0)
+    m = contacts.n_pairs
+    pair, wall = touching[:m], touching[m:]
+    names = np.array(case.wall_names(), dtype=object)
+    return Contacts(
+        a=np.concatenate([case.ids[contacts.i[pair]], case.ids[contacts.wall_ball[wall]]]),
+        b=np.concatenate([
+            case.ids[contacts.j[pair]].astype(str).astype(object),
+            names[contacts.wall[wall]] if wall.any() else np.zeros(0, dtype=object),
+        ]),
+        fn=state.fn[touching],
+        overlap=state.overlap[touching],
+        normal=np.concatenate([state.direction[:, :m][:, pair].T, -state.direction[:, m:][:, wall].T]),
+    )
+
+
+def run(case, progress=None, unsafe_dt=False):
+    """Integrate `case` to its end time or to equilibrium; return a RunResult.
+
+    progress(step, n_steps, t) is called about twice a second of wall time.
+    unsafe_dt skips the critical time step guard (for stability studies).
+    """
+    started = time.perf_counter()
+    dt_limit = critical_time_step(case) if unsafe_dt else check_time_step(case)
+    scene = Scene.of(case)
+    dt, n_steps = case.dt, case.n_steps
+    dt_over_m = dt / scene.masses
+    law_bb, law_bw, pull = case.ball_ball, case.ball_wall, case.damping_may_pull
+
+    x = np.ascontiguousarray(case.positions.T)
+    contacts = build(x, scene.radii, scene.wall_points, scene.wall_normals, scene.skin)
+    rebuilds = 0
+
+    def evaluate(x, v, t):
+        state = normal_contacts(x, v, contacts, law_bb, law_bw, pull)
+        return state, state.on_balls + scene.external_forces(case, t)
+
+    def start(x, v_whole, t):
+        """Forces at x and the half-step velocity v(n-1/2) that gives whole-step v_whole."""
+        state, forces = evaluate(x, v_whole, t)
+        return state, forces, v_whole - 0.5 * forces * dt_over_m
+
+    state, forces, vh = start(x, np.ascontiguousarray(case.velocities.T), 0.0)
+    ledger = Ledger(n_steps // case.energy_every + 2)
+    trace = Trace(case)
+
+    def whole_step_velocity():
+        return vh + 0.5 * forces * dt_over_m
+
+    def record(t, n):
+        if n % case.energy_every == 0 or final:
+            ledger.record(t, kinetic_energy(scene.masses, whole_step_velocity()), *state.elastic_energy())
+        if n % case.trace_every == 0 or final:
+            trace.record(t, x, whole_step_velocity(), forces)
+
+    final = False
+    record(0.0, 0)
+    resets = [int(round(t / dt)) for t in case.relaxation.reset_at] if case.relaxation else []
+    window_start = int(round(case.relaxation.average_from / dt)) if case.relaxation else None
+    window_sum, window_count = np.zeros_like(x), 0
+    stop = case.equilibrium
+    ramp_end_step = int(np.ceil(case.ramp_end / dt - 1e-9))
+    ratio, reached = np.inf, False
+    loop_started = time.perf_counter()
+    last_report = loop_started
+
+    n = 0
+    for n in range(1, n_steps + 1):
+        t_prev, t = (n - 1) * dt, n * dt
+        vh += forces * dt_over_m
+        dx = vh * dt
+        x += dx
+        if contacts.needs_rebuild(x, scene.skin):
+            contacts = build(x, scene.radii, scene.wall_points, scene.wall_normals, scene.skin)
+            rebuilds += 1
+        previous_damping = state.damping_on_balls
+        state, forces = evaluate(x, vh, t)
+        work_gravity, work_loads = scene.external_work(case, t_prev, t, dx)
+        damping_work = 0.0
+        if previous_damping is not None:
+            damping_work = 0.5 * float(np.sum((previous_damping + state.damping_on_balls) * dx))
+        ledger.add_step(work_gravity, work_loads, damping_work)
+
+        if window_start is not None and resets:
+            if n > window_start:
+                window_sum += x
+                window_count += 1
+            if n == resets[0]:
+                # Energy taken out: kinetic + elastic + potential of the external
+                # forces (held at their value at t) before minus after the jump.
+                before = kinetic_energy(scene.masses, whole_step_velocity()) + sum(state.elastic_energy())
+                jump = window_sum / window_count - x
+                x += jump
+                if contacts.needs_rebuild(x, scene.skin):
+                    contacts = build(x, scene.radii, scene.wall_points, scene.wall_normals, scene.skin)
+                    rebuilds += 1
+                state, forces, vh = start(x, np.zeros_like(x), t)
+                jump_work = sum(scene.external_work(case, t, t, jump))
+                ledger.add_step(*scene.external_work(case, t, t, jump), 0.0)
+                ledger.remove(before - sum(state.elastic_energy()) + jump_work)
+                resets.pop(0)
+                window_sum[:], window_count = 0.0, 0
+
+        if stop is not None and n >= ramp_end_step and n % stop.check_every == 0:
+            ratio = unbalanced_ratio(forces, state)
+            reached = ratio < stop.tolerance
+        final = reached or n == n_steps
+        record(t, n)
+        if reached:
+            break
+        if progress is not None and n % 256 == 0:
+            now = time.perf_counter()
+            if now - last_report > 0.5:
+                progress(n, n_steps, t)
+                last_report = now
+    loop_seconds = time.perf_counter() - loop_started
+    if stop is not None and not reached:
+        ratio = unbalanced_ratio(forces, state)
+
+    info = {
+        "code": "scarab",
+        "version": __version__,
+        "case": case.name,
+        "case_file": str(case.path),
+        "case_sha256": case.sha256,
+        "dt": dt,
+        "critical_dt_estimate": dt_limit,
+        "steps": n,
+        "simulated_time": n * dt,
+        "wall_clock_s": time.perf_counter() - started,
+        "loop_s": loop_seconds,
+        "equilibrium_reached": bool(reached),
+        "unbalanced_ratio": ratio if np.isfinite(ratio) else None,
+        "neighbour_rebuilds": rebuilds,
+        "active_effects": list(scene.effects),
+        "n_balls": case.n_balls,
+    }
+    return RunResult(
+        ids=case.ids.copy(),
+        positions=x.T.copy(),
+        velocities=whole_step_velocity().T.copy(),
+        contacts=contacts_in_touch(case, contacts, state),
+        energy=ledger.table(),
+        trace=trace.table(),
+        info=info,
+    )

@@ -1,0 +1,80 @@
+"""Critical time step of the leapfrog scheme for linear spring-dashpot contacts.
+
+For one oscillator x'' = -w^2 x - 2 g x' integrated by leapfrog with the dashpot
+seeing the half-step velocity v(n-1/2), the scheme is stable for
+
+    dt < (2 / w) (sqrt(1 + z^2) - z),   z = g / w.
+
+For a packing, w^2 and 2 g are bounded by Gershgorin's theorem applied to the
+mass-normalised stiffness and damping matrices, ball by ball:
+
+    w_i^2 <= sum_j k_ij (1/m_i + 1/sqrt(m_i m_j)) + sum_walls k_w / m_i
+
+(likewise 2 g_i with c in place of k), over the contacts of ball i: its
+neighbours within a small gap at the start (the coordination), and at least one
+contact with the stiffest partner that can reach it (the lightest ball or a wall)
+so that impacts that happen later are covered. The bound is an upper bound on
+the true highest frequency, so the estimate is on the safe side.
+"""
+
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .errors import TimeStepError
+
+NEAR_GAP = 0.05  # balls closer than this fraction of the smaller radius count as neighbours
+
+
+def oscillator_limit(omega, gamma):
+    """Largest stable leapfrog step (s) of an oscillator with frequency omega (rad/s)
+    and damping rate gamma (1/s)."""
+    zeta = gamma / omega
+    return 2.0 / omega * (np.sqrt(1.0 + zeta * zeta) - zeta)
+
+
+def critical_time_step(case):
+    """Estimated critical step (s) of the case, from stiffnesses, masses and coordination."""
+    m, radii, x = case.masses, case.radii, case.positions
+    kb, cb = case.ball_ball.normal_stiffness, case.ball_ball.normal_damping
+    kw, cw = case.ball_wall.normal_stiffness, case.ball_wall.normal_damping
+    n = case.n_balls
+
+    pair_weight = np.zeros(n)  # sum_j (1/m_i + 1/sqrt(m_i m_j)) over near neighbours
+    if n > 1:
+        pairs = cKDTree(x).query_pairs(2.0 * radii.max() * (1 + NEAR_GAP), output_type="ndarray")
+        i, j = pairs[:, 0], pairs[:, 1]
+        gap = np.linalg.norm(x[j] - x[i], axis=1) - radii[i] - radii[j]
+        near = gap < NEAR_GAP * np.minimum(radii[i], radii[j])
+        i, j = i[near], j[near]
+        cross = 1.0 / np.sqrt(m[i] * m[j])
+        pair_weight += np.bincount(i, 1.0 / m[i] + cross, n) + np.bincount(j, 1.0 / m[j] + cross, n)
+    wall_weight = np.zeros(n)
+    for wall in case.walls:
+        gap = (x - wall.point) @ wall.normal - radii
+        wall_weight += np.where(gap < NEAR_GAP * radii, 1.0 / m, 0.0)
+
+    if n > 1:  # one more contact with the lightest ball, which can come at any time
+        pair_weight = np.maximum(pair_weight, 1.0 / m + 1.0 / np.sqrt(m * m.min()))
+    if case.walls:
+        wall_weight = np.maximum(wall_weight, 1.0 / m)
+    omega2 = kb * pair_weight + kw * wall_weight
+    two_gamma = cb * pair_weight + cw * wall_weight
+    loaded = omega2 > 0.0
+    if not loaded.any():
+        return math.inf
+    return float(np.min(oscillator_limit(np.sqrt(omega2[loaded]), 0.5 * two_gamma[loaded])))
+
+
+def check_time_step(case, dt=None):
+    """Refuse a step above the estimate, stating it and a suggested value."""
+    dt = case.dt if dt is None else dt
+    limit = critical_time_step(case)
+    if dt > limit:
+        raise TimeStepError(
+            f"{case.path}: [control.dt] {dt:.6g} s is above the estimated critical time step "
+            f"{limit:.6g} s of this case (leapfrog, stiffest contacts and lightest balls); "
+            f"use dt <= {0.9 * limit:.3g} s, or override the guard on purpose with --unsafe-dt"
+        )
+    return limit

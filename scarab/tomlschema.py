@@ -1,0 +1,160 @@
+"""Typed reading of TOML tables with errors that name the file and the key.
+
+A `Table` wraps one TOML table. Each accessor checks a key's type and range and
+remembers the key; `finish()` rejects keys that no accessor asked for, listing
+the valid ones. Every error is a `CaseError(path, dotted.key, problem)`.
+"""
+
+import math
+import re
+
+from .errors import CaseError
+
+NAME_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
+NAME_RULE = "a name of 1-32 characters: a letter, then letters, digits or '_'"
+
+
+def _is_number(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _type_name(value):
+    return type(value).__name__
+
+
+class Table:
+    """One TOML table at `prefix` in file `path`."""
+
+    def __init__(self, path, prefix, data):
+        self.path, self.prefix = path, prefix
+        if not isinstance(data, dict):
+            raise CaseError(path, prefix, f"must be a table, got {_type_name(data)}")
+        self.data = data
+        self.known = []
+
+    def key(self, name):
+        return f"{self.prefix}.{name}" if self.prefix else name
+
+    def error(self, name, problem):
+        return CaseError(self.path, self.key(name), problem)
+
+    def has(self, name):
+        return name in self.data
+
+    def raw(self, name, default=None, required=False):
+        self.known.append(name)
+        if name not in self.data:
+            if required:
+                raise self.error(name, "is required but missing")
+            return default
+        return self.data[name]
+
+    def number(self, name, default=None, required=False, minimum=None, positive=False):
+        value = self.raw(name, default, required)
+        if value is None:
+            return None
+        return self.check_number(name, value, minimum, positive)
+
+    def check_number(self, name, value, minimum=None, positive=False):
+        if not _is_number(value):
+            raise self.error(name, f"must be a number, got {_type_name(value)} {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(name, f"must be finite, got {value!r}")
+        if positive and value <= 0:
+            raise self.error(name, f"must be > 0, got {value!r}")
+        if minimum is not None and value < minimum:
+            raise self.error(name, f"must be >= {minimum!r}, got {value!r}")
+        return value
+
+    def integer(self, name, default=None, required=False, minimum=None):
+        value = self.raw(name, default, required)
+        if value is None:
+            return None
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise self.error(name, f"must be an integer, got {_type_name(value)} {value!r}")
+        if minimum is not None and value < minimum:
+            raise self.error(name, f"must be >= {minimum}, got {value}")
+        return value
+
+    def boolean(self, name, default=None):
+        value = self.raw(name, default)
+        if not isinstance(value, bool):
+            raise self.error(name, f"must be true or false, got {value!r}")
+        return value
+
+    def string(self, name, default=None, required=False, pattern=None, rule=None):
+        value = self.raw(name, default, required)
+        if value is None:
+            return None
+        if not isinstance(value, str):
+            raise self.error(name, f"must be a string, got {_type_name(value)} {value!r}")
+        if pattern is not None and not pattern.match(value):
+            raise self.error(name, f"{value!r} is not valid: use {rule}")
+        return value
+
+    def name(self, name, default=None, required=False):
+        return self.string(name, default, required, NAME_PATTERN, NAME_RULE)
+
+    def vector(self, name, default=None, required=False, length=3):
+        value = self.raw(name, default, required)
+        if value is None:
+            return None
+        if not isinstance(value, list) or len(value) != length:
+            raise self.error(name, f"must be a list of {length} numbers, got {value!r}")
+        return [self.check_number(f"{name}[{i}]", v) for i, v in enumerate(value)]
+
+    def vectors(self, name, count, length=3, required=False):
+        """A list of `count` vectors, e.g. the three points of a plane."""
+        value = self.raw(name, None, required)
+        if value is None:
+            return None
+        shape_ok = isinstance(value, list) and len(value) == count and all(
+            isinstance(v, list) and len(v) == length for v in value
+        )
+        if not shape_ok:
+            example = ", ".join(["[x, y, z]"] * count)
+            raise self.error(name, f"must be {count} points [{example}], got {value!r}")
+        return [[self.check_number(f"{name}[{i}][{k}]", c) for k, c in enumerate(v)] for i, v in enumerate(value)]
+
+    def numbers(self, name, default=None, required=False, minimum=None):
+        """A list of numbers (a single number is accepted as a list of one)."""
+        value = self.raw(name, default, required)
+        if value is None:
+            return None
+        if _is_number(value):
+            value = [value]
+        if not isinstance(value, list) or not value:
+            raise self.error(name, f"must be a number or a non-empty list of numbers, got {value!r}")
+        return [self.check_number(f"{name}[{i}]", v, minimum) for i, v in enumerate(value)]
+
+    def integers(self, name, default=None, required=False):
+        value = self.raw(name, default, required)
+        if value is None:
+            return None
+        if not isinstance(value, list) or not all(
+            isinstance(v, int) and not isinstance(v, bool) for v in value
+        ):
+            raise self.error(name, f"must be a list of integers, got {value!r}")
+        return list(value)
+
+    def table(self, name, required=False):
+        value = self.raw(name, None, required)
+        if value is None:
+            return None
+        return Table(self.path, self.key(name), value)
+
+    def tables(self, name):
+        """An array of tables (`[[name]]`), possibly empty."""
+        value = self.raw(name, [])
+        if not isinstance(value, list):
+            raise self.error(name, f"must be an array of tables ([[{self.key(name)}]])")
+        return [Table(self.path, f"{self.key(name)}[{i}]", v) for i, v in enumerate(value)]
+
+    def finish(self):
+        unknown = sorted(set(self.data) - set(self.known))
+        if unknown:
+            valid = ", ".join(sorted(set(self.known)))
+            raise CaseError(
+                self.path, self.key(unknown[0]), f"unknown key; valid keys here: {valid}"
+            )
