@@ -241,6 +241,8 @@ def _build(path, sha256, root):
         references=references,
     )
     _check_geometry(case)
+    for array in (ids, positions, velocities, radii, masses):
+        array.setflags(write=False)  # a case is input: no run may change it
     return case
 
 

@@ -25,10 +25,13 @@ def _summary(result, out):
     info = result.info
     lines = [f"{info.get('code')} {info.get('version', '')}: case {info.get('case')}"]
     if "steps" in info:
-        reached = "reached" if info.get("equilibrium_reached") else "not reached"
+        if info.get("equilibrium_stop"):
+            stop = ", equilibrium " + ("reached" if info.get("equilibrium_reached") else "not reached")
+        else:
+            stop = ""
         lines.append(
-            f"  {info['steps']} steps of {info['dt']:.4g} s to t = {info['simulated_time']:.6g} s, "
-            f"equilibrium {reached}, {info['wall_clock_s']:.3f} s wall clock"
+            f"  {info['steps']} steps of {info['dt']:.4g} s to t = {info['simulated_time']:.6g} s"
+            f"{stop}, {info['wall_clock_s']:.3f} s wall clock"
         )
     else:
         lines.append(

@@ -73,7 +73,7 @@ def solve_equilibrium(case, force_tolerance=1e-7, max_iterations=100):
     started = time.perf_counter()
     scene = Scene.of(case)
     external = scene.external_forces(case, np.inf)
-    x = np.ascontiguousarray(case.positions.T)
+    x = np.array(case.positions.T)
     rest = np.zeros_like(x)
     contacts = build(x, scene.radii, scene.wall_points, scene.wall_normals, scene.skin)
 

@@ -141,7 +141,7 @@ def run(case, progress=None, unsafe_dt=False):
     dt_over_m = dt / scene.masses
     law_bb, law_bw, pull = case.ball_ball, case.ball_wall, case.damping_may_pull
 
-    x = np.ascontiguousarray(case.positions.T)
+    x = np.array(case.positions.T)
     contacts = build(x, scene.radii, scene.wall_points, scene.wall_normals, scene.skin)
     rebuilds = 0
 
@@ -154,7 +154,7 @@ def run(case, progress=None, unsafe_dt=False):
         state, forces = evaluate(x, v_whole, t)
         return state, forces, v_whole - 0.5 * forces * dt_over_m
 
-    state, forces, vh = start(x, np.ascontiguousarray(case.velocities.T), 0.0)
+    state, forces, vh = start(x, np.array(case.velocities.T), 0.0)
     ledger = Ledger(n_steps // case.energy_every + 2)
     trace = Trace(case)
 
@@ -243,6 +243,7 @@ def run(case, progress=None, unsafe_dt=False):
         "simulated_time": n * dt,
         "wall_clock_s": time.perf_counter() - started,
         "loop_s": loop_seconds,
+        "equilibrium_stop": stop is not None,
         "equilibrium_reached": bool(reached),
         "unbalanced_ratio": ratio if np.isfinite(ratio) else None,
         "neighbour_rebuilds": rebuilds,

@@ -1,0 +1,42 @@
+"""A run checked against the references its case file carries."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .measure import measure
+
+DYNAMIC = ("contact_duration", "restitution", "parabola")
+
+
+@dataclass(frozen=True)
+class Check:
+    """One reference compared with one measured value."""
+
+    name: str
+    expected: object
+    measured: object
+    deviation: float   # largest |measured - expected| (absolute, or relative if `relative`)
+    tolerance: float
+    relative: bool
+    source: str
+
+    @property
+    def passed(self):
+        return bool(self.deviation <= self.tolerance)
+
+
+def check_references(case, result):
+    """Every reference of `case` evaluated on `result`, as a list of Check."""
+    checks = []
+    for ref in case.references:
+        if ref.quantity in DYNAMIC and result.trace is None:
+            continue  # a static equilibrium has no trace to measure dynamics on
+        measured = measure(case, result, ref)
+        diff = np.abs(np.asarray(measured, dtype=float) - np.asarray(ref.value, dtype=float))
+        if ref.relative:
+            diff = diff / np.maximum(np.abs(np.asarray(ref.value, dtype=float)), 1e-300)
+        checks.append(Check(
+            ref.describe(), ref.value, measured, float(np.max(diff)), ref.tolerance, ref.relative, ref.source,
+        ))
+    return checks

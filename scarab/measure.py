@@ -1,0 +1,87 @@
+"""Quantities measured on a run's results, for comparison with references.
+
+Each function takes the case and a RunResult and returns a number (SI) or a
+vector; `scarab.checks` pairs them with the references in the case file.
+"""
+
+import numpy as np
+
+
+def _trace(result, ball):
+    if result.trace is None or not np.any(result.trace[:, 1] == ball):
+        raise ValueError(f"ball {ball} is not traced: add it to output.trace_balls")
+    return result.trace_of(ball)
+
+
+def _pair_overlap_and_speed(case, result, pair):
+    """Overlap (m) and approach speed (m/s) of a traced pair over its trace times."""
+    a = _trace(result, pair[0])
+    xa = np.stack([a["x"], a["y"], a["z"]], axis=1)
+    va = np.stack([a["vx"], a["vy"], a["vz"]], axis=1)
+    ra = case.radii[case.index_of([pair[0]])[0]]
+    if isinstance(pair[1], str):
+        wall = next(w for w in case.walls if w.name == pair[1])
+        overlap = ra - (xa - wall.point) @ wall.normal
+        return a["t"], overlap, -(va @ wall.normal)
+    b = _trace(result, pair[1])
+    xb = np.stack([b["x"], b["y"], b["z"]], axis=1)
+    vb = np.stack([b["vx"], b["vy"], b["vz"]], axis=1)
+    rb = case.radii[case.index_of([pair[1]])[0]]
+    l = xb - xa
+    dist = np.linalg.norm(l, axis=1)
+    return a["t"], ra + rb - dist, -np.einsum("ij,ij->i", vb - va, l / dist[:, None])
+
+
+def _crossing(t, y, k):
+    """Time where y crosses zero between samples k-1 and k (linear interpolation)."""
+    return t[k - 1] + (t[k] - t[k - 1]) * (0.0 - y[k - 1]) / (y[k] - y[k - 1])
+
+
+def contact_duration(case, result, pair):
+    """Time (s) the pair spends in geometric contact (overlap > 0), first contact only."""
+    t, overlap, _ = _pair_overlap_and_speed(case, result, pair)
+    touching = np.flatnonzero(overlap > 0.0)
+    if touching.size == 0:
+        raise ValueError(f"contact {pair[0]}-{pair[1]} never closes in the trace")
+    first = touching[0]
+    ends = np.flatnonzero(overlap[first:] <= 0.0)
+    if first == 0 or ends.size == 0:
+        raise ValueError(f"contact {pair[0]}-{pair[1]} is not both made and broken within the trace")
+    last = first + ends[0]
+    return _crossing(t, overlap, last) - _crossing(t, overlap, first)
+
+
+def restitution(case, result, pair):
+    """Separation speed after the contact over approach speed before it (-)."""
+    _, _, approach = _pair_overlap_and_speed(case, result, pair)
+    return -approach[-1] / approach[0]
+
+
+def parabola(case, result, ball):
+    """Largest distance (m) of a traced ball from x0 + v0 t + g t^2 / 2."""
+    if case.gravity.ramp_time > 0.0 or case.loads:
+        raise ValueError("the parabola reference needs constant gravity and no loads")
+    tr = _trace(result, ball)
+    k = case.index_of([ball])[0]
+    t = tr["t"][:, None]
+    exact = case.positions[k] + case.velocities[k] * t + 0.5 * case.gravity.vector * t * t
+    got = np.stack([tr["x"], tr["y"], tr["z"]], axis=1)
+    return float(np.abs(got - exact).max())
+
+
+def measure(case, result, reference):
+    """The value of `reference.quantity` in `result`."""
+    q = reference.quantity
+    if q == "position":
+        return result.position_of(reference.ball)
+    if q == "parabola":
+        return parabola(case, result, reference.ball)
+    if q == "contact_force":
+        return result.contacts.force_of(*reference.pair)
+    if q == "overlap":
+        return result.contacts.overlap_of(*reference.pair)
+    if q == "contact_duration":
+        return contact_duration(case, result, reference.pair)
+    if q == "restitution":
+        return restitution(case, result, reference.pair)
+    raise ValueError(f"unknown quantity {q!r}")

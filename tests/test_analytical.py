@@ -1,0 +1,67 @@
+"""Cases with analytical answers, read from their case files."""
+
+import math
+
+import numpy as np
+import pytest
+
+from scarab.case import load_case
+from scarab.checks import check_references
+from scarab.solver import run
+
+from conftest import case_path
+
+HEAD_ON = ["head_on_undamped", "head_on_c14", "head_on_c43"]
+
+
+def _passed(case, result):
+    checks = check_references(case, result)
+    assert checks, "the case file carries no references"
+    return [(c.name, c.measured, c.expected, c.deviation) for c in checks if not c.passed]
+
+
+def test_resting_ball_overlap_is_load_over_stiffness():
+    case = load_case(case_path("resting_ball"))
+    result = run(case)
+    assert result.info["equilibrium_reached"]
+    expected = (100.0 + 0.02 * 9.80665) / 1e6  # independent of the file's value
+    assert math.isclose(result.contacts.overlap_of(1, "floor"), expected, rel_tol=1e-12)
+    assert not _passed(case, result)
+
+
+def test_free_fall_follows_the_parabola_at_whole_and_half_steps():
+    case = load_case(case_path("free_fall"))
+    result = run(case)
+    assert not _passed(case, result)
+    tr = result.trace_of(1)
+    t, g = tr["t"], -9.80665
+    assert np.abs(tr["z"] - (1.0 + 3.0 * t + 0.5 * g * t * t)).max() < 1e-12
+    # reported velocities are whole-step values v_n = v0 + g t_n
+    assert np.abs(tr["vz"] - (3.0 + g * t)).max() < 1e-12
+    assert np.abs(tr["vx"] - 1.0).max() < 1e-15
+    # consecutive positions differ by the half-step velocity v(n+1/2) = v0 + g (t_n + dt/2)
+    dt = case.dt
+    half_step = np.diff(tr["z"]) / dt
+    assert np.abs(half_step - (3.0 + g * (t[:-1] + 0.5 * dt))).max() < 1e-9
+
+
+@pytest.mark.parametrize("name", HEAD_ON)
+def test_head_on_impact_duration_and_restitution(name):
+    case = load_case(case_path(name))
+    result = run(case)
+    assert not _passed(case, result)
+    # the formulas, recomputed from the case's own parameters
+    k, c = case.ball_ball.normal_stiffness, case.ball_ball.normal_damping
+    m_eff = case.masses[0] * case.masses[1] / (case.masses[0] + case.masses[1])
+    duration = math.pi / math.sqrt(k / m_eff - (c / (2 * m_eff)) ** 2)
+    from scarab.measure import contact_duration, restitution
+
+    assert math.isclose(contact_duration(case, result, (1, 2)), duration, rel_tol=1e-3)
+    assert math.isclose(restitution(case, result, (1, 2)), math.exp(-c * duration / (2 * m_eff)), rel_tol=1e-3)
+
+
+def test_head_on_conserves_momentum():
+    case = load_case(case_path("head_on_c43"))
+    result = run(case)
+    momentum = (case.masses[:, None] * result.velocities).sum(axis=0)
+    assert np.abs(momentum).max() < 1e-15
