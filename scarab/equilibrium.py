@@ -24,7 +24,6 @@ import scipy.sparse.linalg
 from . import __version__
 from .errors import ScarabError
 from .forces import normal_contacts, row_dot
-from .neighbours import build
 from .results import RunResult
 from .solver import Scene, contacts_in_touch
 
@@ -75,13 +74,12 @@ def solve_equilibrium(case, force_tolerance=1e-7, max_iterations=100):
     external = scene.external_forces(case, np.inf)
     x = np.array(case.positions.T)
     rest = np.zeros_like(x)
-    contacts = build(x, scene.radii, scene.wall_points, scene.wall_normals, scene.skin)
+    contacts = scene.contacts_at(x)
 
     def evaluate(x):
         nonlocal contacts
-        if contacts.needs_rebuild(x, scene.skin):
-            contacts = build(x, scene.radii, scene.wall_points, scene.wall_normals, scene.skin)
-        state = normal_contacts(x, rest, contacts, case.ball_ball, case.ball_wall, False)
+        contacts = scene.refresh(contacts, x)
+        state = normal_contacts(x, rest, contacts, False, False)
         energy = sum(state.elastic_energy()) - float(np.sum(external * x))
         return state, state.on_balls + external, energy
 

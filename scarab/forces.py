@@ -43,9 +43,11 @@ def row_dot(a, b):
 
 
 def spring_dashpot(overlap, approach_speed, stiffness, damping, may_pull):
-    """Total and elastic normal force magnitudes (N) of linear spring-dashpots."""
+    """Total and elastic normal force magnitudes (N) of linear spring-dashpots.
+
+    Without dashpots (approach_speed None) the two are the same array."""
     elastic = stiffness * np.maximum(overlap, 0.0)
-    if damping == 0.0:
+    if approach_speed is None:
         return elastic, elastic
     total = np.where(overlap > 0.0, elastic + damping * approach_speed, 0.0)
     if not may_pull:
@@ -54,43 +56,52 @@ def spring_dashpot(overlap, approach_speed, stiffness, damping, may_pull):
 
 
 def sum_onto_balls(contacts, vectors, n_balls):
-    """Sum per-contact force vectors (force on the second body, (3, m)) onto balls."""
-    m = contacts.n_pairs
+    """Sum per-contact force vectors onto balls.
+
+    `vectors` stacks k blocks of (3, m) vectors (force on each contact's second
+    body) as (3 k, m); the result is (3 k, n): -v on ball i, +v on ball j of a
+    pair, +v on the ball of a wall contact.
+    """
+    m, blocks = contacts.n_pairs, vectors.shape[0] // 3
     weights = np.concatenate([-vectors[:, :m], vectors], axis=1)
-    return np.stack([np.bincount(contacts.ball_index, w, n_balls) for w in weights])
+    index = contacts.sum_index if blocks == 1 else np.concatenate(
+        [contacts.sum_index + 3 * n_balls * b for b in range(blocks)]
+    )
+    return np.bincount(index, weights.ravel(), 3 * blocks * n_balls).reshape(3 * blocks, n_balls)
 
 
-def normal_contacts(positions, velocities, contacts, ball_ball, ball_wall, may_pull):
+def normal_contacts(positions, velocities, contacts, damped, may_pull):
     """Normal forces of every candidate contact in `contacts` (a ContactList).
 
-    `velocities` are those the dashpots see (half-step n-1/2 in the leapfrog).
+    `velocities` are those the dashpots see (half-step n-1/2 in the leapfrog);
+    without dashpots (`damped` false) they are not read.
     """
     n = positions.shape[1]
     i, j, wb = contacts.i, contacts.j, contacts.wall_ball
     l = positions.take(j, 1) - positions.take(i, 1)
     dist = np.sqrt(row_dot(l, l))
     e = l / dist
-    overlap_p = contacts.radius_sum - dist
-    overlap_w = contacts.wall_radius + contacts.wall_offset - row_dot(positions.take(wb, 1), contacts.wall_normal)
-    damped = ball_ball.normal_damping > 0.0 or ball_wall.normal_damping > 0.0
-    if damped:
-        approach_p = -row_dot(velocities.take(j, 1) - velocities.take(i, 1), e)
-        approach_w = -row_dot(velocities.take(wb, 1), contacts.wall_normal)
-    else:
-        approach_p = approach_w = None
-    fn_p, el_p = spring_dashpot(overlap_p, approach_p, ball_ball.normal_stiffness, ball_ball.normal_damping, may_pull)
-    fn_w, el_w = spring_dashpot(overlap_w, approach_w, ball_wall.normal_stiffness, ball_wall.normal_damping, may_pull)
-    fn = np.concatenate([fn_p, fn_w])
-    elastic_fn = np.concatenate([el_p, el_w])
     direction = np.concatenate([e, contacts.wall_normal], axis=1)
-    on_balls = sum_onto_balls(contacts, fn * direction, n)
-    damping_on_balls = sum_onto_balls(contacts, (fn - elastic_fn) * direction, n) if damped else None
+    overlap = np.concatenate([
+        contacts.radius_sum - dist,
+        contacts.wall_radius + contacts.wall_offset - row_dot(positions.take(wb, 1), contacts.wall_normal),
+    ])
+    approach = None
+    if damped:
+        relative = np.concatenate([velocities.take(j, 1) - velocities.take(i, 1), velocities.take(wb, 1)], axis=1)
+        approach = -row_dot(relative, direction)
+    fn, elastic_fn = spring_dashpot(overlap, approach, contacts.stiffness, contacts.damping, may_pull)
+    if damped:
+        both = sum_onto_balls(contacts, np.concatenate([fn * direction, (fn - elastic_fn) * direction]), n)
+        on_balls, damping_on_balls = both[:3], both[3:]
+    else:
+        on_balls, damping_on_balls = sum_onto_balls(contacts, fn * direction, n), None
     return ContactState(
         fn=fn,
         elastic_fn=elastic_fn,
-        overlap=np.concatenate([overlap_p, overlap_w]),
+        overlap=overlap,
         direction=direction,
         on_balls=on_balls,
         damping_on_balls=damping_on_balls,
-        n_pairs=len(fn_p),
+        n_pairs=contacts.n_pairs,
     )

@@ -30,7 +30,9 @@ class ContactList:
     wall_normal: np.ndarray  # inward unit normal per ball-wall pair, (3, m)
     wall_offset: np.ndarray  # p . n per ball-wall pair, m
     wall_radius: np.ndarray  # R of the ball per ball-wall pair, m
-    ball_index: np.ndarray   # concat(i, j, wall_ball), for summing forces onto balls
+    stiffness: np.ndarray    # k_n per contact, N/m
+    damping: np.ndarray      # c_n per contact, N s/m
+    sum_index: np.ndarray    # bincount bins: ball of concat(i, j, wall_ball) + component * n
     built_at: np.ndarray     # ball positions when built, (3, n)
 
     @property
@@ -42,10 +44,11 @@ class ContactList:
         return float(np.max(np.add.reduce(moved * moved, 0))) > 0.25 * skin * skin
 
 
-def build(positions, radii, wall_points, wall_normals, skin):
+def build(positions, radii, wall_points, wall_normals, skin, ball_ball, ball_wall):
     """Contact candidates for balls at `positions` (m, (3, n)) with `radii` (m).
 
-    Walls are given by points and inward unit normals, both (walls, 3)."""
+    Walls are given by points and inward unit normals, both (walls, 3); the
+    contact laws `ball_ball` and `ball_wall` give each contact its k_n and c_n."""
     built_at = positions.copy()
     positions = positions.T
     n = len(positions)
@@ -69,5 +72,9 @@ def build(positions, radii, wall_points, wall_normals, skin):
         i=i, j=j, radius_sum=radius_sum,
         wall_ball=wall_ball, wall=wall,
         wall_normal=np.ascontiguousarray(wall_normals[wall].T), wall_offset=offsets[wall],
-        wall_radius=radii[wall_ball], ball_index=np.concatenate([i, j, wall_ball]), built_at=built_at,
+        wall_radius=radii[wall_ball],
+        stiffness=np.concatenate([np.full(len(i), ball_ball.normal_stiffness), np.full(len(wall), ball_wall.normal_stiffness)]),
+        damping=np.concatenate([np.full(len(i), ball_ball.normal_damping), np.full(len(wall), ball_wall.normal_damping)]),
+        sum_index=(np.concatenate([i, j, wall_ball])[None, :] + n * np.arange(3)[:, None]).ravel(),
+        built_at=built_at,
     )

@@ -34,15 +34,22 @@ class Scene:
     wall_points: np.ndarray
     wall_normals: np.ndarray
     weights_full: np.ndarray  # m g at full gravity, N, (3, n); None without gravity
-    load_groups: tuple        # (Load, ball indices, full force) per load
+    load_groups: tuple        # (Load, full force on every ball (3, n), N) per load
     skin: float               # Verlet skin, m
+    ball_ball: object         # ContactLaw of ball pairs
+    ball_wall: object         # ContactLaw of ball-wall contacts
+    damped: bool              # any dashpot in the scene
     effects: tuple            # names of the active effects
 
     @classmethod
     def of(cls, case):
         walls = case.walls
         gravity = bool(np.any(case.gravity.vector != 0.0))
-        groups = tuple((load, case.index_of(load.balls), load.vector) for load in case.loads)
+        groups = []
+        for load in case.loads:
+            full = np.zeros((3, case.n_balls))
+            full[:, case.index_of(load.balls)] = load.vector[:, None]
+            groups.append((load, full))
         damped = case.ball_ball.normal_damping > 0.0 or (walls and case.ball_wall.normal_damping > 0.0)
         effects = ["normal_spring"] + (["normal_damping"] if damped else [])
         effects += (["gravity"] if gravity else []) + (["external_loads"] if groups else [])
@@ -52,10 +59,21 @@ class Scene:
             wall_points=np.array([w.point for w in walls]).reshape(-1, 3),
             wall_normals=np.array([w.normal for w in walls]).reshape(-1, 3),
             weights_full=case.gravity.vector[:, None] * case.masses if gravity else None,
-            load_groups=groups,
+            load_groups=tuple(groups),
             skin=0.1 * float(case.radii.min()),
+            ball_ball=case.ball_ball,
+            ball_wall=case.ball_wall,
+            damped=bool(damped),
             effects=tuple(effects),
         )
+
+    def contacts_at(self, x):
+        """A new candidate contact list for positions x ((3, n), m)."""
+        return build(x, self.radii, self.wall_points, self.wall_normals, self.skin, self.ball_ball, self.ball_wall)
+
+    def refresh(self, contacts, x):
+        """`contacts`, or a rebuilt list if some ball moved more than half the skin."""
+        return self.contacts_at(x) if contacts.needs_rebuild(x, self.skin) else contacts
 
     def external_forces(self, case, t):
         """Gravity plus loads on every ball at time t, N, (3, n)."""
@@ -63,8 +81,8 @@ class Scene:
             forces = case.gravity.factor(t) * self.weights_full
         else:
             forces = np.zeros((3, len(self.masses)))
-        for load, index, full in self.load_groups:
-            forces[:, index] += (load.factor(t) * full)[:, None]
+        for load, full in self.load_groups:
+            forces = forces + load.factor(t) * full
         return forces
 
     def external_work(self, case, t0, t1, dx):
@@ -75,9 +93,8 @@ class Scene:
             mean_g = 0.5 * (case.gravity.factor(t0) + case.gravity.factor(t1)) * case.gravity.vector
             gravity = float(mean_g @ (dx @ self.masses))
         loads = 0.0
-        for load, index, full in self.load_groups:
-            mean = 0.5 * (load.factor(t0) + load.factor(t1))
-            loads += mean * float(full @ dx[:, index].sum(axis=1))
+        for load, full in self.load_groups:
+            loads += 0.5 * (load.factor(t0) + load.factor(t1)) * float(np.vdot(full, dx))
         return gravity, loads
 
 
@@ -139,14 +156,14 @@ def run(case, progress=None, unsafe_dt=False):
     scene = Scene.of(case)
     dt, n_steps = case.dt, case.n_steps
     dt_over_m = dt / scene.masses
-    law_bb, law_bw, pull = case.ball_ball, case.ball_wall, case.damping_may_pull
+    pull = case.damping_may_pull
 
     x = np.array(case.positions.T)
-    contacts = build(x, scene.radii, scene.wall_points, scene.wall_normals, scene.skin)
+    contacts = scene.contacts_at(x)
     rebuilds = 0
 
     def evaluate(x, v, t):
-        state = normal_contacts(x, v, contacts, law_bb, law_bw, pull)
+        state = normal_contacts(x, v, contacts, scene.damped, pull)
         return state, state.on_balls + scene.external_forces(case, t)
 
     def start(x, v_whole, t):
@@ -184,9 +201,9 @@ def run(case, progress=None, unsafe_dt=False):
         vh += forces * dt_over_m
         dx = vh * dt
         x += dx
-        if contacts.needs_rebuild(x, scene.skin):
-            contacts = build(x, scene.radii, scene.wall_points, scene.wall_normals, scene.skin)
-            rebuilds += 1
+        fresh = scene.refresh(contacts, x)
+        rebuilds += fresh is not contacts
+        contacts = fresh
         previous_damping = state.damping_on_balls
         state, forces = evaluate(x, vh, t)
         work_gravity, work_loads = scene.external_work(case, t_prev, t, dx)
@@ -205,9 +222,9 @@ def run(case, progress=None, unsafe_dt=False):
                 before = kinetic_energy(scene.masses, whole_step_velocity()) + sum(state.elastic_energy())
                 jump = window_sum / window_count - x
                 x += jump
-                if contacts.needs_rebuild(x, scene.skin):
-                    contacts = build(x, scene.radii, scene.wall_points, scene.wall_normals, scene.skin)
-                    rebuilds += 1
+                fresh = scene.refresh(contacts, x)
+                rebuilds += fresh is not contacts
+                contacts = fresh
                 state, forces, vh = start(x, np.zeros_like(x), t)
                 jump_work = sum(scene.external_work(case, t, t, jump))
                 ledger.add_step(*scene.external_work(case, t, t, jump), 0.0)
