@@ -1,0 +1,73 @@
+"""The numbers an external code's input is rendered from, taken from a validated case.
+
+Only floats, ints, bools and names that passed `scarab.tomlschema.NAME_PATTERN`
+reach a template, so no case text can inject code into a generated script or deck.
+"""
+
+import math
+
+from scarab.errors import NotSupportedError
+from scarab.tomlschema import NAME_PATTERN
+
+
+def _floats(values):
+    return [float(v) for v in values]
+
+
+def _safe_name(name):
+    if not NAME_PATTERN.match(name):
+        raise NotSupportedError(f"name {name!r} is not a safe identifier")
+    return name
+
+
+def case_context(case, code):
+    """Plain data of `case` for a template; walls must be axis-aligned for `code`."""
+    walls = []
+    for wall in case.walls:
+        if wall.axis is None:
+            raise NotSupportedError(
+                f"not supported by {code}: wall {wall.name!r} with normal {wall.normal.tolist()} is not "
+                "normal to x, y or z (only axis-aligned walls are exported so far)"
+            )
+        walls.append({
+            "name": _safe_name(wall.name),
+            "point": _floats(wall.point),
+            "normal": _floats(wall.normal),
+            "axis": wall.axis,
+            "position": float(wall.point[wall.axis]),
+            "sense": int(math.copysign(1, wall.normal[wall.axis])),
+        })
+    balls = [
+        {
+            "id": int(ball_id), "x": float(x[0]), "y": float(x[1]), "z": float(x[2]),
+            "r": float(r), "m": float(m), "inertia": 0.4 * float(m) * float(r) ** 2,
+            "vx": float(v[0]), "vy": float(v[1]), "vz": float(v[2]),
+        }
+        for ball_id, x, v, r, m in zip(case.ids, case.positions, case.velocities, case.radii, case.masses)
+    ]
+    return {
+        "name": _safe_name(case.name),
+        "dt": float(case.dt),
+        "end_time": float(case.end_time),
+        "n_steps": int(case.n_steps),
+        "balls": balls,
+        "walls": walls,
+        "ball_ball": {"kn": float(case.ball_ball.normal_stiffness), "cn": float(case.ball_ball.normal_damping)},
+        "ball_wall": {"kn": float(case.ball_wall.normal_stiffness), "cn": float(case.ball_wall.normal_damping)},
+        "damping_may_pull": bool(case.damping_may_pull),
+        "gravity": {"g": _floats(case.gravity.vector), "ramp_time": float(case.gravity.ramp_time)},
+        "loads": [
+            {"balls": [int(b) for b in load.balls], "force": _floats(load.vector), "ramp_time": float(load.ramp_time)}
+            for load in case.loads
+        ],
+        "relaxation": None if case.relaxation is None else {
+            "average_from": float(case.relaxation.average_from),
+            "reset_at": _floats(case.relaxation.reset_at),
+        },
+        "equilibrium": None if case.equilibrium is None else {
+            "tolerance": float(case.equilibrium.tolerance),
+            "check_every": int(case.equilibrium.check_every),
+        },
+        "trace": {"balls": [int(b) for b in case.trace_balls], "every": int(case.trace_every)},
+        "energy_every": int(case.energy_every),
+    }
