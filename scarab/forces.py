@@ -58,16 +58,14 @@ def spring_dashpot(overlap, approach_speed, stiffness, damping, may_pull):
 def sum_onto_balls(contacts, vectors, n_balls):
     """Sum per-contact force vectors onto balls.
 
-    `vectors` stacks k blocks of (3, m) vectors (force on each contact's second
-    body) as (3 k, m); the result is (3 k, n): -v on ball i, +v on ball j of a
-    pair, +v on the ball of a wall contact.
+    `vectors` stacks one or two blocks of (3, m) vectors (force on each contact's
+    second body) as (3, m) or (6, m); the result is (3, n) or (6, n): -v on ball
+    i, +v on ball j of a pair, +v on the ball of a wall contact.
     """
-    m, blocks = contacts.n_pairs, vectors.shape[0] // 3
-    weights = np.concatenate([-vectors[:, :m], vectors], axis=1)
-    index = contacts.sum_index if blocks == 1 else np.concatenate(
-        [contacts.sum_index + 3 * n_balls * b for b in range(blocks)]
-    )
-    return np.bincount(index, weights.ravel(), 3 * blocks * n_balls).reshape(3 * blocks, n_balls)
+    m, rows = contacts.n_pairs, vectors.shape[0]
+    weights = np.concatenate([-vectors[:, :m], vectors], axis=1).ravel()
+    index = contacts.sum_index[: weights.size]
+    return np.bincount(index, weights, rows * n_balls).reshape(rows, n_balls)
 
 
 def normal_contacts(positions, velocities, contacts, damped, may_pull):

@@ -32,7 +32,7 @@ class ContactList:
     wall_radius: np.ndarray  # R of the ball per ball-wall pair, m
     stiffness: np.ndarray    # k_n per contact, N/m
     damping: np.ndarray      # c_n per contact, N s/m
-    sum_index: np.ndarray    # bincount bins: ball of concat(i, j, wall_ball) + component * n
+    sum_index: np.ndarray    # bincount bins: ball of concat(i, j, wall_ball) + component * n, for 6 components
     built_at: np.ndarray     # ball positions when built, (3, n)
 
     @property
@@ -75,6 +75,6 @@ def build(positions, radii, wall_points, wall_normals, skin, ball_ball, ball_wal
         wall_radius=radii[wall_ball],
         stiffness=np.concatenate([np.full(len(i), ball_ball.normal_stiffness), np.full(len(wall), ball_wall.normal_stiffness)]),
         damping=np.concatenate([np.full(len(i), ball_ball.normal_damping), np.full(len(wall), ball_wall.normal_damping)]),
-        sum_index=(np.concatenate([i, j, wall_ball])[None, :] + n * np.arange(3)[:, None]).ravel(),
+        sum_index=(np.concatenate([i, j, wall_ball])[None, :] + n * np.arange(6)[:, None]).ravel(),
         built_at=built_at,
     )
