@@ -92,7 +92,13 @@ class NativeAdapter(Adapter):
         return result
 
 
-ADAPTERS = {"scarab": NativeAdapter}
+def _adapters():
+    from .yade import YadeAdapter
+
+    return {"scarab": NativeAdapter, "yade": YadeAdapter}
+
+
+ADAPTERS = _adapters()
 
 
 def get_adapter(code):

@@ -1,0 +1,154 @@
+"""YADE adapter: a case as a YADE script (`yade -n -x`), run, and read back.
+
+Model in YADE: ViscElMat + Ip2_ViscElMat_ViscElMat_ViscElPhys +
+Law2_ScGeom_ViscElPhys_Basic, a linear spring-dashpot clamped at fn >= 0 (so a
+case with `damping_may_pull` is refused). Ip2 combines the two materials of a
+contact in series, k = k1 k2 / (k1 + k2) for kn and cn alike (measured, also for
+ball-wall contacts), so the ball material gets twice the per-contact values and
+the wall material the series partner of the ball-wall values. The template
+(`templates/yade_script.py.j2`) documents the time semantics and the ledger.
+"""
+
+import math
+import re
+import time
+from pathlib import Path
+
+import jinja2
+
+from scarab.errors import NotSupportedError, RunError
+from scarab.results import read_result, write_result
+
+from .base import Adapter, Profile, execute
+from .context import case_context
+
+PRECISIONS = {"double": "yade", "longdouble": "yade-longdouble", "float128": "yade-float128"}
+OUTPUTS = ("positions.csv", "contacts.csv", "energy.csv", "trace.csv")
+RESULT_LINE = re.compile(
+    r"^YADE_RESULT stop=(\w+) n=(\d+) t=(\S+) ratio=(\S+) loop_s=([\d.]+) script_s=([\d.]+)"
+)
+
+
+def _float_literal(value):
+    """A number as a Python float literal with full precision (nothing else passes)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise NotSupportedError(f"not a finite number: {value!r}")
+    return repr(float(value))
+
+
+def _int_literal(value):
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise NotSupportedError(f"not an integer: {value!r}")
+    return repr(value)
+
+
+def series_partner(target, own, what):
+    """Wall material value m2 with series(own, m2) == target (YADE ignores a 0 value)."""
+    if own == 0.0:
+        return target
+    if target == own / 2.0:
+        return own
+    if not 0.0 < target < own:
+        raise NotSupportedError(
+            f"not supported by YADE: ball-wall {what} = {target!r} cannot be made in series with the "
+            f"ball material {own!r} (YADE needs 0 < ball-wall value < twice the ball-ball value)"
+        )
+    return 1.0 / (1.0 / target - 1.0 / own)
+
+
+def template_values(case):
+    """The template's variables: the case context plus YADE's material values."""
+    values = case_context(case, "YADE")
+    bb, bw = values["ball_ball"], values["ball_wall"]
+    kb, cb = 2.0 * bb["kn"], 2.0 * bb["cn"]
+    values["mat_ball"] = {"kn": kb, "cn": cb}
+    values["mat_wall"] = {"kn": series_partner(bw["kn"], kb, "kn"), "cn": series_partner(bw["cn"], cb, "cn")}
+    return values
+
+
+def render_script(case):
+    """The YADE script text for `case`."""
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("scarab.adapters", "templates"),
+        undefined=jinja2.StrictUndefined, keep_trailing_newline=True, autoescape=False,
+    )
+    env.filters["f"] = _float_literal
+    env.filters["i"] = _int_literal
+    return env.get_template("yade_script.py.j2").render(**template_values(case))
+
+
+class YadeAdapter(Adapter):
+    """Runs a case in YADE 2023.02a (Debian), double or higher precision."""
+
+    name = "yade"
+
+    def check_supported(self, case):
+        if case.damping_may_pull:
+            raise NotSupportedError(
+                "not supported by YADE: damping_may_pull = true (Law2_ScGeom_ViscElPhys_Basic always "
+                "clamps the normal force at >= 0)"
+            )
+        template_values(case)  # walls, series combination
+
+    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None):
+        from scarab.timestep import check_time_step, critical_time_step
+
+        dt_limit = critical_time_step(case) if unsafe_dt else check_time_step(case)
+        precision = precision or "double"
+        if precision not in PRECISIONS:
+            raise NotSupportedError(f"YADE precision {precision!r} is not one of {', '.join(PRECISIONS)}")
+        profile = Profile(PRECISIONS[precision], version_args=("--version",))
+        folder = Path(folder).resolve()
+        for name in OUTPUTS:
+            (folder / name).unlink(missing_ok=True)
+        (folder / "script.py").write_text(render_script(case))
+        executable = profile.path()
+        version = profile.version()
+        (folder / "version.txt").write_text(version + "\n")
+        started = time.perf_counter()
+        execute([executable, "-j1", "-n", "-x", "script.py", str(folder)], folder, timeout, label="YADE")
+        wall = time.perf_counter() - started
+        summary = self._summary(folder)
+        missing = [name for name in OUTPUTS if not (folder / name).exists()]
+        if missing:
+            raise RunError(f"YADE exited 0 but did not write {', '.join(missing)}; see {folder / 'stdout.log'}")
+        try:
+            result = read_result(folder)
+        except (ValueError, IndexError, OSError) as exc:
+            raise RunError(f"YADE's output in {folder} is unreadable ({exc}); see {folder / 'stdout.log'}") from None
+        stop, steps, t_end, ratio, loop_s = summary
+        result.info = {
+            "code": "yade",
+            "version": version,
+            "precision": precision,
+            "executable": executable,
+            "command": (folder / "command.txt").read_text().strip(),
+            "case": case.name,
+            "case_file": str(case.path),
+            "case_sha256": case.sha256,
+            "dt": case.dt,
+            "critical_dt_estimate": dt_limit,
+            "steps": steps,
+            "simulated_time": t_end,
+            "wall_clock_s": wall,
+            "loop_s": loop_s,
+            "equilibrium_stop": case.equilibrium is not None,
+            "equilibrium_reached": stop == "equilibrium",
+            "unbalanced_ratio": ratio,
+            "n_balls": case.n_balls,
+        }
+        write_result(result, folder)
+        return result
+
+    @staticmethod
+    def _summary(folder):
+        """(stop reason, steps, end time, unbalanced ratio, loop seconds) from stdout.log."""
+        for line in (folder / "stdout.log").read_text(errors="replace").splitlines():
+            match = RESULT_LINE.match(line)
+            if match:
+                ratio = match.group(4)
+                return (
+                    match.group(1), int(match.group(2)), float(match.group(3)),
+                    None if ratio == "None" else float(ratio), float(match.group(5)),
+                )
+        raise RunError(f"YADE finished without its summary line; see {folder / 'stdout.log'} and {folder / 'stderr.log'}")
