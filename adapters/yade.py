@@ -83,7 +83,8 @@ class YadeAdapter(Adapter):
     name = "yade"
 
     def check_supported(self, case):
-        if case.damping_may_pull:
+        damped = case.ball_ball.normal_damping > 0.0 or case.ball_wall.normal_damping > 0.0
+        if case.damping_may_pull and damped:
             raise NotSupportedError(
                 "not supported by YADE: damping_may_pull = true (Law2_ScGeom_ViscElPhys_Basic always "
                 "clamps the normal force at >= 0)"
