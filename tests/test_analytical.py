@@ -60,6 +60,15 @@ def test_head_on_impact_duration_and_restitution(name):
     assert math.isclose(restitution(case, result, (1, 2)), math.exp(-c * duration / (2 * m_eff)), rel_tol=1e-3)
 
 
+@pytest.mark.parametrize("name", ["head_on_clamped_c14", "head_on_clamped_c43"])
+def test_head_on_impact_with_a_dashpot_that_cannot_pull(name):
+    """Schwager & Poeschel's exact solution of the clamped linear spring-dashpot."""
+    case = load_case(case_path(name))
+    assert not case.damping_may_pull
+    result = run(case)
+    assert not _passed(case, result)
+
+
 def test_head_on_conserves_momentum():
     case = load_case(case_path("head_on_c43"))
     result = run(case)

@@ -51,7 +51,9 @@ def test_loading_phase_and_ledger_agree_with_scarab(yade_paper, paper_run):
     assert np.abs(f["balance_error"]).max() < 1e-6 * scale
 
 
-@pytest.mark.parametrize("name", ["resting_ball", "free_fall", "head_on_undamped"])
+@pytest.mark.parametrize(
+    "name", ["resting_ball", "free_fall", "head_on_undamped", "head_on_clamped_c14", "head_on_clamped_c43"]
+)
 def test_analytical_cases(tmp_path, name):
     case = load_case(case_path(name))
     result = run_case(case, "yade", tmp_path / name)
