@@ -93,9 +93,10 @@ class NativeAdapter(Adapter):
 
 
 def _adapters():
+    from .liggghts import LiggghtsAdapter
     from .yade import YadeAdapter
 
-    return {"scarab": NativeAdapter, "yade": YadeAdapter}
+    return {"scarab": NativeAdapter, "yade": YadeAdapter, "liggghts": LiggghtsAdapter}
 
 
 ADAPTERS = _adapters()

@@ -1,0 +1,517 @@
+"""LIGGGHTS adapter: a case as a LIGGGHTS-PUBLIC 3.8.0 input deck, run, and read back.
+
+Model in LIGGGHTS: `pair_style gran model hooke/stiffness` with `absolute_damping on`,
+tangential off, and `fix wall/gran ... primitive` axis-aligned planes with the same model.
+Two atom types (1 = balls, 2 = walls) and `fix property/global ... peratomtypepair` give the
+ball-ball and ball-wall contacts their own per-contact kn and cn. `limitForce on` clamps
+Fn >= 0; it is switched off when the case has `damping_may_pull`. Masses are exact: the
+density is the double for which LIGGGHTS' 4/3 pi r^3 rho gives m bit for bit (checked on the
+dumped masses). Only axis-aligned walls are supported (non-aligned ones would need mesh walls).
+
+Time semantics. `nve/sphere` is velocity Verlet, but the force of step n is computed after
+the first half kick, with v_(n-1/2): positions follow the leapfrog sequence of the native
+solver (v_(1/2) = v_0 + a_0 dt/2), only with the kick split into two halves (round-off level
+differences). Gravity and loads at step n use t_n = n dt. Every `run` recomputes forces in its
+setup with the whole-step velocity; the deck restores the in-run force on that step (fix fcorr),
+so a chunked run equals an uninterrupted one. A relaxation reset sets the positions to the
+window mean and the whole-step velocity to zero (as the native solver does), then the
+equilibrium check of that step, if any, is made on the state after the reset (as natively).
+
+Energy ledger (energy.csv), every term measured on its own, none a residual:
+- kinetic: `compute ke` of the whole-step velocities, from the thermo lines.
+- elastic_ball_ball: 1/2 kn sum delta^2 over the pair/gran/local overlaps (loc.dump).
+- elastic_ball_wall: 1/2 kn d^2, d = R - (x-p).n > 0, atom variables in the deck.
+- work_gravity, work_loads: trapezoid in time per step, 1/2 (F_(n-1) + F_n) . (x_n - x_(n-1)) with
+  x_n - x_(n-1) = dt v_(n-1/2), summed in the deck (fix ave/time running); plus, at each reset,
+  the work W_jump of gravity and loads held at their value at t_r over the jump
+  x_mean - x_before (computed here from pre_reset_pos_J.dump and post_reset_pos_J.dump).
+- dissipated_damping: walls in the deck, dt sum (Fn - kn d) u per step (u the approach speed
+  at v_(n-1/2): cn u^2, or -kn d u where the clamp acts); ball-ball here from the per-step
+  contact dump, sum over contacts of 1/2 (Fd(n-1) + Fd(n)) (delta(n) - delta(n-1)) with
+  Fd = |F| - kn delta. The contact period is ~30 steps, so this needs every step.
+- removed_by_relaxation: at each reset (K + E)_before - (K + E)_after + W_jump, i.e. kinetic +
+  elastic + potential of gravity and loads held at t_r, before minus after.
+- balance_error = K + E + dissipated + removed - W_gravity - W_loads - (K + E)(0).
+Cost: the per-step ball-ball dump is the expensive part. It holds only the two ids, the force
+on i and the overlap; the force and overlap are written with 12 significant digits (%.12g;
+ids %.0f). Justification: Fd is a difference of two ~1e3 N numbers, so its error is ~1e-9 N,
+and the dissipation error is below 1e-9 N * sum |d delta| (~1e-12 J here), far below the
+O(dt^2) integration error the balance measures; the elastic energy 1/2 kn delta^2 from 12
+digits is relatively 1e-12 exact. Final contacts and the post-reset states use 17 digits.
+"""
+
+import math
+import re
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import jinja2
+import numpy as np
+
+from scarab.errors import NotSupportedError, RunError
+from scarab.results import Contacts, RunResult, write_result
+
+from .base import Adapter, execute
+from .context import case_context
+from .yade import _float_literal, _int_literal
+
+EXECUTABLE = "liggghts"
+LOG = "log.liggghts"
+VERSION_LINE = re.compile(r"^LIGGGHTS \((Version [^,)]*)")
+LOCFMT_FAST = "%.0f %.0f %.12g %.12g %.12g %.12g"
+LOCFMT_FULL = "%.0f %.0f %.17g %.17g %.17g %.17g"
+AXES = "xyz"
+
+
+# ----------------------------------------------------------------------------- rendering
+def density_for_mass(m, r):
+    """The density for which LIGGGHTS' read_data (rmass = 4 pi/3 rad^3 rho, rad = diameter/2)
+    gives exactly m, or None."""
+    rad = 0.5 * (2.0 * r)
+    rho = m / (4.0 / 3.0 * math.pi * r ** 3)
+    lo = hi = rho
+    for _ in range(64):
+        for cand in (lo, hi):
+            if 4.0 * math.pi / 3.0 * rad * rad * rad * cand == m:
+                return cand
+        lo, hi = math.nextafter(lo, 0.0), math.nextafter(hi, math.inf)
+    return None
+
+
+def template_values(case):
+    """The template's variables: the case context plus `lg`, LIGGGHTS' derived values."""
+    values = case_context(case, "LIGGGHTS")
+    dt = values["dt"]
+    balls = values["balls"]
+    n_end = values["n_steps"]
+    walls = []
+    for k, w in enumerate(values["walls"], 1):
+        walls.append(dict(k=k, id=f"w{k}", name=w["name"], letter=AXES[w["axis"]], comp=w["axis"] + 1,
+                          sense=w["sense"], position=w["position"], point=w["point"], normal=w["normal"]))
+    g = values["gravity"]["g"]
+    gnorm = math.sqrt(sum(c * c for c in g))
+    gdir = [c / gnorm if gnorm > 0 else 0.0 for c in g]
+    mass_of = {b["id"]: b["m"] for b in balls}
+    loads = []
+    for load in values["loads"]:
+        masses = {mass_of[i] for i in load["balls"]}
+        m = min(masses)
+        loads.append(dict(load, equal_mass=len(masses) == 1, m=m, dt_2m=dt / (2.0 * m),
+                          terms=[(AXES[c], load["force"][c]) for c in range(3) if load["force"][c] != 0.0]))
+    n_ramp = int(math.ceil(case.ramp_end / dt - 1e-9))
+
+    resets = []
+    rel = values["relaxation"]
+    if rel is not None:
+        n_prev = int(round(rel["average_from"] / dt))
+        for tr in rel["reset_at"]:
+            nr = int(round(tr / dt))
+            if nr <= n_prev or nr > n_end:
+                raise NotSupportedError(f"not supported by LIGGGHTS: relaxation reset at {tr!r} s "
+                                        "(needs average_from < reset times <= end_time, increasing)")
+            resets.append(dict(step=nr, nrep=nr - n_prev))
+            n_prev = nr
+
+    # equilibrium checks every check_every steps once all ramps have ended (as natively)
+    eq = values["equilibrium"]
+    checks = set()
+    if eq is not None:
+        ce = eq["check_every"]
+        checks = {n for n in range(ce, n_end + 1, ce) if n >= n_ramp}
+    reset_at = {r["step"]: j for j, r in enumerate(resets, 1)}
+    raw, prev = [], 0
+    for b in sorted(checks | set(reset_at) | {n_end}):
+        raw.append(dict(kind="run", start=prev, stop=b, gap=b - prev, check=b in checks, reset=reset_at.get(b, 0)))
+        prev = b
+    segs = []  # identical check-only segments become one LIGGGHTS loop
+    for s in raw:
+        plain = s["check"] and not s["reset"] and s["start"] > 0
+        last = segs[-1] if segs else None
+        if plain and last is not None and last["kind"] == "loop" and last["gap"] == s["gap"]:
+            last["count"] += 1
+            last["stop"] = s["stop"]
+        elif plain:
+            segs.append(dict(kind="loop", start=s["start"], stop=s["stop"], gap=s["gap"], count=1))
+        else:
+            segs.append(s)
+    for s in segs:
+        if s["kind"] == "loop" and s["count"] == 1:
+            s.update(kind="run", check=True, reset=0)
+    for i, s in enumerate(segs):
+        s["first_cont"] = i == 1
+
+    radii = [b["r"] for b in balls]
+    lo = [min(b[c] - b["r"] for b in balls) for c in AXES]
+    hi = [max(b[c] + b["r"] for b in balls) for c in AXES]
+    for w in walls:
+        for i in range(3):
+            lo[i], hi[i] = min(lo[i], w["point"][i]), max(hi[i], w["point"][i])
+    margin = 0.5 * max(h - l for l, h in zip(lo, hi)) + 4.0 * max(radii)
+    box = dict(xlo=lo[0] - margin, xhi=hi[0] + margin, ylo=lo[1] - margin,
+               yhi=hi[1] + margin, zlo=lo[2] - margin, zhi=hi[2] + margin)
+    data_balls = []
+    for b in balls:
+        density = density_for_mass(b["m"], b["r"])
+        if density is None:
+            raise NotSupportedError(f"not supported by LIGGGHTS: no density gives ball {b['id']} "
+                                    f"its mass {b['m']!r} exactly (LIGGGHTS sets masses from densities)")
+        data_balls.append(dict(b, diameter=2.0 * b["r"], density=density))
+    values["lg"] = dict(
+        n_end=n_end, n_ramp=n_ramp, walls=walls, gnorm=gnorm, gdir=gdir, half_dt=0.5 * dt,
+        gterms=[(AXES[c], g[c]) for c in range(3) if g[c] != 0.0], loads=loads, resets=resets,
+        segments=segs, skin=0.25 * min(radii), box=box, balls=data_balls,
+        limit="off" if values["damping_may_pull"] else "on",
+        bb_dump=len(balls) > 1, locfmt=LOCFMT_FAST, locfmt_full=LOCFMT_FULL,
+    )
+    return values
+
+
+def _environment():
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("scarab.adapters", "templates"),
+        undefined=jinja2.StrictUndefined, keep_trailing_newline=True, autoescape=False,
+    )
+    env.filters["f"] = _float_literal
+    env.filters["i"] = _int_literal
+    return env
+
+
+def render_deck(case, values=None):
+    """(deck text, data file text) for `case`."""
+    values = template_values(case) if values is None else values
+    env = _environment()
+    deck = re.sub(r"\n{3,}", "\n\n", env.get_template("liggghts_deck.j2").render(**values))
+    data = env.get_template("liggghts_data.j2").render(name=values["name"], balls=values["lg"]["balls"],
+                                                        box=values["lg"]["box"])
+    return deck, data
+
+
+# ----------------------------------------------------------------------------- running
+def log_errors(folder):
+    """The ^ERROR lines of LIGGGHTS' log in folder (LIGGGHTS reports errors only there)."""
+    path = Path(folder) / LOG
+    if not path.exists():
+        return []
+    return [line.rstrip() for line in path.read_text(errors="replace").splitlines() if line.startswith("ERROR")]
+
+
+def run_deck(executable, folder, timeout, deck="deck"):
+    """Run `liggghts -in deck` in folder through base.execute; a non-zero exit or any ^ERROR
+    line in the log is a RunError that quotes the ERROR lines and names the log."""
+    folder = Path(folder)
+    (folder / LOG).unlink(missing_ok=True)
+    argv = [executable, "-in", deck, "-log", LOG, "-screen", "none"]
+    try:
+        seconds = execute(argv, folder, timeout, label="LIGGGHTS")
+    except RunError as exc:
+        errors = log_errors(folder)
+        if errors:
+            raise RunError(f"{exc}; LIGGGHTS reported: {' | '.join(errors)} (see {folder / LOG})") from None
+        raise RunError(f"{exc}; see also {folder / LOG}") from None
+    errors = log_errors(folder)
+    if errors:
+        raise RunError(f"LIGGGHTS exited 0 but reported: {' | '.join(errors)} (see {folder / LOG})")
+    return seconds
+
+
+def log_version(folder):
+    path = Path(folder) / LOG
+    for line in path.read_text(errors="replace").splitlines()[:5]:
+        match = VERSION_LINE.match(line)
+        if match:
+            return "LIGGGHTS " + match.group(1)
+    return "unknown"
+
+
+# ----------------------------------------------------------------------------- reading
+DUMP_HEADER = re.compile(
+    r"ITEM: TIMESTEP\n(\d+)\nITEM: NUMBER OF \w+\n(\d+)\nITEM: BOX BOUNDS[^\n]*\n[^\n]*\n[^\n]*\n[^\n]*\n"
+    r"ITEM: (?:ENTRIES|ATOMS) ([^\n]*)\n"
+)
+
+
+def read_dump_blocks(path):
+    """[(timestep, 2-D float array)] of a LAMMPS custom/local dump (one regex split and one
+    numpy conversion for the whole file)."""
+    parts = DUMP_HEADER.split(Path(path).read_text())
+    if parts[0].strip() or len(parts) < 5:
+        raise ValueError(f"{Path(path).name} is not a LAMMPS dump")
+    steps, counts = [int(v) for v in parts[1::4]], [int(v) for v in parts[2::4]]
+    ncol = len(parts[3].split())
+    values = np.fromstring(" ".join(parts[4::4]), dtype=float, sep=" ")
+    if values.size != sum(counts) * ncol:
+        raise ValueError(f"{Path(path).name} has {values.size} numbers, expected {sum(counts) * ncol} (truncated?)")
+    values = values.reshape(-1, ncol)
+    out, i = [], 0
+    for step, n in zip(steps, counts):
+        out.append((step, values[i:i + n]))
+        i += n
+    return out
+
+
+def single_block(path):
+    blocks = read_dump_blocks(path)
+    if len(blocks) != 1:
+        raise ValueError(f"{path.name} holds {len(blocks)} blocks, expected 1")
+    return blocks[0][1]
+
+
+def parse_thermo(path):
+    """(column names, rows) of every thermo table in the log."""
+    rows, cols = [], None
+    lines = path.read_text(errors="replace").split("\n")
+    i = 0
+    while i < len(lines):
+        if lines[i].lstrip().startswith("Step ") and "Time" in lines[i]:
+            cols = lines[i].split()
+            i += 1
+            while i < len(lines) and not lines[i].lstrip().startswith("Loop time"):
+                parts = lines[i].split()
+                if len(parts) == len(cols):
+                    try:
+                        rows.append([float(v) for v in parts])
+                    except ValueError:
+                        pass
+                i += 1
+        i += 1
+    if cols is None or not rows:
+        raise ValueError(f"{path.name} has no thermo output")
+    return cols, rows
+
+
+def bb_ledger(folder, kbb, resets, nmax, post):
+    """Ball-ball elastic energy per step and cumulative dashpot dissipation from loc.dump
+    (see the module docstring); post: {reset step: post-reset local dump rows}."""
+    def state(arr):
+        if len(arr) == 0:
+            return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+        a, b = arr[:, 0].astype(np.int64), arr[:, 1].astype(np.int64)
+        key = np.minimum(a, b) * (nmax + 1) + np.maximum(a, b)
+        fn = np.sqrt(arr[:, 2] ** 2 + arr[:, 3] ** 2 + arr[:, 4] ** 2)
+        order = np.argsort(key)
+        return key[order], arr[order, 5], (fn - kbb * arr[:, 5])[order]
+
+    elastic, dissipated, total, prev = {}, {}, 0.0, None
+    path = Path(folder) / "loc.dump"
+    blocks = read_dump_blocks(path) if path.exists() else []
+    for step, arr in blocks:
+        if step in elastic:
+            continue
+        elastic[step] = 0.5 * kbb * float(arr[:, 5] @ arr[:, 5]) if len(arr) else 0.0
+        cur = state(arr)
+        if prev is not None:
+            k0, d0, f0 = prev
+            k1, d1, f1 = cur
+            keys = np.union1d(k0, k1)
+            dd = np.zeros(len(keys))
+            ff = np.zeros(len(keys))
+            i0, i1 = np.searchsorted(keys, k0), np.searchsorted(keys, k1)
+            dd[i1] += d1
+            dd[i0] -= d0
+            ff[i0] += f0
+            ff[i1] += f1
+            total += 0.5 * float(ff @ dd)
+        dissipated[step] = total
+        prev = state(post[step]) if step in post else cur
+    return elastic, dissipated
+
+
+class LiggghtsAdapter(Adapter):
+    """Runs a case in LIGGGHTS-PUBLIC 3.8.0 (Debian package), double precision."""
+
+    name = "liggghts"
+
+    def check_supported(self, case):
+        template_values(case)  # walls, masses, relaxation schedule
+        if case.n_balls < 1:
+            raise NotSupportedError("not supported by LIGGGHTS: a case without balls")
+
+    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None):
+        from scarab.timestep import check_time_step, critical_time_step
+
+        dt_limit = critical_time_step(case) if unsafe_dt else check_time_step(case)
+        if precision not in (None, "double"):
+            raise NotSupportedError(f"not supported by LIGGGHTS: precision {precision!r} (it computes in double)")
+        values = template_values(case)
+        folder = Path(folder).resolve()
+        folder.mkdir(parents=True, exist_ok=True)
+        for old in list(folder.glob("*.dump")) + [folder / n for n in (
+                "positions.csv", "contacts.csv", "energy.csv", "trace.csv", "run.json", LOG)]:
+            old.unlink(missing_ok=True)
+        deck, data = render_deck(case, values)
+        (folder / "deck").write_text(deck)
+        (folder / "data.lmp").write_text(data)
+        executable = shutil.which(EXECUTABLE)
+        if executable is None:
+            raise RunError(f"{EXECUTABLE} is not installed (not found on PATH)")
+        started = time.perf_counter()
+        run_deck(executable, folder, timeout)
+        wall = time.perf_counter() - started
+        version = log_version(folder)
+        (folder / "version.txt").write_text(version + "\n")
+        needed = ["positions.dump"] + (["contacts.dump"] if values["lg"]["bb_dump"] else []) + (["walls.dump"] if values["lg"]["walls"] else [])
+        missing = [n for n in needed if not (folder / n).exists()]
+        if missing:
+            raise RunError(f"LIGGGHTS exited 0 but did not write {', '.join(missing)}; see {folder / LOG}")
+        try:
+            result = self._convert(case, values, folder)
+        except (ValueError, IndexError, KeyError, OSError) as exc:
+            raise RunError(f"LIGGGHTS' output in {folder} is unreadable ({exc}); "
+                           f"see the *.dump files and {folder / LOG}") from None
+        log = (folder / LOG).read_text(errors="replace")
+        result.info.update({
+            "code": "liggghts",
+            "version": version,
+            "precision": "double",
+            "executable": executable,
+            "command": (folder / "command.txt").read_text().strip(),
+            "case": case.name,
+            "case_file": str(case.path),
+            "case_sha256": case.sha256,
+            "dt": case.dt,
+            "critical_dt_estimate": dt_limit,
+            "simulated_time": result.info["steps"] * case.dt,
+            "wall_clock_s": wall,
+            "loop_s": sum(float(s) for s in re.findall(r"^Loop time of (\S+)", log, re.M)),
+            "equilibrium_stop": case.equilibrium is not None,
+            "equilibrium_reached": re.search(r"^SCARAB_EQUILIBRIUM step \d+", log, re.M) is not None,
+            "n_balls": case.n_balls,
+            "wall_ids": {w["id"]: w["name"] for w in values["lg"]["walls"]},
+        })
+        write_result(result, folder)
+        return result
+
+    @staticmethod
+    def _convert(case, values, folder):
+        lg = values["lg"]
+        dt = case.dt
+        kbb = values["ball_ball"]["kn"]
+        ids = case.ids
+        nmax = int(ids.max())
+        index = {int(b): k for k, b in enumerate(ids)}
+        radius = dict(zip(ids.tolist(), case.radii.tolist()))
+
+        pos = single_block(folder / "positions.dump")
+        if pos[:, 0].astype(np.int64).tolist() != sorted(index):
+            raise ValueError("positions.dump does not hold every ball once")
+        order = np.array([index[int(i)] for i in pos[:, 0]])
+        if not np.array_equal(pos[:, 1], case.masses[order]):
+            raise ValueError("LIGGGHTS' masses differ from the case's (positions.dump)")
+        X = {int(r[0]): r[2:5] for r in pos}
+
+        # contacts: ball-ball from pair/gran/local, ball-wall from positions + store_force
+        a_, b_, fn_, ov_, n_ = [], [], [], [], []
+        for r in single_block(folder / "contacts.dump") if lg["bb_dump"] else []:
+            i, j = int(r[0]), int(r[1])
+            fn, overlap = math.sqrt(float(r[2:5] @ r[2:5])), float(r[5])
+            if not (fn > 0.0 or overlap > 0.0):
+                continue
+            a, b = min(i, j), max(i, j)
+            d = X[b] - X[a]
+            a_.append(a), b_.append(str(b)), fn_.append(fn), ov_.append(overlap), n_.append(d / math.sqrt(float(d @ d)))
+        if lg["walls"]:
+            for r in single_block(folder / "walls.dump"):
+                i = int(r[0])
+                for w in lg["walls"]:
+                    normal, point = np.array(w["normal"]), np.array(w["point"])
+                    force = r[1 + 3 * (w["k"] - 1): 4 + 3 * (w["k"] - 1)]
+                    overlap = radius[i] - float((X[i] - point) @ normal)
+                    fn = float(force @ normal)
+                    if fn > 0.0 or overlap > 0.0:
+                        a_.append(i), b_.append(w["name"]), fn_.append(max(fn, 0.0)), ov_.append(overlap)
+                        n_.append(-normal)
+        contacts = Contacts(np.array(a_, dtype=np.int64), np.array(b_, dtype=object), np.array(fn_),
+                            np.array(ov_), (np.array(n_) + 0.0).reshape(-1, 3))
+
+        # relaxation resets that happened: states before and after
+        post_local, post_pos, jump_g, jump_l = {}, {}, {}, {}
+        for j, reset in enumerate(lg["resets"], 1):
+            step = reset["step"]
+            after_path = folder / f"post_reset_pos_{j}.dump"
+            if not after_path.exists():
+                continue  # stopped in equilibrium before this reset
+            before, after = single_block(folder / f"pre_reset_pos_{j}.dump"), single_block(after_path)
+            post_pos[step] = after
+            post_local[step] = single_block(folder / f"post_reset_{j}.dump") if lg["bb_dump"] else np.zeros((0, 6))
+            jump = np.zeros((3, len(ids)))
+            rows = np.array([index[int(i)] for i in before[:, 0]])
+            jump[:, rows] = (after[:, 1:4] - before[:, 1:4]).T
+            t = step * dt
+            jump_g[step] = case.gravity.factor(t) * float(case.gravity.vector @ (jump @ case.masses))
+            jump_l[step] = sum(load.factor(t) * float(load.vector @ jump[:, case.index_of(load.balls)].sum(1))
+                               for load in case.loads)
+
+        # trace: the dumped rows, post-reset state at reset steps, final state at the end
+        cols, rows = parse_thermo(folder / LOG)
+        ci = {c: k for k, c in enumerate(cols)}
+        last_step = int(rows[-1][0])
+        traced = set(int(b) for b in case.trace_balls)
+        trace = {}
+        if traced and (folder / "trace.dump").exists():
+            for step, arr in read_dump_blocks(folder / "trace.dump"):
+                if step <= last_step:
+                    trace.setdefault(step, arr)
+        for step, arr in list(post_pos.items()) + [(last_step, pos[:, [0, 2, 3, 4, 5, 6, 7, 8, 9, 10]])]:
+            if traced and (step % case.trace_every == 0 or step == last_step):
+                trace[step] = arr[[int(i) in traced for i in arr[:, 0]]]
+        trace_rows = [np.column_stack([np.full(len(arr), step * dt), arr]) for step, arr in sorted(trace.items())]
+        trace_table = np.concatenate(trace_rows) if trace_rows else np.zeros((0, 11))
+
+        # energy ledger
+        elastic_bb, dissipated_bb = bb_ledger(folder, kbb, lg["resets"], nmax, post_local)
+        if not lg["bb_dump"]:
+            elastic_bb = {int(r[0]): 0.0 for r in rows}
+            dissipated_bb = dict(elastic_bb)
+        for r in rows:
+            if abs(r[ci["acc[4]"]] - 0.5 * r[0]) > 1e-9 * max(1.0, r[0]):
+                raise ValueError(f"accumulator sample count is not step+1 at step {int(r[0])}")
+        first, after = {}, {}
+        for r in rows:
+            s = int(r[0])
+            if s not in first:
+                first[s] = r
+            elif s in post_pos and s not in after:
+                after[s] = r
+        removed = wg_jump = wl_jump = 0.0
+        ee = case.energy_every
+        table = []
+        e0 = None
+        for s in sorted(first):
+            r = first[s]
+            ke, ebb, ebw = r[ci["ke"]], elastic_bb[s], r[ci["Ebw"]]
+            if s in after:  # the row of a reset step shows the state after the reset (as natively)
+                ra = after[s]
+                ke_a, ebb_a, ebw_a = ra[ci["ke"]], elastic_bb_post(post_local[s], kbb), ra[ci["Ebw"]]
+                removed += (ke + ebb + ebw) - (ke_a + ebb_a + ebw_a) + jump_g[s] + jump_l[s]
+                wg_jump += jump_g[s]
+                wl_jump += jump_l[s]
+                ke, ebb, ebw = ke_a, ebb_a, ebw_a
+            if e0 is None:
+                e0 = ke + ebb + ebw
+            if s % ee == 0 or s == last_step:
+                wg, wl = r[ci["Wg"]] + wg_jump, r[ci["Wl"]] + wl_jump
+                dd = r[ci["Dw"]] + dissipated_bb[s]
+                table.append((s * dt, ke, ebb, ebw, wg, wl, dd, removed,
+                              ke + ebb + ebw + dd + removed - wg - wl - e0))
+        from scarab.energy import LEDGER_COLUMNS
+
+        table = np.array(table)
+        energy = {name: table[:, k].copy() for k, name in enumerate(LEDGER_COLUMNS)}
+        return RunResult(
+            ids=ids.copy(), positions=_by_case_order(pos, index, 2, 5),
+            velocities=_by_case_order(pos, index, 5, 8), contacts=contacts, energy=energy, trace=trace_table,
+            info={"steps": last_step, "unbalanced_ratio": float(first[last_step][ci["ratio"]])},
+        )
+
+
+def elastic_bb_post(arr, kbb):
+    return 0.5 * kbb * float(arr[:, 5] @ arr[:, 5]) if len(arr) else 0.0
+
+
+def _by_case_order(pos, index, c0, c1):
+    out = np.empty((len(index), c1 - c0))
+    for row in pos:
+        out[index[int(row[0])]] = row[c0:c1]
+    return out
