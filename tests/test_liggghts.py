@@ -40,14 +40,14 @@ def test_loading_phase_and_ledger_agree_with_scarab(liggghts_paper, paper_run):
     """LIGGGHTS' velocity Verlet computes the force of step n after the first half kick, with
     v(n-1/2), so positions obey the native leapfrog recurrence; only the kick is applied as two
     halves (v + f dt/2m + f dt/2m instead of v + f dt/m) and forces are summed in another order.
-    That round-off (1e-16 relative per step) is amplified by the stiff packing over ~8600
-    steps; the offset measured on ball 46's z(t) stays below 1e-12 m (2e-7 of the 5.5e-6 m
-    overlaps), so 1e-11 m is allowed. Ledger terms are compared at the common record times."""
+    The offset that remains is that round-off: measured 2.8e-17 m on ball 46's z(t) over the
+    whole loading; 1e-14 m (2e-9 of the 5.5e-6 m overlaps) leaves room for other builds.
+    Ledger terms are compared at the common record times (both stop at step 8620)."""
     ours, theirs = paper_run.trace_of(46), liggghts_paper.trace_of(46)
     n = min(len(ours["t"]), len(theirs["t"]))
     assert n > 1000
     assert np.allclose(ours["t"][:n], theirs["t"][:n], rtol=1e-12, atol=0)
-    assert np.abs(ours["z"][:n] - theirs["z"][:n]).max() < 1e-11
+    assert np.abs(ours["z"][:n] - theirs["z"][:n]).max() < 1e-14
     e, f = paper_run.energy, liggghts_paper.energy
     m = min(len(e["t"]), len(f["t"]))
     assert np.allclose(e["t"][:m], f["t"][:m], rtol=1e-12, atol=0)
