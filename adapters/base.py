@@ -65,6 +65,24 @@ def execute(argv, folder, timeout, env=None, label="the program"):
     return time.perf_counter() - started
 
 
+def provenance(code, version, executable, folder, case, dt_limit, wall_clock_s):
+    """The run.json fields every external code's run records the same way."""
+    return {
+        "code": code,
+        "version": version,
+        "executable": executable,
+        "command": (Path(folder) / "command.txt").read_text().strip(),
+        "case": case.name,
+        "case_file": str(case.path),
+        "case_sha256": case.sha256,
+        "dt": case.dt,
+        "critical_dt_estimate": dt_limit,
+        "wall_clock_s": wall_clock_s,
+        "equilibrium_stop": case.equilibrium is not None,
+        "n_balls": case.n_balls,
+    }
+
+
 class Adapter:
     """Template of a run: check the case, write inputs, execute, read results."""
 

@@ -53,7 +53,7 @@ import numpy as np
 from scarab.errors import NotSupportedError, RunError
 from scarab.results import Contacts, RunResult, write_result
 
-from .base import Adapter, execute
+from .base import Adapter, execute, provenance
 from .context import case_context
 from .yade import _float_literal, _int_literal
 
@@ -361,23 +361,12 @@ class LiggghtsAdapter(Adapter):
             raise RunError(f"LIGGGHTS' output in {folder} is unreadable ({exc}); "
                            f"see the *.dump files and {folder / LOG}") from None
         log = (folder / LOG).read_text(errors="replace")
+        result.info.update(provenance("liggghts", version, executable, folder, case, dt_limit, wall))
         result.info.update({
-            "code": "liggghts",
-            "version": version,
             "precision": "double",
-            "executable": executable,
-            "command": (folder / "command.txt").read_text().strip(),
-            "case": case.name,
-            "case_file": str(case.path),
-            "case_sha256": case.sha256,
-            "dt": case.dt,
-            "critical_dt_estimate": dt_limit,
             "simulated_time": result.info["steps"] * case.dt,
-            "wall_clock_s": wall,
             "loop_s": sum(float(s) for s in re.findall(r"^Loop time of (\S+)", log, re.M)),
-            "equilibrium_stop": case.equilibrium is not None,
             "equilibrium_reached": re.search(r"^SCARAB_EQUILIBRIUM step \d+", log, re.M) is not None,
-            "n_balls": case.n_balls,
             "wall_ids": {w["id"]: w["name"] for w in values["lg"]["walls"]},
         })
         write_result(result, folder)

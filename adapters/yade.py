@@ -19,7 +19,7 @@ import jinja2
 from scarab.errors import NotSupportedError, RunError
 from scarab.results import read_result, write_result
 
-from .base import Adapter, Profile, execute
+from .base import Adapter, Profile, execute, provenance
 from .context import case_context
 
 PRECISIONS = {"double": "yade", "longdouble": "yade-longdouble", "float128": "yade-float128"}
@@ -118,26 +118,15 @@ class YadeAdapter(Adapter):
         except (ValueError, IndexError, OSError) as exc:
             raise RunError(f"YADE's output in {folder} is unreadable ({exc}); see {folder / 'stdout.log'}") from None
         stop, steps, t_end, ratio, loop_s = summary
-        result.info = {
-            "code": "yade",
-            "version": version,
+        result.info = provenance("yade", version, executable, folder, case, dt_limit, wall)
+        result.info.update({
             "precision": precision,
-            "executable": executable,
-            "command": (folder / "command.txt").read_text().strip(),
-            "case": case.name,
-            "case_file": str(case.path),
-            "case_sha256": case.sha256,
-            "dt": case.dt,
-            "critical_dt_estimate": dt_limit,
             "steps": steps,
             "simulated_time": t_end,
-            "wall_clock_s": wall,
             "loop_s": loop_s,
-            "equilibrium_stop": case.equilibrium is not None,
             "equilibrium_reached": stop == "equilibrium",
             "unbalanced_ratio": ratio,
-            "n_balls": case.n_balls,
-        }
+        })
         write_result(result, folder)
         return result
 
