@@ -43,7 +43,6 @@ digits is relatively 1e-12 exact. Final contacts and the post-reset states use 1
 import math
 import re
 import shutil
-import subprocess
 import time
 from pathlib import Path
 

@@ -35,7 +35,6 @@ class Wall:
     """
 
     name: str
-    points: tuple
     point: np.ndarray
     normal: np.ndarray
 
@@ -159,13 +158,6 @@ class Case:
 
     def wall_names(self):
         return [wall.name for wall in self.walls]
-
-    def load_vector(self, t):
-        """External forces on every ball at time t, N, shape (n, 3)."""
-        forces = np.zeros_like(self.positions)
-        for load in self.loads:
-            forces[self.index_of(load.balls)] += load.factor(t) * load.vector
-        return forces
 
 
 def load_case(path):
@@ -310,7 +302,7 @@ def _read_wall(table):
     normal = normal / size
     normal[np.abs(normal) < 1e-15] = 0.0  # exact axis-aligned normals stay exact
     normal /= np.linalg.norm(normal)
-    return Wall(name, tuple(map(tuple, p.tolist())), p[0], normal)
+    return Wall(name, p[0], normal)
 
 
 def _read_law(table):

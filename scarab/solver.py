@@ -33,6 +33,7 @@ class Scene:
     radii: np.ndarray
     wall_points: np.ndarray
     wall_normals: np.ndarray
+    gravity: object           # the gravity Ramp
     weights_full: np.ndarray  # m g at full gravity, N, (3, n); None without gravity
     load_groups: tuple        # (Load, full force on every ball (3, n), N) per load
     skin: float               # Verlet skin, m
@@ -58,6 +59,7 @@ class Scene:
             radii=case.radii,
             wall_points=np.array([w.point for w in walls]).reshape(-1, 3),
             wall_normals=np.array([w.normal for w in walls]).reshape(-1, 3),
+            gravity=case.gravity,
             weights_full=case.gravity.vector[:, None] * case.masses if gravity else None,
             load_groups=tuple(groups),
             skin=0.1 * float(case.radii.min()),
@@ -75,22 +77,22 @@ class Scene:
         """`contacts`, or a rebuilt list if some ball moved more than half the skin."""
         return self.contacts_at(x) if contacts.needs_rebuild(x, self.skin) else contacts
 
-    def external_forces(self, case, t):
+    def external_forces(self, t):
         """Gravity plus loads on every ball at time t, N, (3, n)."""
         if self.weights_full is not None:
-            forces = case.gravity.factor(t) * self.weights_full
+            forces = self.gravity.factor(t) * self.weights_full
         else:
             forces = np.zeros((3, len(self.masses)))
         for load, full in self.load_groups:
             forces = forces + load.factor(t) * full
         return forces
 
-    def external_work(self, case, t0, t1, dx):
+    def external_work(self, t0, t1, dx):
         """Trapezoidal work (J) of gravity and of the loads over a displacement dx
         ((3, n), m) made between times t0 and t1."""
         gravity = 0.0
         if self.weights_full is not None:
-            mean_g = 0.5 * (case.gravity.factor(t0) + case.gravity.factor(t1)) * case.gravity.vector
+            mean_g = 0.5 * (self.gravity.factor(t0) + self.gravity.factor(t1)) * self.gravity.vector
             gravity = float(mean_g @ (dx @ self.masses))
         loads = 0.0
         for load, full in self.load_groups:
@@ -99,12 +101,11 @@ class Scene:
 
 
 class Trace:
-    """Positions, velocities and net forces of the traced balls, every `every` steps."""
+    """Positions, velocities and net forces of the traced balls over time."""
 
     def __init__(self, case):
         self.index = case.index_of(case.trace_balls)
         self.ids = np.asarray(case.trace_balls, dtype=float)
-        self.every = case.trace_every
         self.rows = []
 
     def record(self, t, x, v, forces):
@@ -117,6 +118,33 @@ class Trace:
 
     def table(self):
         return np.concatenate(self.rows) if self.rows else np.zeros((0, 11))
+
+
+class ResetSchedule:
+    """The paper's relaxation: running sums of positions over each averaging
+    window (whole steps after `average_from`, then after each reset) and the
+    steps at which balls are reset to the window's mean."""
+
+    def __init__(self, relaxation, dt, shape):
+        self.steps = [int(round(t / dt)) for t in relaxation.reset_at] if relaxation else []
+        self.start = int(round(relaxation.average_from / dt)) if relaxation else 0
+        self.sum, self.count = np.zeros(shape), 0
+
+    def due(self, n, x):
+        """Add x (positions at step n) to the window; True if step n is a reset."""
+        if not self.steps:
+            return False
+        if n > self.start:
+            self.sum += x
+            self.count += 1
+        return n == self.steps[0]
+
+    def take_mean(self):
+        """The window's mean positions; the next window starts now."""
+        mean = self.sum / self.count
+        self.sum[:], self.count = 0.0, 0
+        self.steps.pop(0)
+        return mean
 
 
 def unbalanced_ratio(forces, state):
@@ -162,9 +190,15 @@ def run(case, progress=None, unsafe_dt=False):
     contacts = scene.contacts_at(x)
     rebuilds = 0
 
+    def refresh_contacts():
+        nonlocal contacts, rebuilds
+        fresh = scene.refresh(contacts, x)
+        rebuilds += fresh is not contacts
+        contacts = fresh
+
     def evaluate(x, v, t):
         state = normal_contacts(x, v, contacts, scene.damped, pull)
-        return state, state.on_balls + scene.external_forces(case, t)
+        return state, state.on_balls + scene.external_forces(t)
 
     def start(x, v_whole, t):
         """Forces at x and the half-step velocity v(n-1/2) that gives whole-step v_whole."""
@@ -178,17 +212,14 @@ def run(case, progress=None, unsafe_dt=False):
     def whole_step_velocity():
         return vh + 0.5 * forces * dt_over_m
 
-    def record(t, n):
+    def record(t, n, final):
         if n % case.energy_every == 0 or final:
             ledger.record(t, kinetic_energy(scene.masses, whole_step_velocity()), *state.elastic_energy())
         if n % case.trace_every == 0 or final:
             trace.record(t, x, whole_step_velocity(), forces)
 
-    final = False
-    record(0.0, 0)
-    resets = [int(round(t / dt)) for t in case.relaxation.reset_at] if case.relaxation else []
-    window_start = int(round(case.relaxation.average_from / dt)) if case.relaxation else None
-    window_sum, window_count = np.zeros_like(x), 0
+    record(0.0, 0, False)
+    resets = ResetSchedule(case.relaxation, dt, x.shape)
     stop = case.equilibrium
     ramp_end_step = int(np.ceil(case.ramp_end / dt - 1e-9))
     ratio, reached = np.inf, False
@@ -201,42 +232,30 @@ def run(case, progress=None, unsafe_dt=False):
         vh += forces * dt_over_m
         dx = vh * dt
         x += dx
-        fresh = scene.refresh(contacts, x)
-        rebuilds += fresh is not contacts
-        contacts = fresh
+        refresh_contacts()
         previous_damping = state.damping_on_balls
         state, forces = evaluate(x, vh, t)
-        work_gravity, work_loads = scene.external_work(case, t_prev, t, dx)
         damping_work = 0.0
         if previous_damping is not None:
             damping_work = 0.5 * float(np.sum((previous_damping + state.damping_on_balls) * dx))
-        ledger.add_step(work_gravity, work_loads, damping_work)
+        ledger.add_step(*scene.external_work(t_prev, t, dx), damping_work)
 
-        if window_start is not None and resets:
-            if n > window_start:
-                window_sum += x
-                window_count += 1
-            if n == resets[0]:
-                # Energy taken out: kinetic + elastic + potential of the external
-                # forces (held at their value at t) before minus after the jump.
-                before = kinetic_energy(scene.masses, whole_step_velocity()) + sum(state.elastic_energy())
-                jump = window_sum / window_count - x
-                x += jump
-                fresh = scene.refresh(contacts, x)
-                rebuilds += fresh is not contacts
-                contacts = fresh
-                state, forces, vh = start(x, np.zeros_like(x), t)
-                jump_work = sum(scene.external_work(case, t, t, jump))
-                ledger.add_step(*scene.external_work(case, t, t, jump), 0.0)
-                ledger.remove(before - sum(state.elastic_energy()) + jump_work)
-                resets.pop(0)
-                window_sum[:], window_count = 0.0, 0
+        if resets.due(n, x):
+            # Energy taken out: kinetic + elastic + potential of the external
+            # forces (held at their value at t) before minus after the jump.
+            before = kinetic_energy(scene.masses, whole_step_velocity()) + sum(state.elastic_energy())
+            jump = resets.take_mean() - x
+            x += jump
+            refresh_contacts()
+            state, forces, vh = start(x, np.zeros_like(x), t)
+            jump_gravity, jump_loads = scene.external_work(t, t, jump)
+            ledger.add_step(jump_gravity, jump_loads, 0.0)
+            ledger.remove(before - sum(state.elastic_energy()) + jump_gravity + jump_loads)
 
         if stop is not None and n >= ramp_end_step and n % stop.check_every == 0:
             ratio = unbalanced_ratio(forces, state)
             reached = ratio < stop.tolerance
-        final = reached or n == n_steps
-        record(t, n)
+        record(t, n, reached or n == n_steps)
         if reached:
             break
         if progress is not None and n % 256 == 0:
