@@ -7,6 +7,7 @@ import pytest
 
 from scarab.case import load_case
 from scarab.checks import check_references
+from scarab.measure import contact_duration, restitution
 from scarab.solver import run
 
 from conftest import case_path
@@ -54,8 +55,6 @@ def test_head_on_impact_duration_and_restitution(name):
     k, c = case.ball_ball.normal_stiffness, case.ball_ball.normal_damping
     m_eff = case.masses[0] * case.masses[1] / (case.masses[0] + case.masses[1])
     duration = math.pi / math.sqrt(k / m_eff - (c / (2 * m_eff)) ** 2)
-    from scarab.measure import contact_duration, restitution
-
     assert math.isclose(contact_duration(case, result, (1, 2)), duration, rel_tol=1e-3)
     assert math.isclose(restitution(case, result, (1, 2)), math.exp(-c * duration / (2 * m_eff)), rel_tol=1e-3)
 

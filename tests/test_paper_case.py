@@ -27,7 +27,6 @@ def test_published_table_and_force(paper_case, paper_run, paper_equilibrium):
         assert len(checks) == 4
         failed = [(c.name, c.measured, c.expected) for c in checks if not c.passed]
         assert not failed
-        # the 31-46 force also equals k_n times the published overlap 0.02 - 0.0199945...
         assert abs(result.contacts.force_of(31, 46) - 1259.01) < 0.01
 
 

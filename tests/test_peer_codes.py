@@ -1,0 +1,100 @@
+"""YADE and LIGGGHTS through their adapters, held to the same physics as the native solver.
+
+Each test runs for every peer code that is installed (CI installs both)."""
+
+import dataclasses
+import shutil
+
+import numpy as np
+import pytest
+
+from scarab.adapters import run_case
+from scarab.adapters.liggghts import render_deck
+from scarab.adapters.yade import render_script
+from scarab.case import load_case
+from scarab.checks import check_references
+from scarab.errors import NotSupportedError
+
+from conftest import case_path
+
+CODES = [
+    pytest.param(code, marks=pytest.mark.skipif(shutil.which(code) is None, reason=f"{code} is not installed"))
+    for code in ("yade", "liggghts")
+]
+
+# Both codes apply the force of step n, computed from x_n and the dashpot on v(n-1/2), as the
+# native leapfrog does: the same recurrence. YADE kicks once (v + F dt/m) like the native
+# solver, LIGGGHTS' velocity Verlet in two halves, so only round-off separates the traces
+# (measured 3e-17 m for both on ball 46 over the whole run).
+TRACE_TOLERANCE = {"yade": 1e-15, "liggghts": 1e-14}  # m
+
+ANALYTICAL = ["resting_ball", "free_fall", "head_on_undamped", "head_on_clamped_c14", "head_on_clamped_c43"]
+PULLING = ["head_on_c14", "head_on_c43"]  # a dashpot that may pull: LIGGGHTS only (limitForce off)
+
+RENDER = {"yade": render_script, "liggghts": lambda case: render_deck(case)[0]}
+
+
+@pytest.fixture(scope="module", params=CODES)
+def peer_paper(request, tmp_path_factory, paper_case):
+    code = request.param
+    return code, run_case(paper_case, code, tmp_path_factory.mktemp(f"{code}_paper"))
+
+
+def test_paper_case_matches_the_exact_equilibrium(peer_paper, paper_equilibrium):
+    _, result = peer_paper
+    assert result.info["equilibrium_reached"]
+    assert np.abs(result.positions - paper_equilibrium.positions).max() < 1e-10
+    assert abs(result.contacts.force_of(31, 46) - 1259.01) < 0.01
+
+
+def test_paper_case_contact_forces_match_scarab(peer_paper, paper_run):
+    _, result = peer_paper
+    ours = dict(zip(paper_run.contacts.keys(), paper_run.contacts.fn))
+    theirs = dict(zip(result.contacts.keys(), result.contacts.fn))
+    assert set(ours) == set(theirs)
+    assert max(abs(theirs[k] - ours[k]) / ours[k] for k in ours) < 1e-6
+
+
+def test_loading_phase_and_ledger_agree_with_scarab(peer_paper, paper_run):
+    code, result = peer_paper
+    ours, theirs = paper_run.trace_of(46), result.trace_of(46)
+    assert np.array_equal(ours["t"], theirs["t"])
+    assert np.abs(ours["z"] - theirs["z"]).max() < TRACE_TOLERANCE[code]
+    e, f = paper_run.energy, result.energy
+    assert np.array_equal(e["t"], f["t"])
+    scale = e["work_loads"][-1]
+    # the same trajectory: state terms and external work differ by round-off only
+    for term in ("kinetic", "elastic_ball_ball", "elastic_ball_wall", "work_gravity", "work_loads",
+                 "removed_by_relaxation"):
+        assert np.abs(e[term] - f[term]).max() < 1e-9 * scale, term
+    # dashpot dissipation is summed by another quadrature in each code (trapezoid in time
+    # natively, midpoint in YADE, trapezoid in the overlap in LIGGGHTS): they differ at O(dt)
+    assert np.abs(e["dissipated_damping"] - f["dissipated_damping"]).max() < 1e-6 * scale
+    # the balance measures the integration error (contacts made or broken inside a step)
+    assert np.abs(f["balance_error"]).max() < 1e-6 * scale
+
+
+@pytest.mark.parametrize("code", CODES)
+@pytest.mark.parametrize("name", ANALYTICAL)
+def test_analytical_cases(tmp_path, code, name):
+    case = load_case(case_path(name))
+    result = run_case(case, code, tmp_path / name)
+    checks = check_references(case, result)
+    assert checks and all(c.passed for c in checks), [(c.name, c.measured, c.expected) for c in checks]
+
+
+@pytest.mark.parametrize("name", PULLING)
+def test_pulling_dashpot_cases_in_liggghts(tmp_path, name):
+    if shutil.which("liggghts") is None:
+        pytest.skip("liggghts is not installed")
+    case = load_case(case_path(name))
+    checks = check_references(case, run_case(case, "liggghts", tmp_path / name))
+    assert checks and all(c.passed for c in checks)
+
+
+@pytest.mark.parametrize("code", ["yade", "liggghts"])
+def test_a_name_that_bypassed_the_case_loader_cannot_reach_the_input(code, paper_case):
+    """Names are validated when a case is loaded; the renderers check them again."""
+    hostile = dataclasses.replace(paper_case, name='x"); import os; os.system("touch /tmp/pwned") #')
+    with pytest.raises(NotSupportedError, match="not a safe identifier"):
+        RENDER[code](hostile)
