@@ -46,7 +46,6 @@ import shutil
 import time
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
 from scarab.errors import NotSupportedError, RunError
@@ -54,7 +53,7 @@ from scarab.results import Contacts, RunResult, write_result
 
 from .base import Adapter, execute, provenance
 from .context import case_context
-from .yade import _float_literal, _int_literal
+from .templating import environment
 
 EXECUTABLE = "liggghts"
 LOG = "log.liggghts"
@@ -167,20 +166,10 @@ def template_values(case):
     return values
 
 
-def _environment():
-    env = jinja2.Environment(
-        loader=jinja2.PackageLoader("scarab.adapters", "templates"),
-        undefined=jinja2.StrictUndefined, keep_trailing_newline=True, autoescape=False,
-    )
-    env.filters["f"] = _float_literal
-    env.filters["i"] = _int_literal
-    return env
-
-
 def render_deck(case, values=None):
     """(deck text, data file text) for `case`."""
     values = template_values(case) if values is None else values
-    env = _environment()
+    env = environment()
     deck = re.sub(r"\n{3,}", "\n\n", env.get_template("liggghts_deck.j2").render(**values))
     data = env.get_template("liggghts_data.j2").render(name=values["name"], balls=values["lg"]["balls"],
                                                         box=values["lg"]["box"])

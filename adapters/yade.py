@@ -9,37 +9,22 @@ the wall material the series partner of the ball-wall values. The template
 (`templates/yade_script.py.j2`) documents the time semantics and the ledger.
 """
 
-import math
 import re
 import time
 from pathlib import Path
-
-import jinja2
 
 from scarab.errors import NotSupportedError, RunError
 from scarab.results import read_result, write_result
 
 from .base import Adapter, Profile, execute, provenance
 from .context import case_context
+from .templating import environment
 
 PRECISIONS = {"double": "yade", "longdouble": "yade-longdouble", "float128": "yade-float128"}
 OUTPUTS = ("positions.csv", "contacts.csv", "energy.csv", "trace.csv")
 RESULT_LINE = re.compile(
     r"^YADE_RESULT stop=(\w+) n=(\d+) t=(\S+) ratio=(\S+) loop_s=([\d.]+) script_s=([\d.]+)"
 )
-
-
-def _float_literal(value):
-    """A number as a Python float literal with full precision (nothing else passes)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise NotSupportedError(f"not a finite number: {value!r}")
-    return repr(float(value))
-
-
-def _int_literal(value):
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise NotSupportedError(f"not an integer: {value!r}")
-    return repr(value)
 
 
 def series_partner(target, own, what):
@@ -68,13 +53,7 @@ def template_values(case):
 
 def render_script(case):
     """The YADE script text for `case`."""
-    env = jinja2.Environment(
-        loader=jinja2.PackageLoader("scarab.adapters", "templates"),
-        undefined=jinja2.StrictUndefined, keep_trailing_newline=True, autoescape=False,
-    )
-    env.filters["f"] = _float_literal
-    env.filters["i"] = _int_literal
-    return env.get_template("yade_script.py.j2").render(**template_values(case))
+    return environment().get_template("yade_script.py.j2").render(**template_values(case))
 
 
 class YadeAdapter(Adapter):
