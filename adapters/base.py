@@ -3,6 +3,7 @@ writes input, executes and reads results, split from a `Profile` that knows how
 to launch one program (executable, version, extra options).
 """
 
+import importlib
 import shutil
 import subprocess
 import time
@@ -100,30 +101,29 @@ class NativeAdapter(Adapter):
 
     name = "scarab"
 
-    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None):
+    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, kernel="auto"):
         from scarab.solver import run
 
         if precision not in (None, "double"):
             raise NotSupportedError(f"not supported by scarab: precision {precision!r} (it computes in double)")
-        result = run(case, progress=progress, unsafe_dt=unsafe_dt)
+        result = run(case, progress=progress, unsafe_dt=unsafe_dt, kernel=kernel)
         write_result(result, folder)
         return result
 
 
-def _adapters():
-    from .liggghts import LiggghtsAdapter
-    from .yade import YadeAdapter
-
-    return {"scarab": NativeAdapter, "yade": YadeAdapter, "liggghts": LiggghtsAdapter}
-
-
-ADAPTERS = _adapters()
+# code name -> (module, class); imported on demand, so a native run loads no templates
+ADAPTERS = {
+    "scarab": (__name__, "NativeAdapter"),
+    "yade": ("scarab.adapters.yade", "YadeAdapter"),
+    "liggghts": ("scarab.adapters.liggghts", "LiggghtsAdapter"),
+}
 
 
 def get_adapter(code):
     if code not in ADAPTERS:
         raise NotSupportedError(f"unknown code {code!r}; available: {', '.join(sorted(ADAPTERS))}")
-    return ADAPTERS[code]()
+    module, name = ADAPTERS[code]
+    return getattr(importlib.import_module(module), name)()
 
 
 def run_case(case, code, folder, **options):

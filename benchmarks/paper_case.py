@@ -19,11 +19,11 @@ from pathlib import Path
 CASE = Path(__file__).resolve().parent.parent / "reference_cases" / "paper_50_balls.toml"
 
 
-def whole_process(code, folder):
+def whole_process(code, folder, *options):
     """Wall time (s) of a fresh `scarab run` process for `code`, and its run.json."""
     started = time.perf_counter()
     subprocess.run(
-        [sys.executable, "-m", "scarab.cli", "run", str(CASE), "--code", code, "--out", str(folder)],
+        [sys.executable, "-m", "scarab.cli", "run", str(CASE), "--code", code, "--out", str(folder), *options],
         check=True, capture_output=True,
     )
     elapsed = time.perf_counter() - started
@@ -42,24 +42,26 @@ def main():
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         imports = min(import_time() for _ in range(args.repeat))
-        native = [whole_process("scarab", Path(tmp) / f"scarab{k}") for k in range(args.repeat)]
-        wall, info = min(native, key=lambda r: r[0])
-        print(f"paper case, native solver (best of {args.repeat}):")
-        print(f"  python start-up + imports      {imports:8.3f} s")
-        print(f"  steps to equilibrium           {info['steps']:8d}   (dt = {info['dt']:.3g} s, t = {info['simulated_time']:.4g} s)")
-        print(f"  per step                       {1e6 * info['loop_s'] / info['steps']:8.1f} us")
-        print(f"  time loop                      {info['loop_s']:8.3f} s")
-        print(f"  whole process                  {wall:8.3f} s")
+        print(f"paper case (best of {args.repeat} fresh processes each):")
+        print(f"  python start-up + imports           {imports:8.3f} s")
+        best = {}
+        for kernel in ("compiled", "numpy"):
+            runs = [whole_process("scarab", Path(tmp) / f"{kernel}{k}", "--kernel", kernel) for k in range(args.repeat)]
+            wall, info = best[kernel] = min(runs, key=lambda r: r[0])
+            print(f"  native, {kernel:8s} kernel: {info['steps']} steps (dt = {info['dt']:.3g} s) to t = "
+                  f"{info['simulated_time']:.4g} s, {1e6 * info['loop_s'] / info['steps']:6.1f} us/step, "
+                  f"loop {info['loop_s']:.3f} s, whole process {wall:.3f} s")
         try:
             peer = [whole_process("liggghts", Path(tmp) / f"liggghts{k}") for k in range(args.repeat)]
         except subprocess.CalledProcessError as exc:
-            print(f"LIGGGHTS through the harness: not available ({exc.stderr.decode().strip()[:200]})")
+            print(f"  LIGGGHTS through the harness: not available ({exc.stderr.decode().strip()[:200]})")
             return
         peer_wall, peer_info = min(peer, key=lambda r: r[0])
-        print(f"LIGGGHTS through the harness (best of {args.repeat}):")
-        print(f"  steps                          {peer_info.get('steps', 0):8d}   (dt = {peer_info.get('dt', 0):.3g} s)")
-        print(f"  whole process                  {peer_wall:8.3f} s")
-        print(f"ratio native / LIGGGHTS (whole process): {wall / peer_wall:.2f}")
+        print(f"  LIGGGHTS through the harness: {peer_info['steps']} steps, its own loop {peer_info['loop_s']:.3f} s, "
+              f"whole process {peer_wall:.3f} s (with the per-step contact dump of the full ledger)")
+        wall = best["compiled"][0]
+        print(f"ratio native (compiled) / LIGGGHTS: whole process {wall / peer_wall:.2f}, "
+              f"native whole process / LIGGGHTS' own loop {wall / peer_info['loop_s']:.2f}")
 
 
 if __name__ == "__main__":

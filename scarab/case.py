@@ -412,7 +412,7 @@ def _check_unique(names, key, what, path):
 
 def _check_geometry(case):
     """Balls must start inside every wall and not overlap beyond max_initial_overlap."""
-    from scipy.spatial import cKDTree
+    from .neighbours import close_pairs
 
     tol = case.max_initial_overlap
     for wall in case.walls:
@@ -425,7 +425,7 @@ def _check_geometry(case):
                 f"(its centre is {'outside' if gap[worst] < -case.radii[worst] else 'too close'}); "
                 f"the allowed initial overlap is control.max_initial_overlap = {tol:.6g} m",
             )
-    pairs = cKDTree(case.positions).query_pairs(2.0 * case.radii.max(), output_type="ndarray")
+    pairs = close_pairs(case.positions, 2.0 * case.radii.max())
     if len(pairs):
         i, j = pairs[:, 0], pairs[:, 1]
         gap = np.linalg.norm(case.positions[j] - case.positions[i], axis=1) - case.radii[i] - case.radii[j]

@@ -54,6 +54,8 @@ def _parser():
     run.add_argument("--unsafe-dt", action="store_true", help="skip the critical time step guard")
     run.add_argument("--timeout", type=float, default=3600.0, help="seconds an external code may run")
     run.add_argument("--precision", default=None, help="YADE precision: double, longdouble, float128")
+    run.add_argument("--kernel", default="auto", choices=["auto", "numpy", "compiled"],
+                     help="native solver only: the compiled step (auto: where built) or the NumPy reference")
     eq = commands.add_parser("equilibrium", help="exact static equilibrium under the final loads")
     eq.add_argument("case", type=Path)
     eq.add_argument("--out", type=Path, required=True)
@@ -83,9 +85,10 @@ def main(argv=None):
         else:
             from .adapters import run_case
 
+            native = {"kernel": args.kernel} if args.code == "scarab" else {}
             result = run_case(
                 case, args.code, args.out, progress=_progress, unsafe_dt=args.unsafe_dt,
-                timeout=args.timeout, precision=args.precision,
+                timeout=args.timeout, precision=args.precision, **native,
             )
             if sys.stderr.isatty():
                 sys.stderr.write("\n")

@@ -31,34 +31,27 @@ def kinetic_energy(masses, velocities):
 
 
 class Ledger:
-    """Accumulates the work terms step by step and records rows on demand."""
+    """Rows of the ledger; the work terms come from the stepper's running sums."""
 
     def __init__(self, capacity):
         self.rows = np.empty((capacity, len(LEDGER_COLUMNS)))
         self.count = 0
-        self.work_gravity = self.work_loads = self.dissipated = self.removed = 0.0
+        self.removed = 0.0
         self.initial = None
-
-    def add_step(self, work_gravity, work_loads, damping_work):
-        """Add one step's trapezoidal work of gravity, loads and dashpots (J)."""
-        self.work_gravity += work_gravity
-        self.work_loads += work_loads
-        self.dissipated -= damping_work
 
     def remove(self, energy):
         """Book energy (J) taken out by a relaxation reset."""
         self.removed += energy
 
-    def record(self, t, kinetic, elastic_pairs, elastic_walls):
+    def record(self, t, kinetic, elastic_pairs, elastic_walls, work_gravity, work_loads, dissipated):
         stored = kinetic + elastic_pairs + elastic_walls
         if self.initial is None:
             self.initial = stored
-        balance = stored + self.dissipated + self.removed - self.work_gravity - self.work_loads - self.initial
+        balance = stored + dissipated + self.removed - work_gravity - work_loads - self.initial
         if self.count == len(self.rows):
             self.rows = np.concatenate([self.rows, np.empty_like(self.rows)])
         self.rows[self.count] = (
-            t, kinetic, elastic_pairs, elastic_walls, self.work_gravity, self.work_loads,
-            self.dissipated, self.removed, balance,
+            t, kinetic, elastic_pairs, elastic_walls, work_gravity, work_loads, dissipated, self.removed, balance,
         )
         self.count += 1
 

@@ -72,7 +72,7 @@ def solve_equilibrium(case, force_tolerance=1e-7, max_iterations=100):
     started = time.perf_counter()
     scene = Scene.of(case)
     external = scene.external_forces(np.inf)
-    x = np.array(case.positions.T)
+    x = np.array(case.positions.T, order="C")
     rest = np.zeros_like(x)
     contacts = scene.contacts_at(x)
 

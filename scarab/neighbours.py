@@ -4,7 +4,9 @@ The list holds every ball-ball pair closer than R_i + R_j + skin and every
 ball-wall pair closer than R_i + skin. It stays valid until some ball has moved
 more than skin / 2 since it was built (two balls closing in at most skin), so it
 is rebuilt only then. Ball pairs come from SciPy's k-d tree (`cKDTree`), so a
-build costs O(n log n) instead of O(n^2).
+build costs O(n log n) instead of O(n^2); below DENSE_LIMIT balls a direct NumPy
+distance check is used instead, because importing SciPy's spatial module alone
+takes about 0.4 s, longer than a whole small run.
 
 Vectors are stored by component, shape (3, n), so that each component is one
 contiguous array (the fastest layout for NumPy's gathers and `bincount`).
@@ -15,7 +17,24 @@ balls i of all pairs, then j of all pairs, then the balls of the wall contacts.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
+
+DENSE_LIMIT = 400  # balls: up to here close_pairs checks all n (n - 1) / 2 pairs directly
+
+
+def close_pairs(positions, cutoff):
+    """Index pairs (i < j) of points ((n, 3), m) closer than `cutoff` (m), shape (k, 2),
+    sorted by i then j."""
+    n = len(positions)
+    if n > DENSE_LIMIT:
+        from scipy.spatial import cKDTree
+
+        pairs = cKDTree(positions).query_pairs(cutoff, output_type="ndarray")
+    else:
+        i, j = np.triu_indices(n, 1)
+        d = positions[j] - positions[i]
+        near = np.einsum("ij,ij->i", d, d) < cutoff * cutoff
+        pairs = np.stack([i[near], j[near]], axis=1)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
 
 @dataclass(frozen=True)
@@ -52,17 +71,12 @@ def build(positions, radii, wall_points, wall_normals, skin, ball_ball, ball_wal
     built_at = positions.copy()
     positions = positions.T
     n = len(positions)
-    if n > 1:
-        pairs = cKDTree(positions).query_pairs(2.0 * radii.max() + skin, output_type="ndarray")
-    else:
-        pairs = np.zeros((0, 2), dtype=np.intp)
+    pairs = close_pairs(positions, 2.0 * radii.max() + skin)
     i, j = pairs[:, 0], pairs[:, 1]
     radius_sum = radii[i] + radii[j]
     gap = np.linalg.norm(positions[j] - positions[i], axis=1) - radius_sum
     keep = gap < skin
     i, j, radius_sum = i[keep], j[keep], radius_sum[keep]
-    order = np.lexsort((j, i))
-    i, j, radius_sum = i[order], j[order], radius_sum[order]
 
     offsets = np.einsum("wk,wk->w", wall_points, wall_normals)
     gaps = positions @ wall_normals.T - offsets[None, :] - radii[:, None]  # (n, walls)

@@ -19,9 +19,9 @@ import numpy as np
 
 from . import __version__
 from .energy import Ledger, kinetic_energy
-from .forces import normal_contacts
 from .neighbours import build
 from .results import Contacts, RunResult
+from .stepping import stepper_for
 from .timestep import check_time_step, critical_time_step
 
 
@@ -173,53 +173,31 @@ def contacts_in_touch(case, contacts, state):
     )
 
 
-def run(case, progress=None, unsafe_dt=False):
+def run(case, progress=None, unsafe_dt=False, kernel="auto"):
     """Integrate `case` to its end time or to equilibrium; return a RunResult.
 
     progress(step, n_steps, t) is called about twice a second of wall time.
     unsafe_dt skips the critical time step guard (for stability studies).
+    kernel: "numpy" (the reference), "compiled" or "auto" (compiled where built).
     """
     started = time.perf_counter()
     dt_limit = critical_time_step(case) if unsafe_dt else check_time_step(case)
     scene = Scene.of(case)
     dt, n_steps = case.dt, case.n_steps
-    dt_over_m = dt / scene.masses
-    pull = case.damping_may_pull
-
-    x = np.array(case.positions.T)
-    contacts = scene.contacts_at(x)
-    rebuilds = 0
-
-    def refresh_contacts():
-        nonlocal contacts, rebuilds
-        fresh = scene.refresh(contacts, x)
-        rebuilds += fresh is not contacts
-        contacts = fresh
-
-    def evaluate(x, v, t):
-        state = normal_contacts(x, v, contacts, scene.damped, pull)
-        return state, state.on_balls + scene.external_forces(t)
-
-    def start(x, v_whole, t):
-        """Forces at x and the half-step velocity v(n-1/2) that gives whole-step v_whole."""
-        state, forces = evaluate(x, v_whole, t)
-        return state, forces, v_whole - 0.5 * forces * dt_over_m
-
-    state, forces, vh = start(x, np.array(case.velocities.T), 0.0)
+    stepper = stepper_for(case, scene, kernel)
+    stepper.start(np.array(case.velocities.T, order="C"), 0.0)
     ledger = Ledger(n_steps // case.energy_every + 2)
     trace = Trace(case)
 
-    def whole_step_velocity():
-        return vh + 0.5 * forces * dt_over_m
-
     def record(t, n, final):
         if n % case.energy_every == 0 or final:
-            ledger.record(t, kinetic_energy(scene.masses, whole_step_velocity()), *state.elastic_energy())
+            kinetic = kinetic_energy(scene.masses, stepper.whole_step_velocity())
+            ledger.record(t, kinetic, *stepper.state.elastic_energy(), *stepper.totals())
         if n % case.trace_every == 0 or final:
-            trace.record(t, x, whole_step_velocity(), forces)
+            trace.record(t, stepper.x, stepper.whole_step_velocity(), stepper.forces)
 
     record(0.0, 0, False)
-    resets = ResetSchedule(case.relaxation, dt, x.shape)
+    resets = ResetSchedule(case.relaxation, dt, stepper.x.shape)
     stop = case.equilibrium
     ramp_end_step = int(np.ceil(case.ramp_end / dt - 1e-9))
     ratio, reached = np.inf, False
@@ -227,35 +205,26 @@ def run(case, progress=None, unsafe_dt=False):
     last_report = loop_started
 
     n = 0
+    step, every_energy, every_trace = stepper.step, case.energy_every, case.trace_every
     for n in range(1, n_steps + 1):
-        t_prev, t = (n - 1) * dt, n * dt
-        vh += forces * dt_over_m
-        dx = vh * dt
-        x += dx
-        refresh_contacts()
-        previous_damping = state.damping_on_balls
-        state, forces = evaluate(x, vh, t)
-        damping_work = 0.0
-        if previous_damping is not None:
-            damping_work = 0.5 * float(np.sum((previous_damping + state.damping_on_balls) * dx))
-        ledger.add_step(*scene.external_work(t_prev, t, dx), damping_work)
-
-        if resets.due(n, x):
+        t = n * dt
+        step(t - dt, t)
+        if resets.steps and resets.due(n, stepper.x):
             # Energy taken out: kinetic + elastic + potential of the external
             # forces (held at their value at t) before minus after the jump.
-            before = kinetic_energy(scene.masses, whole_step_velocity()) + sum(state.elastic_energy())
-            jump = resets.take_mean() - x
-            x += jump
-            refresh_contacts()
-            state, forces, vh = start(x, np.zeros_like(x), t)
+            before = kinetic_energy(scene.masses, stepper.whole_step_velocity()) + sum(stepper.state.elastic_energy())
+            jump = resets.take_mean() - stepper.x
+            stepper.move(jump)
+            stepper.start(np.zeros_like(jump), t)
             jump_gravity, jump_loads = scene.external_work(t, t, jump)
-            ledger.add_step(jump_gravity, jump_loads, 0.0)
-            ledger.remove(before - sum(state.elastic_energy()) + jump_gravity + jump_loads)
-
+            stepper.add_work(jump_gravity, jump_loads)
+            ledger.remove(before - sum(stepper.state.elastic_energy()) + jump_gravity + jump_loads)
         if stop is not None and n >= ramp_end_step and n % stop.check_every == 0:
-            ratio = unbalanced_ratio(forces, state)
+            ratio = unbalanced_ratio(stepper.forces, stepper.state)
             reached = ratio < stop.tolerance
-        record(t, n, reached or n == n_steps)
+        final = reached or n == n_steps
+        if final or n % every_energy == 0 or n % every_trace == 0:
+            record(t, n, final)
         if reached:
             break
         if progress is not None and n % 256 == 0:
@@ -265,7 +234,7 @@ def run(case, progress=None, unsafe_dt=False):
                 last_report = now
     loop_seconds = time.perf_counter() - loop_started
     if stop is not None and not reached:
-        ratio = unbalanced_ratio(forces, state)
+        ratio = unbalanced_ratio(stepper.forces, stepper.state)
 
     info = {
         "code": "scarab",
@@ -282,15 +251,16 @@ def run(case, progress=None, unsafe_dt=False):
         "equilibrium_stop": stop is not None,
         "equilibrium_reached": bool(reached),
         "unbalanced_ratio": ratio if np.isfinite(ratio) else None,
-        "neighbour_rebuilds": rebuilds,
+        "neighbour_rebuilds": stepper.rebuilds,
+        "kernel": stepper.name,
         "active_effects": list(scene.effects),
         "n_balls": case.n_balls,
     }
     return RunResult(
         ids=case.ids.copy(),
-        positions=x.T.copy(),
-        velocities=whole_step_velocity().T.copy(),
-        contacts=contacts_in_touch(case, contacts, state),
+        positions=stepper.x.T.copy(),
+        velocities=stepper.whole_step_velocity().T.copy(),
+        contacts=contacts_in_touch(case, stepper.contacts, stepper.state),
         energy=ledger.table(),
         trace=trace.table(),
         info=info,

@@ -20,9 +20,9 @@ the true highest frequency, so the estimate is on the safe side.
 import math
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .errors import TimeStepError
+from .neighbours import close_pairs
 
 NEAR_GAP = 0.05  # balls closer than this fraction of the smaller radius count as neighbours
 
@@ -43,7 +43,7 @@ def critical_time_step(case):
 
     pair_weight = np.zeros(n)  # sum_j (1/m_i + 1/sqrt(m_i m_j)) over near neighbours
     if n > 1:
-        pairs = cKDTree(x).query_pairs(2.0 * radii.max() * (1 + NEAR_GAP), output_type="ndarray")
+        pairs = close_pairs(x, 2.0 * radii.max() * (1 + NEAR_GAP))
         i, j = pairs[:, 0], pairs[:, 1]
         gap = np.linalg.norm(x[j] - x[i], axis=1) - radii[i] - radii[j]
         near = gap < NEAR_GAP * np.minimum(radii[i], radii[j])

@@ -1,0 +1,156 @@
+/* Compiled leapfrog step of the Scarab solver: the same arithmetic as the NumPy
+ * reference (scarab/forces.py, scarab/stepping.py NumpyStepper), one C call per step.
+ *
+ * Layout: vectors by component, x[c * n + i] for ball i, dir[c * m + k] for contact k,
+ * contacts = ball pairs first (m_pairs), then ball-wall contacts (m_walls).
+ * Loaded through ctypes (scarab/stepping.py); the Python module below is empty and
+ * only makes this file an ordinary extension that setuptools builds and installs.
+ */
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+typedef struct {
+    int64_t n, m_pairs, m_walls, n_groups;
+    double dt;
+    int64_t damped, may_pull;
+    double *x, *vh, *dx, *dt_over_m, *mass;                 /* (3, n), (3, n), (3, n), (n), (n) */
+    int64_t *pi, *pj, *wb;                                  /* contact index arrays */
+    double *rsum, *wn, *woff, *wrad, *stiffness, *damping;  /* per contact */
+    double *forces, *damp, *damp_prev;                      /* (3, n): net force, dashpot part */
+    double *fn, *elastic, *overlap, *dir;                   /* per contact; dir (3, m) */
+    double gravity[3];
+    double gravity_ramp;
+    int64_t has_gravity;
+    double *load_full, *load_ramp;                          /* (groups, 3, n), (groups) */
+    double *built_at;                                       /* (3, n) */
+    double quarter_skin_sq;
+    double work_gravity, work_loads, dissipated;
+} Scene;
+
+static double ramp(double t, double ramp_time)
+{
+    if (ramp_time <= 0.0) return 1.0;
+    double f = t / ramp_time;
+    return f < 1.0 ? f : 1.0;
+}
+
+static void contact(Scene *s, int64_t k, double ov, double approach, double *e, int64_t a, int64_t b)
+{
+    /* normal force of contact k; pushes b along e (+), a against it (a < 0: a wall) */
+    const int64_t n = s->n;
+    double el = ov > 0.0 ? s->stiffness[k] * ov : 0.0;
+    double total = el;
+    if (s->damped) {
+        total = ov > 0.0 ? el + s->damping[k] * approach : 0.0;
+        if (!s->may_pull && total < 0.0) total = 0.0;
+    }
+    s->fn[k] = total;
+    s->elastic[k] = el;
+    s->overlap[k] = ov;
+    for (int c = 0; c < 3; c++) {
+        double f = total * e[c];
+        s->forces[c * n + b] += f;
+        if (a >= 0) s->forces[c * n + a] -= f;
+        if (s->damped) {
+            double d = (total - el) * e[c];
+            s->damp[c * n + b] += d;
+            if (a >= 0) s->damp[c * n + a] -= d;
+        }
+    }
+}
+
+/* Forces at the current x, dashpots on vh, external forces at time t. With
+ * accumulate, adds the trapezoidal work of the step t_prev -> t over dx. */
+void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
+{
+    const int64_t n = s->n, mp = s->m_pairs, mw = s->m_walls, m = mp + mw;
+    const double *x = s->x, *v = s->vh;
+    if (s->damped) {
+        memcpy(s->damp_prev, s->damp, 3 * n * sizeof(double));
+        memset(s->damp, 0, 3 * n * sizeof(double));
+    }
+    memset(s->forces, 0, 3 * n * sizeof(double));
+    for (int64_t k = 0; k < mp; k++) {
+        int64_t i = s->pi[k], j = s->pj[k];
+        double l[3], e[3], dist2 = 0.0;
+        for (int c = 0; c < 3; c++) { l[c] = x[c * n + j] - x[c * n + i]; dist2 += l[c] * l[c]; }
+        double dist = sqrt(dist2), approach = 0.0;
+        for (int c = 0; c < 3; c++) {
+            e[c] = l[c] / dist;
+            s->dir[c * m + k] = e[c];
+            approach -= (v[c * n + j] - v[c * n + i]) * e[c];
+        }
+        contact(s, k, s->rsum[k] - dist, approach, e, i, j);
+    }
+    for (int64_t w = 0; w < mw; w++) {
+        int64_t k = mp + w, i = s->wb[w];
+        double e[3], along = 0.0, approach = 0.0;
+        for (int c = 0; c < 3; c++) {
+            e[c] = s->wn[c * mw + w];
+            s->dir[c * m + k] = e[c];
+            along += x[c * n + i] * e[c];
+            approach -= v[c * n + i] * e[c];
+        }
+        contact(s, k, s->wrad[w] + s->woff[w] - along, approach, e, -1, i);
+    }
+    double fg = ramp(t, s->gravity_ramp);
+    if (s->has_gravity)
+        for (int c = 0; c < 3; c++)
+            for (int64_t i = 0; i < n; i++) s->forces[c * n + i] += fg * (s->gravity[c] * s->mass[i]);
+    for (int64_t g = 0; g < s->n_groups; g++) {
+        double f = ramp(t, s->load_ramp[g]);
+        const double *full = s->load_full + g * 3 * n;
+        for (int64_t q = 0; q < 3 * n; q++) s->forces[q] += f * full[q];
+    }
+    if (!accumulate) return;
+    if (s->has_gravity) {
+        double mean = 0.5 * (ramp(t_prev, s->gravity_ramp) + fg), w = 0.0;
+        for (int c = 0; c < 3; c++) {
+            double mdx = 0.0;
+            for (int64_t i = 0; i < n; i++) mdx += s->dx[c * n + i] * s->mass[i];
+            w += mean * s->gravity[c] * mdx;
+        }
+        s->work_gravity += w;
+    }
+    for (int64_t g = 0; g < s->n_groups; g++) {
+        double mean = 0.5 * (ramp(t_prev, s->load_ramp[g]) + ramp(t, s->load_ramp[g])), w = 0.0;
+        const double *full = s->load_full + g * 3 * n;
+        for (int64_t q = 0; q < 3 * n; q++) w += full[q] * s->dx[q];
+        s->work_loads += mean * w;
+    }
+    if (s->damped) {
+        double w = 0.0;
+        for (int64_t q = 0; q < 3 * n; q++) w += (s->damp_prev[q] + s->damp[q]) * s->dx[q];
+        s->dissipated -= 0.5 * w;
+    }
+}
+
+/* Kick and drift: v(n+1/2) = v(n-1/2) + F dt/m, x += v(n+1/2) dt. Returns 1 if some ball
+ * moved more than half the skin since the contact list was built (the caller rebuilds it
+ * and then calls scarab_forces), else computes the forces of the new step and returns 0. */
+int64_t scarab_step(Scene *s, double t_prev, double t)
+{
+    const int64_t n = s->n;
+    double worst = 0.0;
+    for (int64_t i = 0; i < n; i++) {
+        double moved2 = 0.0;
+        for (int c = 0; c < 3; c++) {
+            int64_t q = c * n + i;
+            s->vh[q] += s->forces[q] * s->dt_over_m[i];
+            s->dx[q] = s->vh[q] * s->dt;
+            s->x[q] += s->dx[q];
+            double d = s->x[q] - s->built_at[q];
+            moved2 += d * d;
+        }
+        if (moved2 > worst) worst = moved2;
+    }
+    if (worst > s->quarter_skin_sq) return 1;
+    scarab_forces(s, t_prev, t, 1);
+    return 0;
+}
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernel", "Compiled Scarab step (used via ctypes).", -1, NULL};
+
+PyMODINIT_FUNC PyInit__kernel(void) { return PyModule_Create(&module); }

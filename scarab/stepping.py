@@ -1,0 +1,201 @@
+"""Steppers: one leapfrog step of a scene, as NumPy array work or as one compiled call.
+
+Both keep the state of a run, x (positions at step n), vh (v(n-1/2)) and forces
+(the net force F_n), by component, shape (3, n), and the ledger's running sums
+of the work of gravity, of the loads and of the dashpots (trapezoidal rule).
+`NumpyStepper` is the readable reference. `CompiledStepper` does the same
+arithmetic in `scarab/_kernel.c` (built with the package), one call per step,
+because NumPy's per-call cost (1-3 us, some 40 calls a step) dominates small
+scenes; tests hold the two to round-off agreement.
+"""
+
+import ctypes
+import importlib.util
+
+import numpy as np
+
+from .forces import ContactState, normal_contacts
+
+
+class NumpyStepper:
+    """Leapfrog steps as NumPy array work over all balls and candidate contacts."""
+
+    name = "numpy"
+
+    def __init__(self, case, scene):
+        self.case, self.scene = case, scene
+        self.dt_over_m = case.dt / scene.masses
+        self.x = np.array(case.positions.T, order="C")
+        self.contacts = scene.contacts_at(self.x)
+        self.rebuilds = 0
+        self.work_gravity = self.work_loads = self.dissipated = 0.0
+
+    def refresh_contacts(self):
+        fresh = self.scene.refresh(self.contacts, self.x)
+        self.rebuilds += fresh is not self.contacts
+        self.contacts = fresh
+
+    def _evaluate(self, v, t):
+        self.state = normal_contacts(self.x, v, self.contacts, self.scene.damped, self.case.damping_may_pull)
+        self.forces = self.state.on_balls + self.scene.external_forces(t)
+
+    def start(self, v_whole, t):
+        """Forces at x with the dashpots on the whole-step velocity v_whole, and
+        v(n-1/2) = v_whole - F dt / (2 m)."""
+        self._evaluate(v_whole, t)
+        self.vh = v_whole - 0.5 * self.forces * self.dt_over_m
+
+    def step(self, t_prev, t):
+        """Kick, drift, refresh the contacts, forces at t, work of the step."""
+        self.vh += self.forces * self.dt_over_m
+        dx = self.vh * self.case.dt
+        self.x += dx
+        self.refresh_contacts()
+        previous_damping = self.state.damping_on_balls
+        self._evaluate(self.vh, t)
+        self.add_work(*self.scene.external_work(t_prev, t, dx))
+        if previous_damping is not None:
+            self.dissipated -= 0.5 * float(np.sum((previous_damping + self.state.damping_on_balls) * dx))
+
+    def add_work(self, gravity, loads):
+        """Book work (J) of gravity and loads done outside a step (a reset's jump)."""
+        self.work_gravity += gravity
+        self.work_loads += loads
+
+    def totals(self):
+        """Work of gravity, work of the loads, dashpot dissipation since t = 0 (J)."""
+        return self.work_gravity, self.work_loads, self.dissipated
+
+    def move(self, dx):
+        """Displace all balls by dx (a relaxation reset); call `start` next."""
+        self.x += dx
+        self.refresh_contacts()
+
+    def whole_step_velocity(self):
+        return self.vh + 0.5 * self.forces * self.dt_over_m
+
+
+def _library():
+    spec = importlib.util.find_spec("scarab._kernel")
+    if spec is None or spec.origin is None:
+        return None
+    lib = ctypes.CDLL(spec.origin)
+    lib.scarab_step.restype = ctypes.c_int64
+    lib.scarab_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+    lib.scarab_forces.restype = None
+    lib.scarab_forces.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int64]
+    return lib
+
+
+LIBRARY = _library()
+
+_P = ctypes.POINTER(ctypes.c_double)
+_I = ctypes.POINTER(ctypes.c_int64)
+
+
+class _Scene(ctypes.Structure):
+    """Mirror of the C struct `Scene` in _kernel.c (same order, same types)."""
+
+    _fields_ = [
+        ("n", ctypes.c_int64), ("m_pairs", ctypes.c_int64), ("m_walls", ctypes.c_int64),
+        ("n_groups", ctypes.c_int64), ("dt", ctypes.c_double),
+        ("damped", ctypes.c_int64), ("may_pull", ctypes.c_int64),
+        ("x", _P), ("vh", _P), ("dx", _P), ("dt_over_m", _P), ("mass", _P),
+        ("pi", _I), ("pj", _I), ("wb", _I),
+        ("rsum", _P), ("wn", _P), ("woff", _P), ("wrad", _P), ("stiffness", _P), ("damping", _P),
+        ("forces", _P), ("damp", _P), ("damp_prev", _P),
+        ("fn", _P), ("elastic", _P), ("overlap", _P), ("dir", _P),
+        ("gravity", ctypes.c_double * 3), ("gravity_ramp", ctypes.c_double), ("has_gravity", ctypes.c_int64),
+        ("load_full", _P), ("load_ramp", _P),
+        ("built_at", _P), ("quarter_skin_sq", ctypes.c_double),
+        ("work_gravity", ctypes.c_double), ("work_loads", ctypes.c_double), ("dissipated", ctypes.c_double),
+    ]
+
+
+def _ptr(array, kind=_P):
+    return array.ctypes.data_as(kind)
+
+
+class CompiledStepper(NumpyStepper):
+    """The same steps as NumpyStepper, each one compiled call (scarab/_kernel.c)."""
+
+    name = "compiled"
+
+    def __init__(self, case, scene):
+        if LIBRARY is None:
+            raise RuntimeError("the compiled kernel scarab._kernel is not built")
+        super().__init__(case, scene)
+        n = case.n_balls
+        self.vh, self.dx = np.zeros((3, n)), np.zeros((3, n))
+        self.forces, self.damp, self.damp_prev = np.zeros((3, n)), np.zeros((3, n)), np.zeros((3, n))
+        self.mass = np.ascontiguousarray(scene.masses)
+        self.load_full = np.ascontiguousarray(np.array([full for _, full in scene.load_groups]).reshape(-1, 3, n))
+        self.load_ramp = np.array([load.ramp_time for load, _ in scene.load_groups], dtype=float)
+        s = self.c = _Scene()
+        s.n, s.n_groups, s.dt = n, len(scene.load_groups), case.dt
+        s.damped, s.may_pull = int(scene.damped), int(case.damping_may_pull)
+        s.x, s.vh, s.dx = _ptr(self.x), _ptr(self.vh), _ptr(self.dx)
+        s.dt_over_m, s.mass = _ptr(self.dt_over_m), _ptr(self.mass)
+        s.forces, s.damp, s.damp_prev = _ptr(self.forces), _ptr(self.damp), _ptr(self.damp_prev)
+        s.gravity[:] = [float(g) for g in scene.gravity.vector]
+        s.gravity_ramp, s.has_gravity = scene.gravity.ramp_time, int(scene.weights_full is not None)
+        s.load_full, s.load_ramp = _ptr(self.load_full), _ptr(self.load_ramp)
+        s.quarter_skin_sq = 0.25 * scene.skin * scene.skin
+        self._ref = ctypes.byref(s)
+        self._bind_contacts()
+
+    def _bind_contacts(self):
+        """Point the C scene at the arrays of the current contact list."""
+        cl, s = self.contacts, self.c
+        m = cl.n_pairs + len(cl.wall_ball)
+        self._held = [np.ascontiguousarray(a, dtype=np.int64) for a in (cl.i, cl.j, cl.wall_ball)]
+        self._held += [np.ascontiguousarray(a, dtype=float) for a in (
+            cl.radius_sum, cl.wall_normal, cl.wall_offset, cl.wall_radius, cl.stiffness, cl.damping, cl.built_at)]
+        pi, pj, wb, rsum, wn, woff, wrad, k, c, built = self._held
+        self.fn, self.elastic, self.overlap, self.dir = np.zeros(m), np.zeros(m), np.zeros(m), np.zeros((3, m))
+        s.m_pairs, s.m_walls = cl.n_pairs, len(cl.wall_ball)
+        s.pi, s.pj, s.wb = _ptr(pi, _I), _ptr(pj, _I), _ptr(wb, _I)
+        s.rsum, s.wn, s.woff, s.wrad = _ptr(rsum), _ptr(wn), _ptr(woff), _ptr(wrad)
+        s.stiffness, s.damping, s.built_at = _ptr(k), _ptr(c), _ptr(built)
+        s.fn, s.elastic, s.overlap, s.dir = _ptr(self.fn), _ptr(self.elastic), _ptr(self.overlap), _ptr(self.dir)
+
+    def refresh_contacts(self):
+        before = self.contacts
+        super().refresh_contacts()
+        if self.contacts is not before:
+            self._bind_contacts()
+
+    @property
+    def state(self):
+        """The contacts of the current step (on_balls is not kept: see `forces`)."""
+        return ContactState(
+            fn=self.fn, elastic_fn=self.elastic, overlap=self.overlap, direction=self.dir,
+            on_balls=None, damping_on_balls=self.damp if self.scene.damped else None,
+            n_pairs=self.contacts.n_pairs,
+        )
+
+    def start(self, v_whole, t):
+        self.vh[:] = v_whole
+        LIBRARY.scarab_forces(self._ref, t, t, 0)
+        self.vh[:] = v_whole - 0.5 * self.forces * self.dt_over_m
+
+    def step(self, t_prev, t):
+        if LIBRARY.scarab_step(self._ref, t_prev, t):
+            self.refresh_contacts()
+            LIBRARY.scarab_forces(self._ref, t_prev, t, 1)
+
+    def add_work(self, gravity, loads):
+        self.c.work_gravity += gravity
+        self.c.work_loads += loads
+
+    def totals(self):
+        return self.c.work_gravity, self.c.work_loads, self.c.dissipated
+
+
+def stepper_for(case, scene, kernel="auto"):
+    """A stepper: "numpy", "compiled", or "auto" (compiled where it is built)."""
+    if kernel == "auto":
+        kernel = "compiled" if LIBRARY is not None else "numpy"
+    if kernel not in ("numpy", "compiled"):
+        raise ValueError(f"unknown kernel {kernel!r}: use numpy, compiled or auto")
+    return (CompiledStepper if kernel == "compiled" else NumpyStepper)(case, scene)

@@ -1,0 +1,49 @@
+"""The compiled step kernel against the NumPy reference, and the neighbour search paths."""
+
+import numpy as np
+import pytest
+
+import scarab.neighbours as neighbours
+from scarab.case import load_case
+from scarab.solver import run
+from scarab.stepping import LIBRARY
+
+from conftest import case_path
+
+pytestmark = pytest.mark.skipif(LIBRARY is None, reason="the compiled kernel is not built")
+
+
+@pytest.mark.parametrize("name", ["paper_50_balls", "head_on_c43", "head_on_clamped_c14", "resting_ball", "free_fall"])
+def test_compiled_and_numpy_steps_agree_to_round_off(name):
+    case = load_case(case_path(name))
+    ref, fast = run(case, kernel="numpy"), run(case, kernel="compiled")
+    assert (ref.info["kernel"], fast.info["kernel"]) == ("numpy", "compiled")
+    assert ref.info["steps"] == fast.info["steps"]
+    scale = np.abs(case.positions).max() + case.radii.max()
+    assert np.abs(ref.positions - fast.positions).max() < 1e-14 * scale
+    # at rest the velocities are round-off themselves: scale by one step's kick of the largest force
+    kick = case.dt * max(ref.contacts.fn.max(initial=0.0), 1e-300) / case.masses.min()
+    assert np.abs(ref.velocities - fast.velocities).max() < 1e-10 * max(np.abs(ref.velocities).max(), kick)
+    assert ref.contacts.keys() == fast.contacts.keys()
+    assert np.allclose(ref.contacts.fn, fast.contacts.fn, rtol=1e-10, atol=1e-9)
+    work = max(abs(ref.energy["work_loads"][-1]) + abs(ref.energy["work_gravity"][-1]), ref.energy["kinetic"][0], 1e-12)
+    for term, values in ref.energy.items():
+        assert np.abs(values - fast.energy[term]).max() < 1e-10 * work, term
+
+
+def test_compiled_kernel_follows_neighbour_rebuilds():
+    """Free fall moves the ball more than half the skin every step: a rebuild each step."""
+    case = load_case(case_path("free_fall"))
+    ref, fast = run(case, kernel="numpy"), run(case, kernel="compiled")
+    assert fast.info["neighbour_rebuilds"] == ref.info["neighbour_rebuilds"] > 100
+    assert np.array_equal(ref.trace[:, :8], fast.trace[:, :8])
+
+
+def test_dense_and_tree_neighbour_search_find_the_same_pairs(monkeypatch):
+    points = np.random.default_rng(7).random((300, 3))
+    dense = neighbours.close_pairs(points, 0.1)
+    monkeypatch.setattr(neighbours, "DENSE_LIMIT", 10)
+    tree = neighbours.close_pairs(points, 0.1)
+    distances = np.linalg.norm(points[:, None] - points[None], axis=2)
+    expected = np.argwhere(np.triu(distances < 0.1, 1))
+    assert np.array_equal(dense, tree) and np.array_equal(dense, expected)
