@@ -20,22 +20,30 @@ def _safe_name(name):
     return name
 
 
-def case_context(case, code):
-    """Plain data of `case` for a template; walls must be axis-aligned for `code`."""
-    walls = []
+def require_axis_aligned(case, code):
+    """Refuse walls that are not normal to x, y or z, for a code that has only such planes."""
     for wall in case.walls:
         if wall.axis is None:
             raise NotSupportedError(
                 f"not supported by {code}: wall {wall.name!r} with normal {wall.normal.tolist()} is not "
-                "normal to x, y or z (only axis-aligned walls are exported so far)"
+                "normal to x, y or z (only axis-aligned walls are exported to it)"
             )
+
+
+def case_context(case):
+    """Plain data of `case` for a template. Each wall has name, point, inward normal, and
+    for walls normal to an axis also axis (0, 1, 2), position along it and sense (+1/-1);
+    for other walls axis is None."""
+    walls = []
+    for wall in case.walls:
+        axis = wall.axis
         walls.append({
             "name": _safe_name(wall.name),
             "point": _floats(wall.point),
             "normal": _floats(wall.normal),
-            "axis": wall.axis,
-            "position": float(wall.point[wall.axis]),
-            "sense": int(math.copysign(1, wall.normal[wall.axis])),
+            "axis": axis,
+            "position": None if axis is None else float(wall.point[axis]),
+            "sense": None if axis is None else int(math.copysign(1, wall.normal[axis])),
         })
     balls = [
         {

@@ -52,7 +52,7 @@ from scarab.errors import NotSupportedError, RunError
 from scarab.results import Contacts, RunResult, write_result
 
 from .base import Adapter, execute, provenance
-from .context import case_context
+from .context import case_context, require_axis_aligned
 from .templating import environment
 
 EXECUTABLE = "liggghts"
@@ -80,7 +80,8 @@ def density_for_mass(m, r):
 
 def template_values(case):
     """The template's variables: the case context plus `lg`, LIGGGHTS' derived values."""
-    values = case_context(case, "LIGGGHTS")
+    require_axis_aligned(case, "LIGGGHTS")
+    values = case_context(case)
     dt = values["dt"]
     balls = values["balls"]
     n_end = values["n_steps"]

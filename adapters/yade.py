@@ -2,7 +2,9 @@
 
 Model in YADE: ViscElMat + Ip2_ViscElMat_ViscElMat_ViscElPhys +
 Law2_ScGeom_ViscElPhys_Basic, a linear spring-dashpot clamped at fn >= 0 (so a
-case with `damping_may_pull` is refused). Ip2 combines the two materials of a
+case with `damping_may_pull` is refused). Walls normal to an axis are
+`utils.wall` planes; any other wall is one fixed facet, an equilateral triangle
+in its plane far larger than the scene. Ip2 combines the two materials of a
 contact in series, k = k1 k2 / (k1 + k2) for kn and cn alike (measured, also for
 ball-wall contacts), so the ball material gets twice the per-contact values and
 the wall material the series partner of the ball-wall values. The template
@@ -12,6 +14,8 @@ the wall material the series partner of the ball-wall values. The template
 import re
 import time
 from pathlib import Path
+
+import numpy as np
 
 from scarab.errors import NotSupportedError, RunError
 from scarab.results import read_result, write_result
@@ -41,9 +45,30 @@ def series_partner(target, own, what):
     return 1.0 / (1.0 / target - 1.0 / own)
 
 
+def facet_triangle(point, normal, centre, inradius):
+    """Vertices of an equilateral triangle in the plane (point, normal), centred on the
+    projection of `centre`, with the given inscribed-circle radius (m)."""
+    n = np.asarray(normal, dtype=float)
+    c = np.asarray(centre, dtype=float)
+    c = c - np.dot(c - np.asarray(point, dtype=float), n) * n
+    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    angles = np.radians([90.0, 210.0, 330.0])
+    return [(c + 2.0 * inradius * (np.cos(a) * u + np.sin(a) * v)).tolist() for a in angles]
+
+
 def template_values(case):
-    """The template's variables: the case context plus YADE's material values."""
-    values = case_context(case, "YADE")
+    """The template's variables: the case context, YADE's material values, and a facet
+    for each wall that is not normal to an axis."""
+    values = case_context(case)
+    low = (case.positions - case.radii[:, None]).min(axis=0)
+    high = (case.positions + case.radii[:, None]).max(axis=0)
+    values["facet_inradius"] = inradius = 100.0 * float(np.linalg.norm(high - low))
+    values["facets"] = [
+        {"name": w["name"], "vertices": facet_triangle(w["point"], w["normal"], 0.5 * (low + high), inradius)}
+        for w in values["walls"] if w["axis"] is None
+    ]
     bb, bw = values["ball_ball"], values["ball_wall"]
     kb, cb = 2.0 * bb["kn"], 2.0 * bb["cn"]
     values["mat_ball"] = {"kn": kb, "cn": cb}

@@ -30,6 +30,16 @@ def test_resting_ball_overlap_is_load_over_stiffness():
     assert not _passed(case, result)
 
 
+def test_ball_in_a_v_groove_of_inclined_walls():
+    case = load_case(case_path("v_groove"))
+    result = run(case)
+    assert result.info["equilibrium_reached"]
+    expected = (100.0 + 0.02 * 9.80665) / (math.sqrt(2.0) * 1e6)
+    for wall in ("left", "right"):
+        assert math.isclose(result.contacts.overlap_of(1, wall), expected, rel_tol=1e-12)
+    assert not _passed(case, result)
+
+
 def test_free_fall_follows_the_parabola_at_whole_and_half_steps():
     case = load_case(case_path("free_fall"))
     result = run(case)
