@@ -104,23 +104,25 @@ class YadeAdapter(Adapter):
             raise NotSupportedError(f"YADE precision {precision!r} is not one of {', '.join(PRECISIONS)}")
         profile = Profile(PRECISIONS[precision], version_args=("--version",))
         folder = Path(folder).resolve()
+        raw = folder / "yade_output"  # the script's own files, at the precision YADE computed in
+        raw.mkdir(exist_ok=True)
         for name in OUTPUTS:
-            (folder / name).unlink(missing_ok=True)
+            (raw / name).unlink(missing_ok=True)
         (folder / "script.py").write_text(render_script(case))
         executable = profile.path()
         version = profile.version()
         (folder / "version.txt").write_text(version + "\n")
         started = time.perf_counter()
-        execute([executable, "-j1", "-n", "-x", "script.py", str(folder)], folder, timeout, label="YADE")
+        execute([executable, "-j1", "-n", "-x", "script.py", str(raw)], folder, timeout, label="YADE")
         wall = time.perf_counter() - started
         summary = self._summary(folder)
-        missing = [name for name in OUTPUTS if not (folder / name).exists()]
+        missing = [name for name in OUTPUTS if not (raw / name).exists()]
         if missing:
-            raise RunError(f"YADE exited 0 but did not write {', '.join(missing)}; see {folder / 'stdout.log'}")
+            raise RunError(f"YADE exited 0 but did not write {', '.join(missing)} in {raw}; see {folder / 'stdout.log'}")
         try:
-            result = read_result(folder)
+            result = read_result(raw)
         except (ValueError, IndexError, OSError) as exc:
-            raise RunError(f"YADE's output in {folder} is unreadable ({exc}); see {folder / 'stdout.log'}") from None
+            raise RunError(f"YADE's output in {raw} is unreadable ({exc}); see {folder / 'stdout.log'}") from None
         stop, steps, t_end, ratio, loop_s = summary
         result.info = provenance("yade", version, executable, folder, case, dt_limit, wall)
         result.info.update({
