@@ -6,6 +6,8 @@ reach a template, so no case text can inject code into a generated script or dec
 
 import math
 
+import numpy as np
+
 from scarab.errors import NotSupportedError
 from scarab.tomlschema import NAME_PATTERN
 
@@ -20,14 +22,18 @@ def _safe_name(name):
     return name
 
 
-def require_axis_aligned(case, code):
-    """Refuse walls that are not normal to x, y or z, for a code that has only such planes."""
-    for wall in case.walls:
-        if wall.axis is None:
-            raise NotSupportedError(
-                f"not supported by {code}: wall {wall.name!r} with normal {wall.normal.tolist()} is not "
-                "normal to x, y or z (only axis-aligned walls are exported to it)"
-            )
+def plane_triangle(point, normal, centre, inradius):
+    """Vertices of an equilateral triangle in the plane (point, normal), centred on the
+    projection of `centre`, with the given inscribed-circle radius (m): a finite stand-in
+    for an infinite wall in codes that build inclined walls from triangles."""
+    n = np.asarray(normal, dtype=float)
+    c = np.asarray(centre, dtype=float)
+    c = c - np.dot(c - np.asarray(point, dtype=float), n) * n
+    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    angles = np.radians([90.0, 210.0, 330.0])
+    return [(c + 2.0 * inradius * (np.cos(a) * u + np.sin(a) * v)).tolist() for a in angles]
 
 
 def case_context(case):

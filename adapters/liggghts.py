@@ -1,12 +1,16 @@
 """LIGGGHTS adapter: a case as a LIGGGHTS-PUBLIC 3.8.0 input deck, run, and read back.
 
 Model in LIGGGHTS: `pair_style gran model hooke/stiffness` with `absolute_damping on`,
-tangential off, and `fix wall/gran ... primitive` axis-aligned planes with the same model.
+tangential off, and walls with the same model: `fix wall/gran ... primitive` planes for
+walls normal to an axis, otherwise one `fix mesh/surface` triangle (an STL file written
+into the run folder, much larger than the scene) per wall, all mesh walls in one
+`fix wall/gran ... mesh` (LIGGGHTS allows only one); their summed force on a ball is split
+over the walls it touches by the walls' normals.
 Two atom types (1 = balls, 2 = walls) and `fix property/global ... peratomtypepair` give the
 ball-ball and ball-wall contacts their own per-contact kn and cn. `limitForce on` clamps
 Fn >= 0; it is switched off when the case has `damping_may_pull`. Masses are exact: the
 density is the double for which LIGGGHTS' 4/3 pi r^3 rho gives m bit for bit (checked on the
-dumped masses). Only axis-aligned walls are supported (non-aligned ones would need mesh walls).
+dumped masses).
 
 Time semantics. `nve/sphere` is velocity Verlet, but the force of step n is computed after
 the first half kick, with v_(n-1/2): positions follow the leapfrog sequence of the native
@@ -52,7 +56,7 @@ from scarab.errors import NotSupportedError, RunError
 from scarab.results import Contacts, RunResult, write_result
 
 from .base import Adapter, execute, provenance
-from .context import case_context, require_axis_aligned
+from .context import case_context, plane_triangle
 from .templating import environment
 
 EXECUTABLE = "liggghts"
@@ -80,15 +84,25 @@ def density_for_mass(m, r):
 
 def template_values(case):
     """The template's variables: the case context plus `lg`, LIGGGHTS' derived values."""
-    require_axis_aligned(case, "LIGGGHTS")
     values = case_context(case)
     dt = values["dt"]
     balls = values["balls"]
     n_end = values["n_steps"]
+    low = np.array([min(b[c] - b["r"] for b in balls) for c in AXES])
+    high = np.array([max(b[c] + b["r"] for b in balls) for c in AXES])
     walls = []
     for k, w in enumerate(values["walls"], 1):
-        walls.append(dict(k=k, id=f"w{k}", name=w["name"], letter=AXES[w["axis"]], comp=w["axis"] + 1,
-                          sense=w["sense"], position=w["position"], point=w["point"], normal=w["normal"]))
+        # walls normal to an axis are primitives; others a mesh of one triangle (STL file)
+        # much larger than the scene, whose plane is the wall's
+        mesh = w["axis"] is None
+        walls.append(dict(
+            k=k, id=f"w{k}", name=w["name"], mesh=mesh, point=w["point"], normal=w["normal"],
+            letter=None if mesh else AXES[w["axis"]], position=w["position"],
+            offset=float(np.dot(w["point"], w["normal"])),
+            terms=[(AXES[c], c + 1, w["normal"][c]) for c in range(3) if w["normal"][c] != 0.0],
+            vertices=plane_triangle(w["point"], w["normal"], 0.5 * (low + high),
+                                    4.0 * float(np.linalg.norm(high - low))) if mesh else None,
+        ))
     g = values["gravity"]["g"]
     gnorm = math.sqrt(sum(c * c for c in g))
     gdir = [c / gnorm if gnorm > 0 else 0.0 for c in g]
@@ -145,8 +159,9 @@ def template_values(case):
     lo = [min(b[c] - b["r"] for b in balls) for c in AXES]
     hi = [max(b[c] + b["r"] for b in balls) for c in AXES]
     for w in walls:
-        for i in range(3):
-            lo[i], hi[i] = min(lo[i], w["point"][i]), max(hi[i], w["point"][i])
+        for corner in [w["point"]] + (w["vertices"] or []):
+            for i in range(3):
+                lo[i], hi[i] = min(lo[i], corner[i]), max(hi[i], corner[i])
     margin = 0.5 * max(h - l for l, h in zip(lo, hi)) + 4.0 * max(radii)
     box = dict(xlo=lo[0] - margin, xhi=hi[0] + margin, ylo=lo[1] - margin,
                yhi=hi[1] + margin, zlo=lo[2] - margin, zhi=hi[2] + margin)
@@ -157,14 +172,28 @@ def template_values(case):
             raise NotSupportedError(f"not supported by LIGGGHTS: no density gives ball {b['id']} "
                                     f"its mass {b['m']!r} exactly (LIGGGHTS sets masses from densities)")
         data_balls.append(dict(b, diameter=2.0 * b["r"], density=density))
+    mesh_walls = [w for w in walls if w["mesh"]]
+    force_fixes = [w["id"] for w in walls if not w["mesh"]] + (["wm"] if mesh_walls else [])
+    for w in walls:
+        w["force_fix"] = "wm" if w["mesh"] else w["id"]
+        w["force_column"] = 1 + 3 * force_fixes.index(w["force_fix"])
     values["lg"] = dict(
-        n_end=n_end, n_ramp=n_ramp, walls=walls, gnorm=gnorm, gdir=gdir, half_dt=0.5 * dt,
+        n_end=n_end, n_ramp=n_ramp, walls=walls, mesh_walls=mesh_walls, force_fixes=force_fixes, gnorm=gnorm, gdir=gdir, half_dt=0.5 * dt,
         gterms=[(AXES[c], g[c]) for c in range(3) if g[c] != 0.0], loads=loads, resets=resets,
         segments=segs, skin=0.25 * min(radii), box=box, balls=data_balls,
         limit="off" if values["damping_may_pull"] else "on",
         bb_dump=len(balls) > 1, locfmt=LOCFMT_FAST, locfmt_full=LOCFMT_FULL,
     )
     return values
+
+
+def stl_triangle(solid, vertices, normal):
+    """An ASCII STL file of one triangle, numbers with 17 significant digits."""
+    number = lambda v: format(float(v), ".17g")  # noqa: E731
+    lines = [f"solid {solid}", "  facet normal " + " ".join(number(c) for c in normal), "    outer loop"]
+    lines += ["      vertex " + " ".join(number(c) for c in vertex) for vertex in vertices]
+    lines += ["    endloop", "  endfacet", f"endsolid {solid}", ""]
+    return "\n".join(lines)
 
 
 def render_deck(case, values=None):
@@ -191,7 +220,8 @@ def run_deck(executable, folder, timeout, deck="deck"):
     line in the log is a RunError that quotes the ERROR lines and names the log."""
     folder = Path(folder)
     (folder / LOG).unlink(missing_ok=True)
-    argv = [executable, "-in", deck, "-log", LOG, "-screen", "none"]
+    # screen output goes to stdout.log: with -screen none, reading a mesh segfaults (3.8.0)
+    argv = [executable, "-in", deck, "-log", LOG]
     try:
         seconds = execute(argv, folder, timeout, label="LIGGGHTS")
     except RunError as exc:
@@ -332,6 +362,9 @@ class LiggghtsAdapter(Adapter):
         deck, data = render_deck(case, values)
         (folder / "deck").write_text(deck)
         (folder / "data.lmp").write_text(data)
+        for wall in values["lg"]["walls"]:
+            if wall["mesh"]:
+                (folder / f"{wall['id']}.stl").write_text(stl_triangle(wall["id"], wall["vertices"], wall["normal"]))
         executable = shutil.which(EXECUTABLE)
         if executable is None:
             raise RunError(f"{EXECUTABLE} is not installed (not found on PATH)")
@@ -392,14 +425,10 @@ class LiggghtsAdapter(Adapter):
         if lg["walls"]:
             for r in single_block(folder / "walls.dump"):
                 i = int(r[0])
-                for w in lg["walls"]:
-                    normal, point = np.array(w["normal"]), np.array(w["point"])
-                    force = r[1 + 3 * (w["k"] - 1): 4 + 3 * (w["k"] - 1)]
-                    overlap = radius[i] - float((X[i] - point) @ normal)
-                    fn = float(force @ normal)
+                for w, fn, overlap in wall_contacts(lg, r, X[i], radius[i]):
                     if fn > 0.0 or overlap > 0.0:
                         a_.append(i), b_.append(w["name"]), fn_.append(max(fn, 0.0)), ov_.append(overlap)
-                        n_.append(-normal)
+                        n_.append(-np.array(w["normal"]))
         contacts = Contacts(np.array(a_, dtype=np.int64), np.array(b_, dtype=object), np.array(fn_),
                             np.array(ov_), (np.array(n_) + 0.0).reshape(-1, 3))
 
@@ -482,6 +511,31 @@ class LiggghtsAdapter(Adapter):
             velocities=_by_case_order(pos, index, 5, 8), contacts=contacts, energy=energy, trace=trace_table,
             info={"steps": last_step, "unbalanced_ratio": float(first[last_step][ci["ratio"]])},
         )
+
+
+def wall_contacts(lg, row, x, radius):
+    """(wall, normal force N, overlap m) of one ball against every wall, from its row of
+    walls.dump. A primitive wall's fix stores its own force on the ball; all mesh walls
+    share one fix (LIGGGHTS allows one mesh wall/gran), so their summed force F is split
+    over the mesh walls the ball overlaps by solving sum_w fn_w n_w = F (least squares;
+    exact for up to three walls of independent normals)."""
+    out, touching = [], []
+    for w in lg["walls"]:
+        normal = np.array(w["normal"])
+        overlap = radius - float((x - np.array(w["point"])) @ normal)
+        force = row[w["force_column"]: w["force_column"] + 3]
+        if w["mesh"]:
+            if overlap > 0.0:
+                touching.append((w, normal, overlap, force))
+        else:
+            out.append((w, float(force @ normal), overlap))
+    if touching:
+        normals = np.array([t[1] for t in touching]).T
+        if np.linalg.matrix_rank(normals) < len(touching):
+            raise ValueError(f"a ball touches mesh walls with dependent normals at {x.tolist()}")
+        fn, *_ = np.linalg.lstsq(normals, touching[0][3], rcond=None)
+        out += [(t[0], float(f), t[2]) for t, f in zip(touching, fn)]
+    return out
 
 
 def elastic_bb_post(arr, kbb):

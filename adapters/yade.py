@@ -21,7 +21,7 @@ from scarab.errors import NotSupportedError, RunError
 from scarab.results import read_result, write_result
 
 from .base import Adapter, Profile, execute, provenance
-from .context import case_context
+from .context import case_context, plane_triangle
 from .templating import environment
 
 PRECISIONS = {"double": "yade", "longdouble": "yade-longdouble", "float128": "yade-float128"}
@@ -45,19 +45,6 @@ def series_partner(target, own, what):
     return 1.0 / (1.0 / target - 1.0 / own)
 
 
-def facet_triangle(point, normal, centre, inradius):
-    """Vertices of an equilateral triangle in the plane (point, normal), centred on the
-    projection of `centre`, with the given inscribed-circle radius (m)."""
-    n = np.asarray(normal, dtype=float)
-    c = np.asarray(centre, dtype=float)
-    c = c - np.dot(c - np.asarray(point, dtype=float), n) * n
-    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    angles = np.radians([90.0, 210.0, 330.0])
-    return [(c + 2.0 * inradius * (np.cos(a) * u + np.sin(a) * v)).tolist() for a in angles]
-
-
 def template_values(case):
     """The template's variables: the case context, YADE's material values, and a facet
     for each wall that is not normal to an axis."""
@@ -66,7 +53,7 @@ def template_values(case):
     high = (case.positions + case.radii[:, None]).max(axis=0)
     values["facet_inradius"] = inradius = 100.0 * float(np.linalg.norm(high - low))
     values["facets"] = [
-        {"name": w["name"], "vertices": facet_triangle(w["point"], w["normal"], 0.5 * (low + high), inradius)}
+        {"name": w["name"], "vertices": plane_triangle(w["point"], w["normal"], 0.5 * (low + high), inradius)}
         for w in values["walls"] if w["axis"] is None
     ]
     bb, bw = values["ball_ball"], values["ball_wall"]

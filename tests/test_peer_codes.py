@@ -74,15 +74,19 @@ def test_loading_phase_and_ledger_agree_with_scarab(peer_paper, paper_run):
     assert np.abs(f["balance_error"]).max() < 1e-6 * scale
 
 
-def test_inclined_walls_in_yade_are_facets(tmp_path):
-    """Walls not normal to an axis: YADE gets one large facet each (LIGGGHTS: not yet)."""
-    if shutil.which("yade") is None:
-        pytest.skip("yade is not installed")
+INCLINED_WALL_INPUT = {"yade": ("script.py", "utils.facet"), "liggghts": ("deck", "mesh/surface")}
+
+
+@pytest.mark.parametrize("code", CODES)
+def test_inclined_walls(tmp_path, code):
+    """Walls not normal to an axis: YADE gets a large facet each, LIGGGHTS a mesh wall of
+    one large triangle (STL); the V-groove's two walls touch the ball at once."""
     case = load_case(case_path("v_groove"))
-    result = run_case(case, "yade", tmp_path / "v_groove")
+    result = run_case(case, code, tmp_path / "v_groove")
     checks = check_references(case, result)
     assert len(checks) == 2 and all(c.passed for c in checks), [(c.name, c.deviation) for c in checks]
-    assert "utils.facet" in (tmp_path / "v_groove" / "script.py").read_text()
+    name, marker = INCLINED_WALL_INPUT[code]
+    assert marker in (tmp_path / "v_groove" / name).read_text()
 
 
 @pytest.mark.parametrize("code", CODES)
