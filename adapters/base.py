@@ -92,7 +92,9 @@ class Adapter:
     def check_supported(self, case):
         """Raise NotSupportedError for a case feature the code cannot express."""
 
-    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None):
+    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True):
+        """Run `case` into `folder`. Without `ledger` a peer code skips the per-step energy
+        sums that slow it down; ledger terms that need them are NaN."""
         raise NotImplementedError
 
 
@@ -101,7 +103,8 @@ class NativeAdapter(Adapter):
 
     name = "scarab"
 
-    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, kernel="auto"):
+    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True,
+            kernel="auto"):
         from scarab.solver import run
 
         if precision not in (None, "double"):

@@ -45,6 +45,7 @@ digits is relatively 1e-12 exact. Final contacts and the post-reset states use 1
 """
 
 import math
+from collections import defaultdict
 import re
 import shutil
 import time
@@ -82,8 +83,12 @@ def density_for_mass(m, r):
     return None
 
 
-def template_values(case):
-    """The template's variables: the case context plus `lg`, LIGGGHTS' derived values."""
+def template_values(case, ledger=True):
+    """The template's variables: the case context plus `lg`, LIGGGHTS' derived values.
+
+    Without `ledger` the ball-ball contacts are dumped only every energy_every steps
+    (the per-step dump is most of a run's cost): elastic energies stay exact, the
+    ball-ball dashpot dissipation and so the balance become NaN."""
     values = case_context(case)
     dt = values["dt"]
     balls = values["balls"]
@@ -182,7 +187,8 @@ def template_values(case):
         gterms=[(AXES[c], g[c]) for c in range(3) if g[c] != 0.0], loads=loads, resets=resets,
         segments=segs, skin=0.25 * min(radii), box=box, balls=data_balls,
         limit="off" if values["damping_may_pull"] else "on",
-        bb_dump=len(balls) > 1, locfmt=LOCFMT_FAST, locfmt_full=LOCFMT_FULL,
+        ledger=ledger, bb_dump=len(balls) > 1, loc_every=1 if ledger else values["energy_every"],
+        locfmt=LOCFMT_FAST, locfmt_full=LOCFMT_FULL,
     )
     return values
 
@@ -300,9 +306,10 @@ def parse_thermo(path):
     return cols, rows
 
 
-def bb_ledger(folder, kbb, resets, nmax, post):
+def bb_ledger(folder, kbb, nmax, post, every):
     """Ball-ball elastic energy per step and cumulative dashpot dissipation from loc.dump
-    (see the module docstring); post: {reset step: post-reset local dump rows}."""
+    (see the module docstring); post: {reset step: post-reset local dump rows}. With a
+    dump only every `every` > 1 steps the dissipation cannot be summed: it is NaN."""
     def state(arr):
         if len(arr) == 0:
             return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
@@ -332,7 +339,7 @@ def bb_ledger(folder, kbb, resets, nmax, post):
             ff[i0] += f0
             ff[i1] += f1
             total += 0.5 * float(ff @ dd)
-        dissipated[step] = total
+        dissipated[step] = total if every == 1 else math.nan
         prev = state(post[step]) if step in post else cur
     return elastic, dissipated
 
@@ -347,13 +354,13 @@ class LiggghtsAdapter(Adapter):
         if case.n_balls < 1:
             raise NotSupportedError("not supported by LIGGGHTS: a case without balls")
 
-    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None):
+    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True):
         from scarab.timestep import check_time_step, critical_time_step
 
         dt_limit = critical_time_step(case) if unsafe_dt else check_time_step(case)
         if precision not in (None, "double"):
             raise NotSupportedError(f"not supported by LIGGGHTS: precision {precision!r} (it computes in double)")
-        values = template_values(case)
+        values = template_values(case, ledger)
         folder = Path(folder).resolve()
         folder.mkdir(parents=True, exist_ok=True)
         for old in list(folder.glob("*.dump")) + [folder / n for n in (
@@ -467,12 +474,17 @@ class LiggghtsAdapter(Adapter):
         trace_table = np.concatenate(trace_rows) if trace_rows else np.zeros((0, 11))
 
         # energy ledger
-        elastic_bb, dissipated_bb = bb_ledger(folder, kbb, lg["resets"], nmax, post_local)
-        if not lg["bb_dump"]:
+        if lg["bb_dump"]:
+            elastic_bb, dissipated_bb = bb_ledger(folder, kbb, nmax, post_local, lg["loc_every"])
+            final = elastic_bb_post(single_block(folder / "contacts.dump"), kbb)
+            elastic_bb.setdefault(last_step, final)
+            elastic_bb = defaultdict(lambda: math.nan, elastic_bb)  # steps a sampled dump skipped
+            dissipated_bb = defaultdict(lambda: math.nan, dissipated_bb)
+        else:
             elastic_bb = {int(r[0]): 0.0 for r in rows}
             dissipated_bb = dict(elastic_bb)
         for r in rows:
-            if abs(r[ci["acc[4]"]] - 0.5 * r[0]) > 1e-9 * max(1.0, r[0]):
+            if abs(r[ci["nacc2"]] - 0.5 * r[0]) > 1e-9 * max(1.0, r[0]):
                 raise ValueError(f"accumulator sample count is not step+1 at step {int(r[0])}")
         first, after = {}, {}
         for r in rows:
@@ -498,8 +510,11 @@ class LiggghtsAdapter(Adapter):
             if e0 is None:
                 e0 = ke + ebb + ebw
             if s % ee == 0 or s == last_step:
-                wg, wl = r[ci["Wg"]] + wg_jump, r[ci["Wl"]] + wl_jump
-                dd = r[ci["Dw"]] + dissipated_bb[s]
+                if lg["ledger"]:
+                    wg, wl = r[ci["Wg"]] + wg_jump, r[ci["Wl"]] + wl_jump
+                    dd = r[ci["Dw"]] + dissipated_bb[s]
+                else:
+                    wg = wl = dd = math.nan
                 table.append((s * dt, ke, ebb, ebw, wg, wl, dd, removed,
                               ke + ebb + ebw + dd + removed - wg - wl - e0))
         from scarab.energy import LEDGER_COLUMNS

@@ -82,7 +82,7 @@ class YadeAdapter(Adapter):
             )
         template_values(case)  # walls, series combination
 
-    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None):
+    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True):
         from scarab.timestep import check_time_step, critical_time_step
 
         dt_limit = critical_time_step(case) if unsafe_dt else check_time_step(case)
@@ -100,7 +100,8 @@ class YadeAdapter(Adapter):
         version = profile.version()
         (folder / "version.txt").write_text(version + "\n")
         started = time.perf_counter()
-        execute([executable, "-j1", "-n", "-x", "script.py", str(raw)], folder, timeout, label="YADE")
+        options = [] if ledger else ["--no-energy"]  # no per-step contact loop: work terms NaN
+        execute([executable, "-j1", "-n", "-x", "script.py", str(raw), *options], folder, timeout, label="YADE")
         wall = time.perf_counter() - started
         summary = self._summary(folder)
         missing = [name for name in OUTPUTS if not (raw / name).exists()]

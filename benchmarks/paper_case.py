@@ -1,9 +1,10 @@
 """Cost of the paper's 50-ball case: native solver against LIGGGHTS, in one run.
 
-Prints the native solver's import time, per-step cost, whole-process wall time to
-equilibrium (a fresh `scarab run` process, as a user starts it) and, where the
-LIGGGHTS adapter and program are available, LIGGGHTS' whole-process wall time
-through the harness on the same case, and the ratio. Figures, not a test.
+Prints the native solver's import time, and per kernel its per-step cost and
+whole-process wall time to equilibrium (a fresh `scarab run` process, as a user
+starts it); then LIGGGHTS on the same case through the harness, with its full
+ledger and without it (`--no-ledger`: the liggghts process itself is then close
+to a bare deck), and the ratios. Figures, not a test.
 
     python benchmarks/paper_case.py [--repeat 3]
 """
@@ -51,17 +52,22 @@ def main():
             print(f"  native, {kernel:8s} kernel: {info['steps']} steps (dt = {info['dt']:.3g} s) to t = "
                   f"{info['simulated_time']:.4g} s, {1e6 * info['loop_s'] / info['steps']:6.1f} us/step, "
                   f"loop {info['loop_s']:.3f} s, whole process {wall:.3f} s")
-        try:
-            peer = [whole_process("liggghts", Path(tmp) / f"liggghts{k}") for k in range(args.repeat)]
-        except subprocess.CalledProcessError as exc:
-            print(f"  LIGGGHTS through the harness: not available ({exc.stderr.decode().strip()[:200]})")
-            return
-        peer_wall, peer_info = min(peer, key=lambda r: r[0])
-        print(f"  LIGGGHTS through the harness: {peer_info['steps']} steps, its own loop {peer_info['loop_s']:.3f} s, "
-              f"whole process {peer_wall:.3f} s (with the per-step contact dump of the full ledger)")
+        peers = {}
+        for label, options in (("full ledger", ()), ("no ledger", ("--no-ledger",))):
+            try:
+                runs = [whole_process("liggghts", Path(tmp) / f"liggghts{len(peers)}{k}", *options)
+                        for k in range(args.repeat)]
+            except subprocess.CalledProcessError as exc:
+                print(f"  LIGGGHTS through the harness: not available ({exc.stderr.decode().strip()[:200]})")
+                return
+            peer_wall, peer_info = peers[label] = min(runs, key=lambda r: r[0])
+            print(f"  LIGGGHTS, {label:11s}: {peer_info['steps']} steps, its loop {peer_info['loop_s']:.3f} s, "
+                  f"the liggghts process {peer_info['wall_clock_s']:.3f} s, whole harness process {peer_wall:.3f} s")
         wall = best["compiled"][0]
-        print(f"ratio native (compiled) / LIGGGHTS: whole process {wall / peer_wall:.2f}, "
-              f"native whole process / LIGGGHTS' own loop {wall / peer_info['loop_s']:.2f}")
+        bare = peers["no ledger"][1]["wall_clock_s"]
+        print(f"ratio native whole process (compiled, full ledger) / liggghts process without ledger: {wall / bare:.2f}")
+        print(f"ratio native whole process / LIGGGHTS whole harness process with full ledger: "
+              f"{wall / peers['full ledger'][0]:.2f}")
 
 
 if __name__ == "__main__":

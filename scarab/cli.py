@@ -54,6 +54,9 @@ def _parser():
     run.add_argument("--unsafe-dt", action="store_true", help="skip the critical time step guard")
     run.add_argument("--timeout", type=float, default=3600.0, help="seconds an external code may run")
     run.add_argument("--precision", default=None, help="YADE precision: double, longdouble, float128")
+    run.add_argument("--no-ledger", action="store_true",
+                     help="YADE and LIGGGHTS: skip the per-step energy sums (much faster; the energy "
+                          "file then has NaN for dissipation and balance); the native ledger is always kept")
     run.add_argument("--kernel", default="auto", choices=["auto", "numpy", "compiled"],
                      help="native solver only: the compiled step (auto: where built) or the NumPy reference")
     eq = commands.add_parser("equilibrium", help="exact static equilibrium under the final loads")
@@ -88,7 +91,7 @@ def main(argv=None):
             native = {"kernel": args.kernel} if args.code == "scarab" else {}
             result = run_case(
                 case, args.code, args.out, progress=_progress, unsafe_dt=args.unsafe_dt,
-                timeout=args.timeout, precision=args.precision, **native,
+                timeout=args.timeout, precision=args.precision, ledger=not args.no_ledger, **native,
             )
             if sys.stderr.isatty():
                 sys.stderr.write("\n")

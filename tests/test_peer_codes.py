@@ -113,3 +113,14 @@ def test_a_name_that_bypassed_the_case_loader_cannot_reach_the_input(code, paper
     hostile = dataclasses.replace(paper_case, name='x"); import os; os.system("touch /tmp/pwned") #')
     with pytest.raises(NotSupportedError, match="not a safe identifier"):
         RENDER[code](hostile)
+
+
+def test_without_the_ledger_the_motion_is_the_same(peer_paper, paper_case, tmp_path):
+    """--no-ledger drops only the per-step energy sums: same trajectory, exact state
+    energies, and NaN (never a made-up number) where a sum is missing."""
+    code, full = peer_paper
+    bare = run_case(paper_case, code, tmp_path / "bare", ledger=False)
+    assert np.array_equal(bare.positions, full.positions)
+    for term in ("kinetic", "elastic_ball_ball", "elastic_ball_wall"):
+        assert np.allclose(bare.energy[term], full.energy[term], rtol=1e-12, atol=1e-15), term
+    assert np.all(np.isnan(bare.energy["dissipated_damping"])) and np.all(np.isnan(bare.energy["balance_error"]))
