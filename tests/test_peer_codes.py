@@ -13,7 +13,7 @@ from scarab.adapters.liggghts import render_deck
 from scarab.adapters.yade import render_script
 from scarab.case import load_case
 from scarab.checks import check_references
-from scarab.errors import NotSupportedError
+from scarab.errors import NotSupportedError, RunError
 
 from conftest import case_path
 
@@ -74,7 +74,8 @@ def test_loading_phase_and_ledger_agree_with_scarab(peer_paper, paper_run):
     assert np.abs(f["balance_error"]).max() < 1e-6 * scale
 
 
-INCLINED_WALL_INPUT = {"yade": ("script.py", "utils.facet"), "liggghts": ("deck", "mesh/surface")}
+INPUT_FILE = {"yade": "script.py", "liggghts": "deck"}  # the generated input in a run folder
+INCLINED_WALL_MARKER = {"yade": "utils.facet", "liggghts": "mesh/surface"}
 
 
 @pytest.mark.parametrize("code", CODES)
@@ -85,8 +86,7 @@ def test_inclined_walls(tmp_path, code):
     result = run_case(case, code, tmp_path / "v_groove")
     checks = check_references(case, result)
     assert len(checks) == 2 and all(c.passed for c in checks), [(c.name, c.deviation) for c in checks]
-    name, marker = INCLINED_WALL_INPUT[code]
-    assert marker in (tmp_path / "v_groove" / name).read_text()
+    assert INCLINED_WALL_MARKER[code] in (tmp_path / "v_groove" / INPUT_FILE[code]).read_text()
 
 
 @pytest.mark.parametrize("code", CODES)
@@ -124,3 +124,20 @@ def test_without_the_ledger_the_motion_is_the_same(peer_paper, paper_case, tmp_p
     for term in ("kinetic", "elastic_ball_ball", "elastic_ball_wall"):
         assert np.allclose(bare.energy[term], full.energy[term], rtol=1e-12, atol=1e-15), term
     assert np.all(np.isnan(bare.energy["dissipated_damping"])) and np.all(np.isnan(bare.energy["balance_error"]))
+
+
+@pytest.mark.parametrize("code", ["yade", "liggghts"])
+def test_missing_program_is_a_clear_error(code, paper_case, tmp_path, monkeypatch):
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    with pytest.raises(RunError, match="not installed"):
+        run_case(paper_case, code, tmp_path / "run")
+
+
+@pytest.mark.parametrize("code", CODES)
+def test_a_run_past_its_timeout_is_stopped_and_its_files_kept(code, paper_case, tmp_path):
+    folder = tmp_path / "slow"
+    with pytest.raises(RunError, match="did not finish within 0.3 s") as info:
+        run_case(paper_case, code, folder, timeout=0.3)
+    assert "stderr.log" in str(info.value)
+    assert all((folder / name).exists() for name in ("command.txt", "stdout.log", "stderr.log"))
+    assert (folder / INPUT_FILE[code]).exists()  # the generated input stays
