@@ -8,6 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
+import scarab.adapters.base as base
 from scarab.adapters import run_case
 from scarab.adapters.liggghts import render_deck
 from scarab.adapters.yade import render_script
@@ -141,3 +142,24 @@ def test_a_run_past_its_timeout_is_stopped_and_its_files_kept(code, paper_case, 
     assert "stderr.log" in str(info.value)
     assert all((folder / name).exists() for name in ("command.txt", "stdout.log", "stderr.log"))
     assert (folder / INPUT_FILE[code]).exists()  # the generated input stays
+
+
+def _garbage(argv, folder, timeout, **kwargs):
+    """Stands in for a program that exits 0 but writes garbage."""
+    for name in ("stdout.log", "stderr.log", "log.liggghts", "positions.dump", "walls.dump", "contacts.dump"):
+        (folder / name).write_text("ITEM: TIMESTEP\n\x00\x07 garbled ###\n")
+    (folder / "command.txt").write_text(" ".join(map(str, argv)) + "\n")
+    return 0.0
+
+
+@pytest.mark.parametrize("code", ["yade", "liggghts"])
+def test_garbled_output_is_a_clear_error_and_kept(code, paper_case, tmp_path, monkeypatch):
+    monkeypatch.setattr(base, "execute", _garbage)
+    monkeypatch.setattr(f"scarab.adapters.{code}.execute", _garbage, raising=False)
+    monkeypatch.setattr(shutil, "which", lambda name: f"/usr/bin/{name}")
+    monkeypatch.setattr(base.Profile, "version", lambda self: "fake 0.0")
+    folder = tmp_path / "garbled"
+    with pytest.raises(RunError, match=r"(unreadable|summary line|did not write)") as info:
+        run_case(paper_case, code, folder)
+    assert str(folder) in str(info.value)
+    assert (folder / "stdout.log").read_text().startswith("ITEM")  # nothing the run produced is lost
