@@ -63,6 +63,10 @@ from .templating import environment
 EXECUTABLE = "liggghts"
 LOG = "log.liggghts"
 VERSION_LINE = re.compile(r"^LIGGGHTS \((Version [^,)]*)")
+# ball-ball contact dumps: ids, force on i, overlap; and where the dashpot may pull (the
+# normal force can be negative) also both positions, to give the force its sign
+LOC_COLUMNS = "c_pgl[7] c_pgl[8] c_pgl[10] c_pgl[11] c_pgl[12] c_pgl[13]"
+LOC_POSITIONS = " c_pgl[1] c_pgl[2] c_pgl[3] c_pgl[4] c_pgl[5] c_pgl[6]"
 LOCFMT_FAST = "%.0f %.0f %.12g %.12g %.12g %.12g"
 LOCFMT_FULL = "%.0f %.0f %.17g %.17g %.17g %.17g"
 AXES = "xyz"
@@ -188,7 +192,9 @@ def template_values(case, ledger=True):
         segments=segs, skin=0.25 * min(radii), box=box, balls=data_balls,
         limit="off" if values["damping_may_pull"] else "on",
         ledger=ledger, bb_dump=len(balls) > 1, loc_every=1 if ledger else values["energy_every"],
-        locfmt=LOCFMT_FAST, locfmt_full=LOCFMT_FULL,
+        loc_columns=LOC_COLUMNS + (LOC_POSITIONS if values["damping_may_pull"] else ""),
+        locfmt=LOCFMT_FAST + (" %.17g" * 6 if values["damping_may_pull"] else ""),
+        locfmt_full=LOCFMT_FULL + (" %.17g" * 6 if values["damping_may_pull"] else ""),
     )
     return values
 
@@ -306,6 +312,16 @@ def parse_thermo(path):
     return cols, rows
 
 
+def normal_force(rows):
+    """Normal force (N) of each ball-ball contact row of a local dump: |F| where the force
+    cannot pull, else signed, -F_i . (x_j - x_i) / |x_j - x_i| (rows then hold positions)."""
+    force = rows[:, 2:5]
+    if rows.shape[1] < 12:
+        return np.sqrt(np.einsum("ij,ij->i", force, force))
+    d = rows[:, 9:12] - rows[:, 6:9]
+    return -np.einsum("ij,ij->i", force, d) / np.linalg.norm(d, axis=1)
+
+
 def bb_ledger(folder, kbb, nmax, post, every):
     """Ball-ball elastic energy per step and cumulative dashpot dissipation from loc.dump
     (see the module docstring); post: {reset step: post-reset local dump rows}. With a
@@ -315,7 +331,7 @@ def bb_ledger(folder, kbb, nmax, post, every):
             return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
         a, b = arr[:, 0].astype(np.int64), arr[:, 1].astype(np.int64)
         key = np.minimum(a, b) * (nmax + 1) + np.maximum(a, b)
-        fn = np.sqrt(arr[:, 2] ** 2 + arr[:, 3] ** 2 + arr[:, 4] ** 2)
+        fn = normal_force(arr)
         order = np.argsort(key)
         return key[order], arr[order, 5], (fn - kbb * arr[:, 5])[order]
 
@@ -421,9 +437,10 @@ class LiggghtsAdapter(Adapter):
 
         # contacts: ball-ball from pair/gran/local, ball-wall from positions + store_force
         a_, b_, fn_, ov_, n_ = [], [], [], [], []
-        for r in single_block(folder / "contacts.dump") if lg["bb_dump"] else []:
+        final_contacts = single_block(folder / "contacts.dump") if lg["bb_dump"] else np.zeros((0, 6))
+        for r, fn in zip(final_contacts, normal_force(final_contacts)):
             i, j = int(r[0]), int(r[1])
-            fn, overlap = math.sqrt(float(r[2:5] @ r[2:5])), float(r[5])
+            fn, overlap = float(fn), float(r[5])
             if not (fn > 0.0 or overlap > 0.0):
                 continue
             a, b = min(i, j), max(i, j)

@@ -93,6 +93,21 @@ class EquilibriumStop:
 
 
 @dataclass(frozen=True)
+class Tolerances:
+    """How closely codes must agree, in two tiers (after LAMMPS' granular tests): against
+    the exact, published or analytical reference, and against a stored baseline."""
+
+    position: float = 1e-10             # m: each code's final positions vs the exact equilibrium
+    force_relative: float = 1e-6        # each contact force vs the exact equilibrium's
+    trace: float = None                 # m: traced positions vs the native solver (None: not checked)
+    energy_balance_relative: float = 1e-5  # max |balance error| / work put in, native solver
+    peer_energy_balance_relative: float = 1e-5  # the same for YADE and LIGGGHTS, whose ledger
+    # scripts sum the dashpot work to first order in dt (measured: the error scales with dt)
+    regression_position: float = 1e-13  # m: positions vs the stored baseline
+    regression_force_relative: float = 1e-10  # contact forces vs the stored baseline
+
+
+@dataclass(frozen=True)
 class Reference:
     """A reference value a run is checked against (published, analytical or exact)."""
 
@@ -137,6 +152,7 @@ class Case:
     trace_every: int
     energy_every: int
     references: tuple = field(default=())
+    tolerances: Tolerances = field(default_factory=Tolerances)
 
     @property
     def n_balls(self):
@@ -221,6 +237,7 @@ def _build(path, sha256, root):
     output.finish()
 
     references = tuple(_read_reference(t, ids, walls) for t in root.tables("references"))
+    tolerances = _read_tolerances(root.table("tolerances"))
     root.finish()
 
     case = Case(
@@ -230,7 +247,7 @@ def _build(path, sha256, root):
         gravity=gravity_ramp, loads=loads, dt=dt, end_time=end_time,
         max_initial_overlap=max_overlap, relaxation=relaxation, equilibrium=equilibrium,
         trace_balls=trace_balls, trace_every=trace_every, energy_every=energy_every,
-        references=references,
+        references=references, tolerances=tolerances,
     )
     _check_geometry(case)
     for array in (ids, positions, velocities, radii, masses):
@@ -356,6 +373,18 @@ def _read_equilibrium(table):
     )
     table.finish()
     return stop
+
+
+def _read_tolerances(table):
+    if table is None:
+        return Tolerances()
+    defaults = Tolerances()
+    values = {
+        name: table.number(name, getattr(defaults, name), positive=True)
+        for name in Tolerances.__dataclass_fields__
+    }
+    table.finish()
+    return Tolerances(**values)
 
 
 def _read_reference(table, ids, walls):

@@ -12,6 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from .compare import ComparisonError
 from .errors import CaseError, ScarabError, TimeStepError
 
 
@@ -62,6 +63,15 @@ def _parser():
     eq = commands.add_parser("equilibrium", help="exact static equilibrium under the final loads")
     eq.add_argument("case", type=Path)
     eq.add_argument("--out", type=Path, required=True)
+    cmp = commands.add_parser("compare", help="run a case through every code and write a comparison report")
+    cmp.add_argument("case", type=Path)
+    cmp.add_argument("--codes", default="scarab,yade,liggghts", help="comma-separated codes to run")
+    cmp.add_argument("--out", type=Path, default=None, help="folder for the run folders (default runs/<case name>)")
+    cmp.add_argument("--report", type=Path, default=None, help="HTML report path (default OUT/report.html)")
+    cmp.add_argument("--require", action="store_true", help="a code that is not available is an error")
+    cmp.add_argument("--update-baseline", action="store_true", help="store these results as the regression baseline")
+    cmp.add_argument("--junit", type=Path, default=None, help="also write each check as a JUnit XML test case")
+    cmp.add_argument("--no-ledger", action="store_true", help="peer codes skip their per-step energy sums")
     check = commands.add_parser("check", help="validate a case file")
     check.add_argument("case", type=Path)
     return parser
@@ -79,6 +89,22 @@ def main(argv=None):
             print(f"{args.case}: valid; {case.n_balls} balls, {len(case.walls)} walls, "
                   f"dt = {case.dt:.4g} s, estimated critical step {critical_time_step(case):.4g} s")
             return 0
+        if args.command == "compare":
+            from .compare import compare
+
+            codes = [c.strip() for c in args.codes.split(",") if c.strip()]
+            print(f"scarab compare {case.name}: {', '.join(codes)}")
+            comparison, code = compare(
+                case, codes, args.out, args.report, args.require, args.update_baseline, args.junit,
+                ledger=not args.no_ledger,
+            )
+            failed = [c for c in comparison.checks if c.status == "fail"]
+            for c in failed:
+                print(f"  FAIL {c.code}: {c.name}: measured {c.measured:.4g}, tolerance {c.tolerance:.4g} {c.detail}")
+            verdict = "PASS" if comparison.passed else f"FAIL ({len(failed)} checks)"
+            report = args.report or (args.out or Path("runs") / case.name) / "report.html"
+            print(f"{verdict}: {len(comparison.checks)} checks; report: {report}")
+            return code
         if args.command == "equilibrium":
             from .equilibrium import solve_equilibrium
             from .results import write_result
@@ -97,7 +123,7 @@ def main(argv=None):
                 sys.stderr.write("\n")
         print(_summary(result, args.out))
         return 0
-    except (CaseError, TimeStepError) as exc:
+    except (CaseError, TimeStepError, ComparisonError) as exc:
         print(f"scarab: error: {exc}", file=sys.stderr)
         return 2
     except ScarabError as exc:

@@ -28,6 +28,7 @@ from .results import RunResult
 from .solver import Scene, contacts_in_touch
 
 TOUCH = 1e-9  # contacts closer than this fraction of R count as touching in the Hessian
+REGULARISATION = 1e-15  # times the largest stiffness, added on the diagonal
 
 
 def _hessian(x, contacts, case):
@@ -91,18 +92,19 @@ def solve_equilibrium(case, force_tolerance=1e-7, max_iterations=100):
         if worst < force_tolerance:
             break
         hessian = _hessian(x, contacts, case)
-        try:
-            step = scipy.sparse.linalg.spsolve(hessian, residual.T.ravel())
-        except RuntimeError:
-            step = np.full(3 * case.n_balls, np.nan)
-        if not np.all(np.isfinite(step)):
-            free = np.flatnonzero(np.abs(hessian).sum(axis=0).A.ravel() == 0.0) // 3
-            which = f"balls {sorted(set(case.ids[free].tolist()))[:10]} have no contact" if free.size else "the stiffness matrix is singular"
+        # Directions no contact holds (a ball on a floor can slide) have zero stiffness;
+        # a tiny regularisation keeps them where they are while nothing pushes along them.
+        # If something does, the step along them is huge: then there is no equilibrium.
+        regular = REGULARISATION * float(np.abs(hessian.diagonal()).max())
+        step = scipy.sparse.linalg.spsolve(hessian + regular * scipy.sparse.identity(hessian.shape[0]),
+                                           residual.T.ravel()).reshape(-1, 3).T
+        reach = np.linalg.norm(step, axis=0)
+        if not np.all(np.isfinite(reach)) or reach.max() > case.radii.max():
+            loose = case.ids[np.argsort(-np.nan_to_num(reach, nan=np.inf))[:5]].tolist()
             raise ScarabError(
-                f"{case.path}: no static equilibrium can be found: {which}; "
-                "a static reference needs every ball held by contacts or walls"
+                f"{case.path}: no static equilibrium can be found: balls {loose} are pushed where no "
+                "contact or wall holds them; a static reference needs every loaded direction held"
             )
-        step = step.reshape(-1, 3).T
         alpha = 1.0
         while True:
             trial = x + alpha * step

@@ -83,3 +83,26 @@ def test_head_on_conserves_momentum():
     result = run(case)
     momentum = (case.masses[:, None] * result.velocities).sum(axis=0)
     assert np.abs(momentum).max() < 1e-15
+
+
+def test_exact_equilibrium_of_a_ball_free_to_slide():
+    """On a floor nothing holds a ball sideways, and nothing needs to: the exact solver
+    keeps such free directions still and finds the overlap (F + m g) / k."""
+    from scarab.equilibrium import solve_equilibrium
+
+    case = load_case(case_path("resting_ball"))
+    result = solve_equilibrium(case)
+    assert math.isclose(result.contacts.overlap_of(1, "floor"), (100.0 + 0.02 * 9.80665) / 1e6, rel_tol=1e-12)
+    assert result.positions[0, 0] == 0.0 and result.positions[0, 1] == 0.0
+
+
+def test_no_equilibrium_is_reported_not_guessed(tmp_path):
+    """Pushed sideways on a frictionless floor, the ball has no static state."""
+    from scarab.equilibrium import solve_equilibrium
+    from scarab.errors import ScarabError
+
+    text = case_path("resting_ball").read_text().replace("force = [0.0, 0.0, -100.0]", "force = [10.0, 0.0, -100.0]")
+    path = tmp_path / "pushed.toml"
+    path.write_text(text)
+    with pytest.raises(ScarabError, match=r"no static equilibrium can be found: balls \[1\]"):
+        solve_equilibrium(load_case(path))

@@ -1,0 +1,250 @@
+"""The comparison of one case across codes: a data model of plain numbers and tables.
+
+`build_comparison` takes the case, each code's outcome (a RunResult, or why there is
+none), the exact equilibrium where the case has a static end state, and the stored
+baseline; it returns a `Comparison` whose checks form the verdict. Rendering (HTML,
+JSON, CSV, JUnit) reads only this model.
+"""
+
+import math
+import platform
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+
+import numpy as np
+
+from scarab.checks import check_references
+from scarab.solver import Scene
+
+PASS, FAIL, SKIP = "pass", "fail", "skipped"
+
+
+@dataclass
+class CodeRun:
+    """What one code gave: a result, or the reason it has none."""
+
+    code: str
+    status: str               # "ran", "failed", "not available"
+    reason: str = ""
+    result: object = None     # RunResult
+    folder: str = ""
+
+
+@dataclass(frozen=True)
+class Check:
+    """One line of the verdict."""
+
+    code: str
+    name: str
+    tier: str                 # "reference" or "regression"
+    measured: float
+    tolerance: float
+    status: str               # PASS, FAIL or SKIP
+    detail: str = ""
+
+
+@dataclass
+class Comparison:
+    case_name: str
+    case_description: str
+    case_file: str
+    case_sha256: str
+    runs: list
+    reference_name: str       # "exact equilibrium" or "scarab"
+    checks: list
+    positions: list           # rows: ball id, reference x y z, per code deviation from the reference (m)
+    position_summary: list    # rows: code, max and RMS deviation from the reference (m)
+    published: list           # rows: ball id, published x y z, per code x y z
+    contacts: list            # rows: a, b, reference fn, per code fn and relative deviation
+    missing_contacts: list    # rows: code, contact, "missing" or "extra"
+    budgets: list             # rows: code, final ledger terms
+    costs: list               # rows: code, version, wall clock, steps, dt, effects
+    provenance: dict
+    baseline_note: str = ""
+    extras: dict = field(default_factory=dict)  # arrays the figures use
+
+    @property
+    def passed(self):
+        return all(c.status != FAIL for c in self.checks)
+
+    def ran(self):
+        return [r for r in self.runs if r.status == "ran"]
+
+
+def _position_deviation(result, reference):
+    return np.linalg.norm(result.positions - reference.positions, axis=1)
+
+
+def _contact_forces(result):
+    return dict(zip(result.contacts.keys(), result.contacts.fn.tolist()))
+
+
+def _check(code, name, tier, measured, tolerance, detail=""):
+    if measured is None or (isinstance(measured, float) and math.isnan(measured)):
+        return Check(code, name, tier, math.nan, tolerance, SKIP, detail)
+    status = PASS if measured <= tolerance else FAIL
+    return Check(code, name, tier, float(measured), tolerance, status, detail)
+
+
+def _energy_input(energy):
+    return abs(energy["work_gravity"][-1]) + abs(energy["work_loads"][-1]) + abs(energy["kinetic"][0]) + abs(
+        energy["elastic_ball_ball"][0] + energy["elastic_ball_wall"][0])
+
+
+def _force_check(code, name, reference, result, tolerance, per_contact):
+    """Contacts matched by pair; fails on any missing or extra contact."""
+    ours, theirs = _contact_forces(reference), _contact_forces(result)
+    missing, extra = sorted(set(ours) - set(theirs), key=str), sorted(set(theirs) - set(ours), key=str)
+    common = [k for k in ours if k in theirs]
+    mean = float(np.mean([ours[k] for k in common])) if common else 1.0
+    scale = {k: (ours[k] if per_contact else mean) for k in common}
+    worst = max((abs(theirs[k] - ours[k]) / scale[k] for k in common if scale[k] > 0), default=0.0)
+    if missing or extra:
+        detail = f"{len(missing)} missing, {len(extra)} extra contacts"
+        return Check(code, name, "reference", worst, tolerance, FAIL, detail)
+    return _check(code, name, "reference", worst, tolerance)
+
+
+def _code_checks(case, run, reference, native, baseline):
+    """The verdict lines of one code that ran."""
+    tol, code, result = case.tolerances, run.code, run.result
+    out = []
+    for ref in check_references(case, result):
+        out.append(Check(code, f"{ref.name} ({ref.source or 'reference'})", "reference",
+                         ref.deviation, ref.tolerance, PASS if ref.passed else FAIL,
+                         f"measured {np.round(ref.measured, 12).tolist()}, reference {ref.expected}"))
+    if reference is not None and reference is not result:
+        dev = float(_position_deviation(result, reference).max())
+        out.append(_check(code, "positions vs exact equilibrium (max, m)", "reference", dev, tol.position))
+        # a dynamic run stops with residual forces ~ tolerance x mean force on every ball, so
+        # against the static state force errors are measured on the scale of the mean force
+        out.append(_force_check(code, "contact forces vs exact equilibrium (max |dfn| / mean fn)",
+                                reference, result, tol.force_relative, per_contact=False))
+    if native is not None and result is not native:
+        out.append(_force_check(code, "contact forces vs scarab (max relative, per contact)",
+                                native, result, tol.force_relative, per_contact=True))
+    if result.energy is not None:
+        balance = np.abs(result.energy["balance_error"])
+        measured = float(balance.max() / max(_energy_input(result.energy), 1e-300)) if np.all(np.isfinite(balance)) else None
+        limit = tol.energy_balance_relative if code == "scarab" else tol.peer_energy_balance_relative
+        out.append(_check(code, "energy balance error / work put in (max)", "reference", measured,
+                          limit, "" if measured is not None else "ledger not kept"))
+    if tol.trace is not None and native is not None and result is not native and result.trace is not None:
+        n = min(len(result.trace), len(native.trace))
+        same_times = n > 0 and np.array_equal(result.trace[:n, :2], native.trace[:n, :2])
+        dev = float(np.abs(result.trace[:n, 2:5] - native.trace[:n, 2:5]).max()) if same_times else math.inf
+        out.append(_check(code, "traced positions vs scarab (max, m)", "reference", dev, tol.trace,
+                          "" if same_times else "trace times differ"))
+    stored = (baseline or {}).get(code)
+    if stored is None:
+        detail = "no baseline stored for this code (scarab compare --update-baseline)"
+        out.append(_check(code, "positions vs baseline (max, m)", "regression", None, tol.regression_position, detail))
+        out.append(_check(code, "contact forces vs baseline (max relative)", "regression", None,
+                          tol.regression_force_relative, detail))
+    else:
+        moved = np.abs(result.positions - np.array(stored["positions"])).max(axis=1)
+        worst_ball = int(result.ids[int(np.argmax(moved))])
+        out.append(_check(code, "positions vs baseline (max, m)", "regression", float(moved.max()),
+                          tol.regression_position, f"largest move: ball {worst_ball}" if moved.max() > 0 else ""))
+        then, now = stored["contact_forces"], {f"{a}-{b}": f for (a, b), f in _contact_forces(result).items()}
+        changed = sorted(set(then) ^ set(now))
+        rel = {k: abs(now[k] - then[k]) / max(abs(then[k]), 1e-300) for k in now if k in then}
+        worst = max(rel, key=rel.get, default=None)
+        detail = f"largest change: contact {worst}" if worst and rel[worst] > 0 else ""
+        if changed:
+            detail = f"contacts appeared or vanished: {', '.join(changed[:8])}"
+        check = _check(code, "contact forces vs baseline (max relative)", "regression",
+                       rel.get(worst, 0.0), tol.regression_force_relative, detail)
+        if changed:
+            check = Check(code, check.name, check.tier, check.measured, check.tolerance, FAIL, detail)
+        out.append(check)
+    return out
+
+
+def baseline_of(comparison):
+    """The regression baseline of every code that ran: positions and contact forces."""
+    return {
+        run.code: {
+            "version": run.result.info.get("version", ""),
+            "positions": run.result.positions.tolist(),
+            "contact_forces": {f"{a}-{b}": f for (a, b), f in _contact_forces(run.result).items()},
+        }
+        for run in comparison.ran()
+    }
+
+
+def build_comparison(case, runs, equilibrium=None, baseline=None):
+    """The comparison of `runs` (CodeRun list) of `case`; equilibrium: a RunResult or None."""
+    ran = [r for r in runs if r.status == "ran"]
+    native = next((r.result for r in ran if r.code == "scarab"), None)
+    reference = equilibrium if equilibrium is not None else native
+    reference_name = "exact equilibrium" if equilibrium is not None else "scarab"
+    checks = []
+    for run in runs:
+        if run.status == "failed":
+            checks.append(Check(run.code, "the run finished", "reference", math.nan, 0.0, FAIL, run.reason))
+        elif run.status == "ran":
+            checks.extend(_code_checks(case, run, equilibrium, native, baseline))
+    if equilibrium is not None:
+        for ref in check_references(case, equilibrium):
+            checks.append(Check("exact", f"{ref.name} ({ref.source or 'reference'})", "reference", ref.deviation,
+                                ref.tolerance, PASS if ref.passed else FAIL, ""))
+
+    positions, position_summary = [], []
+    if reference is not None:
+        deviations = {r.code: _position_deviation(r.result, reference) for r in ran if r.result is not reference}
+        for k, ball in enumerate(case.ids.tolist()):
+            positions.append([ball, *reference.positions[k].tolist(), *[float(d[k]) for d in deviations.values()]])
+        position_summary = [[code, float(d.max()), float(np.sqrt(np.mean(d * d)))] for code, d in deviations.items()]
+    published = []
+    for ref in case.references:
+        if ref.quantity == "position":
+            k = int(np.searchsorted(case.ids, ref.ball))
+            row = [ref.ball, *ref.value]
+            for source in ([equilibrium] if equilibrium is not None else []) + [r.result for r in ran]:
+                row += source.positions[k].tolist()
+            published.append(row)
+    contacts, missing = [], []
+    if reference is not None:
+        ours = _contact_forces(reference)
+        theirs = {r.code: _contact_forces(r.result) for r in ran if r.result is not reference}
+        for key, f in sorted(ours.items(), key=lambda kv: (kv[0][0], str(kv[0][1]))):
+            row = [key[0], key[1], f]
+            for forces in theirs.values():
+                g = forces.get(key, math.nan)
+                row += [g, abs(g - f) / f if f > 0 else math.nan]
+            contacts.append(row)
+        for code, forces in theirs.items():
+            missing += [[code, f"{a}-{b}", "missing"] for a, b in sorted(set(ours) - set(forces), key=str)]
+            missing += [[code, f"{a}-{b}", "extra"] for a, b in sorted(set(forces) - set(ours), key=str)]
+    budgets = []
+    for run in ran:
+        e = run.result.energy
+        if e is not None:
+            budgets.append([run.code] + [float(e[name][-1]) for name in (
+                "work_gravity", "work_loads", "elastic_ball_ball", "elastic_ball_wall", "kinetic",
+                "dissipated_damping", "removed_by_relaxation", "balance_error")])
+    costs = []
+    effects = ", ".join(Scene.of(case).effects)  # what the case asks every code to model
+    for run in runs:
+        info = run.result.info if run.result is not None else {}
+        costs.append([run.code, info.get("version", ""), info.get("wall_clock_s", math.nan), info.get("steps", ""),
+                      info.get("dt", ""), effects, run.status, run.reason])
+    provenance = {
+        "case file": str(case.path),
+        "case sha256": case.sha256,
+        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "machine": f"{platform.node()} ({platform.machine()}, {platform.system()} {platform.release()})",
+        "python": platform.python_version(),
+    }
+    for run in ran:
+        provenance[f"{run.code} version"] = run.result.info.get("version", "")
+        if run.result.info.get("command"):
+            provenance[f"{run.code} command"] = run.result.info["command"]
+    return Comparison(
+        case_name=case.name, case_description=case.description, case_file=str(case.path),
+        case_sha256=case.sha256, runs=runs, reference_name=reference_name, checks=checks,
+        positions=positions, position_summary=position_summary, published=published, contacts=contacts, missing_contacts=missing,
+        budgets=budgets, costs=costs, provenance=provenance,
+        extras={"case": case, "reference": reference, "equilibrium": equilibrium},
+    )
