@@ -1,0 +1,151 @@
+"""`scarab compare`: the verdict, the report in a real browser, gating, baselines."""
+
+import json
+import shutil
+import subprocess
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from scarab.case import load_case
+from scarab.cli import main
+from scarab.compare import compare
+
+from conftest import CASES, case_path
+
+CHROMIUM = shutil.which("chromium")
+ALL_CODES = ("scarab", "yade", "liggghts")
+REFERENCE_CASES = sorted(p.stem for p in CASES.glob("*.toml"))
+
+
+def _quiet(message):
+    pass
+
+
+@pytest.fixture(scope="module")
+def paper_comparison(tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare_paper")
+    junit = out / "junit.xml"
+    comparison, code = compare(load_case(case_path("paper_50_balls")), ALL_CODES, out, junit=junit, progress=_quiet)
+    return comparison, code, out
+
+
+@pytest.mark.parametrize("name", REFERENCE_CASES)
+def test_every_reference_case_passes_across_all_codes(name, tmp_path, paper_comparison):
+    """This project's CI gates itself: each reference case, every code, every check."""
+    if name == "paper_50_balls":
+        comparison, code, _ = paper_comparison
+    else:
+        comparison, code = compare(load_case(case_path(name)), ALL_CODES, tmp_path, progress=_quiet)
+    failed = [(c.code, c.name, c.measured, c.tolerance, c.detail) for c in comparison.checks if c.status == "fail"]
+    assert code == 0 and not failed
+    for run in comparison.runs:  # a peer is missing only for a stated reason (CI installs both)
+        assert run.status == "ran" or run.reason.startswith("not supported by"), (run.code, run.reason)
+
+
+def test_paper_report_files_and_junit(paper_comparison):
+    comparison, code, out = paper_comparison
+    for name in ("report.html", "report.json", "report_checks.csv", "report_positions.csv",
+                 "report_contacts.csv", "report_budgets.csv", "equilibrium/positions.csv",
+                 "scarab/run.json", "yade/script.py", "liggghts/deck"):
+        assert (out / name).exists(), name
+    data = json.loads((out / "report.json").read_text())
+    assert data["passed"] and len(data["checks"]) == len(comparison.checks)
+    suite = ET.parse(out / "junit.xml").getroot()
+    assert int(suite.get("tests")) == len(comparison.checks) and suite.get("failures") == "0"
+    assert len(suite.findall("testcase")) == len(comparison.checks)
+    # the published table beside every code, and the 31-46 force in each
+    assert [row[0] for row in comparison.published] == [1, 31, 46]
+    assert {c.code for c in comparison.checks if "contact_force of contact 31-46" in c.name} == {
+        "scarab", "yade", "liggghts", "exact"}
+
+
+def _page_network_requests(netlog):
+    """URLs the page itself (a file:// document) asked the network for, from Chromium's net log."""
+    data = json.loads(netlog.read_text())
+    start_job = data["constants"]["logEventTypes"]["URL_REQUEST_START_JOB"]
+    urls = []
+    for event in data["events"]:
+        params = event.get("params", {})
+        if event["type"] == start_job and "file://" in params.get("site_for_cookies", ""):
+            if not params.get("url", "").startswith(("file:", "data:")):
+                urls.append(params["url"])
+    return urls
+
+
+def _open_in_chromium(page, tmp_path):
+    netlog = tmp_path / "netlog.json"
+    dom = subprocess.run(
+        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         f"--user-data-dir={tmp_path / 'profile'}", f"--log-net-log={netlog}", "--dump-dom", page.as_uri()],
+        capture_output=True, text=True, timeout=120, check=True,
+    ).stdout
+    return dom, _page_network_requests(netlog)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/install installs it)")
+def test_report_in_a_real_browser(paper_comparison, tmp_path):
+    from scarab.reports.figures import all_figures
+
+    comparison, _, out = paper_comparison
+    dom, requests = _open_in_chromium(out / "report.html", tmp_path)
+    assert "PASS: all" in dom and 'id="verdict"' in dom
+    for table in ("checks", "costs", "published-table", "position-table", "contact-table", "budget-table"):
+        assert f'id="{table}"' in dom, table
+    figures = all_figures(comparison)
+    assert len(figures) == 5
+    assert dom.count('<img src="data:image/png;base64,') == len(figures)
+    assert requests == []
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/install installs it)")
+def test_the_browser_check_sees_a_network_request(tmp_path):
+    """The net-log check itself can fail: a page with a remote image is caught."""
+    page = tmp_path / "remote.html"
+    page.write_text('<html><body><img src="http://example.invalid/x.png"></body></html>')
+    _, requests = _open_in_chromium(page, tmp_path)
+    assert requests == ["http://example.invalid/x.png"]
+
+
+def test_markup_in_a_case_cannot_inject_html(tmp_path):
+    text = case_path("free_fall").read_text().replace(
+        'description = "Free flight', 'description = "<script>alert(1)</script><img src=x onerror=1> Free flight')
+    path = tmp_path / "hostile.toml"
+    path.write_text(text)
+    compare(load_case(path), ("scarab",), tmp_path / "out", progress=_quiet)
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert "<script>" not in html and "&lt;script&gt;alert(1)&lt;/script&gt;" in html
+    assert "<img src=x" not in html
+
+
+def _copy_case(name, tmp_path):
+    folder = tmp_path / "cases"
+    (folder / "baselines").mkdir(parents=True)
+    shutil.copy(case_path(name), folder / f"{name}.toml")
+    shutil.copy(CASES / "baselines" / f"{name}.json", folder / "baselines" / f"{name}.json")
+    return folder / f"{name}.toml"
+
+
+def test_drift_beyond_the_regression_tolerance_fails_naming_what_moved(tmp_path, capsys):
+    path = _copy_case("resting_ball", tmp_path)
+    stored = path.parent / "baselines" / "resting_ball.json"
+    baseline = json.loads(stored.read_text())
+    baseline["scarab"]["positions"][0][2] += 1e-9  # as if the code had moved ball 1 by 1 nm
+    stored.write_text(json.dumps(baseline))
+    assert main(["compare", str(path), "--codes", "scarab", "--out", str(tmp_path / "out")]) == 1
+    printed = capsys.readouterr().out
+    assert "FAIL scarab: positions vs baseline" in printed and "largest move: ball 1" in printed
+    # an intended change is stored on purpose, and then passes
+    assert main(["compare", str(path), "--codes", "scarab", "--out", str(tmp_path / "out"), "--update-baseline"]) == 0
+    assert main(["compare", str(path), "--codes", "scarab", "--out", str(tmp_path / "out")]) == 0
+
+
+def test_codes_not_installed_are_shown_and_can_be_required(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    path = case_path("free_fall")
+    assert main(["compare", str(path), "--out", str(tmp_path / "out")]) == 0
+    report = (tmp_path / "out" / "report.html").read_text()
+    assert "yade is not installed" in report and "liggghts is not installed" in report
+    assert main(["compare", str(path), "--out", str(tmp_path / "out2"), "--require"]) == 2
+    assert "yade is required but not available" in capsys.readouterr().err
