@@ -110,7 +110,8 @@ def energy(cmp):
 
 
 def trajectories(cmp):
-    """Traced balls' z(t) overlaid across codes, and each code's difference from scarab."""
+    """Traced balls' motion overlaid across codes, and each code's difference from scarab;
+    per ball the coordinate that moves most (z for the paper's ball 46)."""
     runs = [r for r in cmp.ran() if r.result.trace is not None and len(r.result.trace)]
     native = next((r for r in runs if r.code == "scarab"), None)
     if not runs or native is None:
@@ -118,16 +119,17 @@ def trajectories(cmp):
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for ball in sorted(set(native.result.trace[:, 1].astype(int).tolist())):
         base = native.result.trace_of(ball)
+        axis = max("xyz", key=lambda c: np.ptp(base[c]))
         for run in runs:
             tr = run.result.trace_of(ball)
-            top.plot(tr["t"], tr["z"], lw=1, label=f"{run.code}, ball {ball}")
+            top.plot(tr["t"], tr[axis], lw=1, label=f"{run.code}, ball {ball}: {axis}")
             n = min(len(tr["t"]), len(base["t"]))
             if run is not native and n:
-                bottom.semilogy(tr["t"][:n], np.maximum(np.abs(tr["z"][:n] - base["z"][:n]), 1e-20),
-                                lw=1, label=f"{run.code} - scarab, ball {ball}")
-    top.set_ylabel("z (m)")
+                bottom.semilogy(tr["t"][:n], np.maximum(np.abs(tr[axis][:n] - base[axis][:n]), 1e-20),
+                                lw=1, label=f"{run.code} - scarab, ball {ball}: {axis}")
+    top.set_ylabel("position (m)")
     top.legend(fontsize=7)
-    bottom.set_ylabel("|z - z_scarab| (m)")
+    bottom.set_ylabel("|difference from scarab| (m)")
     bottom.set_xlabel("t (s)")
     if bottom.lines:
         bottom.legend(fontsize=7)
