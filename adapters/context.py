@@ -54,10 +54,11 @@ def case_context(case):
     balls = [
         {
             "id": int(ball_id), "x": float(x[0]), "y": float(x[1]), "z": float(x[2]),
-            "r": float(r), "m": float(m), "inertia": 0.4 * float(m) * float(r) ** 2,
+            "r": float(r), "m": float(m), "inertia": float(inertia),
             "vx": float(v[0]), "vy": float(v[1]), "vz": float(v[2]),
         }
-        for ball_id, x, v, r, m in zip(case.ids, case.positions, case.velocities, case.radii, case.masses)
+        for ball_id, x, v, r, m, inertia in zip(
+            case.ids, case.positions, case.velocities, case.radii, case.masses, case.inertias)
     ]
     return {
         "name": _safe_name(case.name),

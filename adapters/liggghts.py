@@ -366,6 +366,11 @@ class LiggghtsAdapter(Adapter):
     name = "liggghts"
 
     def check_supported(self, case):
+        if any(law.shear_stiffness > 0.0 for law in (case.ball_ball, case.ball_wall)):
+            raise NotSupportedError(
+                "not supported by LIGGGHTS: shear springs, friction and rotation are not exported to LIGGGHTS yet "
+                "(only the native solver has them so far)"
+            )
         template_values(case)  # walls, masses, relaxation schedule
         if case.n_balls < 1:
             raise NotSupportedError("not supported by LIGGGHTS: a case without balls")

@@ -74,6 +74,11 @@ class YadeAdapter(Adapter):
     name = "yade"
 
     def check_supported(self, case):
+        if any(law.shear_stiffness > 0.0 for law in (case.ball_ball, case.ball_wall)):
+            raise NotSupportedError(
+                "not supported by YADE: shear springs, friction and rotation are not exported to YADE yet "
+                "(only the native solver has them so far)"
+            )
         damped = case.ball_ball.normal_damping > 0.0 or case.ball_wall.normal_damping > 0.0
         if case.damping_may_pull and damped:
             raise NotSupportedError(

@@ -17,6 +17,9 @@ from scarab.checks import check_references
 from scarab.solver import Scene
 
 PASS, FAIL, SKIP = "pass", "fail", "skipped"
+BUDGET_TERMS = ("work_gravity", "work_loads", "elastic_ball_ball", "elastic_ball_wall", "elastic_shear", "kinetic",
+                "kinetic_rotational", "dissipated_damping", "dissipated_friction", "removed_by_relaxation",
+                "balance_error")
 
 
 @dataclass
@@ -221,9 +224,7 @@ def build_comparison(case, runs, equilibrium=None, baseline=None):
     for run in ran:
         e = run.result.energy
         if e is not None:
-            budgets.append([run.code] + [float(e[name][-1]) for name in (
-                "work_gravity", "work_loads", "elastic_ball_ball", "elastic_ball_wall", "kinetic",
-                "dissipated_damping", "removed_by_relaxation", "balance_error")])
+            budgets.append([run.code] + [float(e[name][-1]) if name in e else math.nan for name in BUDGET_TERMS])
     costs = []
     effects = ", ".join(Scene.of(case).effects)  # what the case asks every code to model
     for run in runs:

@@ -14,8 +14,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-LEDGER_TERMS = ("kinetic", "elastic_ball_ball", "elastic_ball_wall", "work_gravity", "work_loads",
-                "dissipated_damping", "removed_by_relaxation", "balance_error")
+LEDGER_TERMS = ("kinetic", "kinetic_rotational", "elastic_ball_ball", "elastic_ball_wall", "elastic_shear",
+                "work_gravity", "work_loads", "dissipated_damping", "dissipated_friction", "removed_by_relaxation",
+                "balance_error")
 
 
 def _uri(fig):
@@ -101,7 +102,8 @@ def energy(cmp):
     for ax, run in zip(axes[0], runs):
         e = run.result.energy
         for term in LEDGER_TERMS:
-            ax.plot(e["t"], e[term], label=term, lw=1)
+            if term in e:
+                ax.plot(e["t"], e[term], label=term, lw=1)
         ax.set_title(run.code)
         ax.set_xlabel("t (s)")
     axes[0][0].set_ylabel("J")

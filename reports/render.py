@@ -9,6 +9,7 @@ from pathlib import Path
 
 import jinja2
 
+from .comparison import BUDGET_TERMS
 from .figures import all_figures
 
 
@@ -33,7 +34,8 @@ def _environment():
 
 def render_html(cmp):
     """The report as one HTML string."""
-    return _environment().get_template("report.html.j2").render(cmp=cmp, figures=all_figures(cmp))
+    return _environment().get_template("report.html.j2").render(
+        cmp=cmp, figures=all_figures(cmp), budget_terms=BUDGET_TERMS)
 
 
 def _plain(value):
@@ -75,8 +77,7 @@ def write_tables(cmp, stem):
         "positions": (["id", "x", "y", "z"] + [f"deviation_{code}" for code in others], cmp.positions),
         "contacts": (["a", "b", "fn_reference"] + [f"{k}_{code}" for code in others for k in ("fn", "relative_deviation")],
                      cmp.contacts),
-        "budgets": (["code", "work_gravity", "work_loads", "elastic_ball_ball", "elastic_ball_wall", "kinetic",
-                     "dissipated_damping", "removed_by_relaxation", "balance_error"], cmp.budgets),
+        "budgets": (["code", *BUDGET_TERMS], cmp.budgets),
     }
     for name, (header, rows) in tables.items():
         with open(f"{stem}_{name}.csv", "w", newline="") as handle:

@@ -47,10 +47,13 @@ class Wall:
 
 @dataclass(frozen=True)
 class ContactLaw:
-    """Linear normal spring (N/m) and viscous dashpot (N s/m) of one contact."""
+    """Linear normal spring (N/m) and viscous dashpot (N s/m) of one contact, and its
+    incremental shear spring (N/m) with Coulomb friction coefficient (-)."""
 
     normal_stiffness: float
     normal_damping: float
+    shear_stiffness: float = 0.0
+    friction: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -137,6 +140,8 @@ class Case:
     velocities: np.ndarray
     radii: np.ndarray
     masses: np.ndarray
+    inertias: np.ndarray       # moments of inertia, kg m^2 (default 2/5 m R^2, solid spheres)
+    angular_velocities: np.ndarray  # rad/s at t = 0, (n, 3)
     walls: tuple
     ball_ball: ContactLaw
     ball_wall: ContactLaw
@@ -196,7 +201,7 @@ def _build(path, sha256, root):
     description = meta.string("description", "")
     meta.finish()
 
-    ids, positions, velocities, radii, masses = _read_balls(root.table("balls", required=True))
+    ids, positions, velocities, radii, masses, inertias, spins = _read_balls(root.table("balls", required=True))
     walls = tuple(_read_wall(t) for t in root.tables("walls"))
     _check_unique([w.name for w in walls], root.key("walls"), "wall name", path)
 
@@ -243,6 +248,7 @@ def _build(path, sha256, root):
     case = Case(
         name=name, description=description, path=path, sha256=sha256,
         ids=ids, positions=positions, velocities=velocities, radii=radii, masses=masses,
+        inertias=inertias, angular_velocities=spins,
         walls=walls, ball_ball=ball_ball, ball_wall=ball_wall, damping_may_pull=damping_may_pull,
         gravity=gravity_ramp, loads=loads, dt=dt, end_time=end_time,
         max_initial_overlap=max_overlap, relaxation=relaxation, equilibrium=equilibrium,
@@ -250,14 +256,14 @@ def _build(path, sha256, root):
         references=references, tolerances=tolerances,
     )
     _check_geometry(case)
-    for array in (ids, positions, velocities, radii, masses):
+    for array in (ids, positions, velocities, radii, masses, inertias, spins):
         array.setflags(write=False)  # a case is input: no run may change it
     return case
 
 
 def _read_balls(table):
     """Balls from explicit `[[balls.list]]` entries and `[[balls.grid]]` generators."""
-    rows = []  # (id, position, velocity, radius, mass, key)
+    rows = []  # (id, position, velocity, radius, mass, key, inertia or None, angular velocity)
     for entry in table.tables("list"):
         rows.append((
             entry.integer("id", required=True, minimum=1),
@@ -266,6 +272,8 @@ def _read_balls(table):
             entry.number("radius", required=True, positive=True),
             entry.number("mass", required=True, positive=True),
             entry.key("id"),
+            entry.number("inertia", None, positive=True),
+            entry.vector("angular_velocity", [0.0, 0.0, 0.0]),
         ))
         entry.finish()
     for grid in table.tables("grid"):
@@ -279,12 +287,15 @@ def _read_balls(table):
             raise CaseError(table.path, row[5], f"duplicate ball id {row[0]} (also at {seen[row[0]]})")
         seen[row[0]] = row[5]
     rows.sort(key=lambda r: r[0])
+    radii = np.array([r[3] for r in rows], dtype=float)
+    masses = np.array([r[4] for r in rows], dtype=float)
+    inertias = np.array([0.4 * m * r * r if row[6] is None else row[6] for row, m, r in zip(rows, masses, radii)])
     return (
         np.array([r[0] for r in rows], dtype=np.int64),
         np.array([r[1] for r in rows], dtype=float),
         np.array([r[2] for r in rows], dtype=float),
-        np.array([r[3] for r in rows], dtype=float),
-        np.array([r[4] for r in rows], dtype=float),
+        radii, masses, inertias,
+        np.array([r[7] for r in rows], dtype=float),
     )
 
 
@@ -302,7 +313,7 @@ def _grid_balls(grid, last_id):
     for z in zs:
         for y in ys:
             for x in xs:
-                rows.append((ball_id, [x, y, z], velocity, radius, mass, grid.key("first_id")))
+                rows.append((ball_id, [x, y, z], velocity, radius, mass, grid.key("first_id"), None, [0.0, 0.0, 0.0]))
                 ball_id += 1
     return rows
 
@@ -323,9 +334,18 @@ def _read_wall(table):
 
 
 def _read_law(table):
+    shear = table.number("shear_stiffness", 0.0, minimum=0.0)
+    friction = table.number("friction", None, minimum=0.0)
+    if shear > 0.0 and friction is None:
+        raise table.error("friction", "is required with shear_stiffness: the Coulomb coefficient mu "
+                          "(a large value for links that never slip)")
+    if friction is not None and friction > 0.0 and shear == 0.0:
+        raise table.error("shear_stiffness", "is required with friction: the shear spring (N/m) "
+                          "that carries the tangential force until it slips")
     law = ContactLaw(
         table.number("normal_stiffness", required=True, positive=True),
         table.number("normal_damping", 0.0, minimum=0.0),
+        shear, friction or 0.0,
     )
     table.finish()
     return law

@@ -9,8 +9,10 @@ Terms, all in J, at whole steps n:
 - dissipated_damping: minus the work of the dashpots, summed the same way
 - removed_by_relaxation: kinetic plus elastic energy taken out by the paper's
   resets (mean positions, zero velocities)
-- balance_error = kinetic + elastic + dissipated + removed - work_gravity - work_loads
-  - (kinetic + elastic at t = 0)
+- in scenes with shear springs also kinetic_rotational (1/2 sum I |w_n|^2), elastic_shear
+  (1/2 sum k_t |xi|^2) and dissipated_friction (spring energy removed by Coulomb slip)
+- balance_error = kinetic (+ rotational) + elastic (+ shear) + dissipated (+ friction)
+  + removed - work_gravity - work_loads - (the stored energies at t = 0)
 
 The springs' work is never summed: the balance compares it with their exact
 potential, so the error measures the integration (O(dt^2) for leapfrog) and
@@ -23,6 +25,8 @@ LEDGER_COLUMNS = [
     "t", "kinetic", "elastic_ball_ball", "elastic_ball_wall", "work_gravity",
     "work_loads", "dissipated_damping", "removed_by_relaxation", "balance_error",
 ]
+# in scenes with shear springs (only there):
+ROTATION_COLUMNS = ["kinetic_rotational", "elastic_shear", "dissipated_friction"]
 
 
 def kinetic_energy(masses, velocities):
@@ -33,8 +37,9 @@ def kinetic_energy(masses, velocities):
 class Ledger:
     """Rows of the ledger; the work terms come from the stepper's running sums."""
 
-    def __init__(self, capacity):
-        self.rows = np.empty((capacity, len(LEDGER_COLUMNS)))
+    def __init__(self, capacity, rotation=False):
+        self.columns = LEDGER_COLUMNS + (ROTATION_COLUMNS if rotation else [])
+        self.rows = np.empty((capacity, len(self.columns)))
         self.count = 0
         self.removed = 0.0
         self.initial = None
@@ -43,19 +48,19 @@ class Ledger:
         """Book energy (J) taken out by a relaxation reset."""
         self.removed += energy
 
-    def record(self, t, kinetic, elastic_pairs, elastic_walls, work_gravity, work_loads, dissipated):
-        stored = kinetic + elastic_pairs + elastic_walls
+    def record(self, t, kinetic, elastic_pairs, elastic_walls, work_gravity, work_loads, dissipated,
+               rotational=0.0, shear=0.0, friction=0.0):
+        stored = kinetic + elastic_pairs + elastic_walls + rotational + shear
         if self.initial is None:
             self.initial = stored
-        balance = stored + dissipated + self.removed - work_gravity - work_loads - self.initial
+        balance = stored + dissipated + friction + self.removed - work_gravity - work_loads - self.initial
         if self.count == len(self.rows):
             self.rows = np.concatenate([self.rows, np.empty_like(self.rows)])
-        self.rows[self.count] = (
-            t, kinetic, elastic_pairs, elastic_walls, work_gravity, work_loads, dissipated, self.removed, balance,
-        )
+        row = (t, kinetic, elastic_pairs, elastic_walls, work_gravity, work_loads, dissipated, self.removed, balance)
+        self.rows[self.count] = row + ((rotational, shear, friction) if len(self.columns) > len(row) else ())
         self.count += 1
 
     def table(self):
         """Column name -> array over the recorded rows."""
         rows = self.rows[: self.count]
-        return {name: rows[:, k].copy() for k, name in enumerate(LEDGER_COLUMNS)}
+        return {name: rows[:, k].copy() for k, name in enumerate(self.columns)}

@@ -62,8 +62,14 @@ def sum_onto_balls(contacts, vectors, n_balls):
     second body) as (3, m) or (6, m); the result is (3, n) or (6, n): -v on ball
     i, +v on ball j of a pair, +v on the ball of a wall contact.
     """
-    m, rows = contacts.n_pairs, vectors.shape[0]
-    weights = np.concatenate([-vectors[:, :m], vectors], axis=1).ravel()
+    return sum_per_body(contacts, -vectors[:, : contacts.n_pairs], vectors, n_balls)
+
+
+def sum_per_body(contacts, on_first, on_second, n_balls):
+    """Sum vectors onto balls: on_first ((k, m_pairs)) onto the first ball i of each pair,
+    on_second ((k, m)) onto ball j of each pair and onto the ball of each wall contact."""
+    rows = on_second.shape[0]
+    weights = np.concatenate([on_first, on_second], axis=1).ravel()
     index = contacts.sum_index[: weights.size]
     return np.bincount(index, weights, rows * n_balls).reshape(rows, n_balls)
 

@@ -51,6 +51,9 @@ class ContactList:
     wall_radius: np.ndarray  # R of the ball per ball-wall pair, m
     stiffness: np.ndarray    # k_n per contact, N/m
     damping: np.ndarray      # c_n per contact, N s/m
+    shear_stiffness: np.ndarray  # k_t per contact, N/m
+    friction: np.ndarray     # Coulomb coefficient per contact
+    keys: np.ndarray         # a number naming each contact, to carry its history across rebuilds
     sum_index: np.ndarray    # bincount bins: ball of concat(i, j, wall_ball) + component * n, for 6 components
     built_at: np.ndarray     # ball positions when built, (3, n)
 
@@ -82,13 +85,19 @@ def build(positions, radii, wall_points, wall_normals, skin, ball_ball, ball_wal
     gaps = positions @ wall_normals.T - offsets[None, :] - radii[:, None]  # (n, walls)
     wall_ball, wall = np.nonzero(gaps < skin)
 
+    def per_contact(name):
+        return np.concatenate([np.full(len(i), getattr(ball_ball, name)), np.full(len(wall), getattr(ball_wall, name))])
+
     return ContactList(
         i=i, j=j, radius_sum=radius_sum,
         wall_ball=wall_ball, wall=wall,
         wall_normal=np.ascontiguousarray(wall_normals[wall].T), wall_offset=offsets[wall],
         wall_radius=radii[wall_ball],
-        stiffness=np.concatenate([np.full(len(i), ball_ball.normal_stiffness), np.full(len(wall), ball_wall.normal_stiffness)]),
-        damping=np.concatenate([np.full(len(i), ball_ball.normal_damping), np.full(len(wall), ball_wall.normal_damping)]),
+        stiffness=per_contact("normal_stiffness"),
+        damping=per_contact("normal_damping"),
+        shear_stiffness=per_contact("shear_stiffness"),
+        friction=per_contact("friction"),
+        keys=np.concatenate([i * n + j, n * n + wall_ball * len(wall_normals) + wall]),
         sum_index=(np.concatenate([i, j, wall_ball])[None, :] + n * np.arange(6)[:, None]).ravel(),
         built_at=built_at,
     )

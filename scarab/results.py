@@ -1,7 +1,8 @@
 """The common form of a run's results, shared by every code, and its files.
 
 A run folder holds
-- positions.csv  id,x,y,z[,vx,vy,vz]   final positions (m), whole-step velocities (m/s)
+- positions.csv  id,x,y,z[,vx,vy,vz[,wx,wy,wz]]   final positions (m), whole-step
+                 velocities (m/s) and, where balls rotate, angular velocities (rad/s)
 - contacts.csv   a,b,fn,overlap,nx,ny,nz   one row per contact in touch: ball id a,
                  ball id or wall name b, normal force fn (N), overlap (m, > 0 when
                  interpenetrating), unit normal n from a towards b
@@ -64,6 +65,7 @@ class RunResult:
     energy: dict = None     # column name -> array over records
     trace: np.ndarray = None  # rows of TRACE_COLUMNS
     info: dict = field(default_factory=dict)
+    spins: np.ndarray = None  # angular velocities (rad/s, whole step), where balls rotate
 
     def position_of(self, ball_id):
         return self.positions[int(np.searchsorted(self.ids, ball_id))]
@@ -90,9 +92,11 @@ def write_result(result, folder):
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     header = ["id", "x", "y", "z"] + (["vx", "vy", "vz"] if result.velocities is not None else [])
+    header += ["wx", "wy", "wz"] if result.spins is not None else []
     rows = []
     for k, ball in enumerate(result.ids.tolist()):
         values = list(result.positions[k]) + (list(result.velocities[k]) if result.velocities is not None else [])
+        values += list(result.spins[k]) if result.spins is not None else []
         rows.append([ball] + [_fmt(v) for v in values])
     _write_csv(folder / "positions.csv", header, rows)
     c = result.contacts
@@ -129,6 +133,7 @@ def read_result(folder):
     data = np.array([[float(v) for v in row] for row in rows]).reshape(-1, len(header))
     ids = data[:, 0].astype(np.int64)
     velocities = data[:, 4:7] if "vx" in header else None
+    spins = data[:, 7:10] if "wx" in header else None
     header, rows = _read_table(folder / "contacts.csv")
     contacts = Contacts(
         a=np.array([int(r[0]) for r in rows], dtype=np.int64),
@@ -146,4 +151,4 @@ def read_result(folder):
         header, rows = _read_table(folder / "trace.csv")
         trace = np.array([[float(v) for v in row] for row in rows]).reshape(-1, len(TRACE_COLUMNS))
     info = json.loads((folder / "run.json").read_text()) if (folder / "run.json").exists() else {}
-    return RunResult(ids, data[:, 1:4], velocities, contacts, energy, trace, info)
+    return RunResult(ids, data[:, 1:4], velocities, contacts, energy, trace, info, spins)

@@ -40,6 +40,7 @@ class Scene:
     ball_ball: object         # ContactLaw of ball pairs
     ball_wall: object         # ContactLaw of ball-wall contacts
     damped: bool              # any dashpot in the scene
+    rotation: bool            # shear springs, so moments and rotation
     effects: tuple            # names of the active effects
 
     @classmethod
@@ -52,7 +53,11 @@ class Scene:
             full[:, case.index_of(load.balls)] = load.vector[:, None]
             groups.append((load, full))
         damped = case.ball_ball.normal_damping > 0.0 or (walls and case.ball_wall.normal_damping > 0.0)
+        laws = [case.ball_ball] + ([case.ball_wall] if walls else [])
+        rotation = any(law.shear_stiffness > 0.0 for law in laws)
         effects = ["normal_spring"] + (["normal_damping"] if damped else [])
+        if rotation:
+            effects += ["shear_spring", "friction", "rotation"]
         effects += (["gravity"] if gravity else []) + (["external_loads"] if groups else [])
         return cls(
             masses=case.masses,
@@ -66,6 +71,7 @@ class Scene:
             ball_ball=case.ball_ball,
             ball_wall=case.ball_wall,
             damped=bool(damped),
+            rotation=rotation,
             effects=tuple(effects),
         )
 
@@ -185,14 +191,15 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
     scene = Scene.of(case)
     dt, n_steps = case.dt, case.n_steps
     stepper = stepper_for(case, scene, kernel)
-    stepper.start(np.array(case.velocities.T, order="C"), 0.0)
-    ledger = Ledger(n_steps // case.energy_every + 2)
+    stepper.start(np.array(case.velocities.T, order="C"), 0.0, np.array(case.angular_velocities.T, order="C"))
+    ledger = Ledger(n_steps // case.energy_every + 2, rotation=scene.rotation)
     trace = Trace(case)
 
     def record(t, n, final):
         if n % case.energy_every == 0 or final:
             kinetic = kinetic_energy(scene.masses, stepper.whole_step_velocity())
-            ledger.record(t, kinetic, *stepper.state.elastic_energy(), *stepper.totals())
+            extra = stepper.rotation_ledger() if scene.rotation else ()
+            ledger.record(t, kinetic, *stepper.state.elastic_energy(), *stepper.totals(), *extra)
         if n % case.trace_every == 0 or final:
             trace.record(t, stepper.x, stepper.whole_step_velocity(), stepper.forces)
 
@@ -213,12 +220,15 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
             # Energy taken out: kinetic + elastic + potential of the external
             # forces (held at their value at t) before minus after the jump.
             before = kinetic_energy(scene.masses, stepper.whole_step_velocity()) + sum(stepper.state.elastic_energy())
+            if scene.rotation:
+                before += sum(stepper.rotation_ledger()[:2])
             jump = resets.take_mean() - stepper.x
             stepper.move(jump)
             stepper.start(np.zeros_like(jump), t)
             jump_gravity, jump_loads = scene.external_work(t, t, jump)
             stepper.add_work(jump_gravity, jump_loads)
-            ledger.remove(before - sum(stepper.state.elastic_energy()) + jump_gravity + jump_loads)
+            after = sum(stepper.state.elastic_energy()) + (stepper.shear_energy if scene.rotation else 0.0)
+            ledger.remove(before - after + jump_gravity + jump_loads)
         if stop is not None and n >= ramp_end_step and n % stop.check_every == 0:
             ratio = unbalanced_ratio(stepper.forces, stepper.state)
             reached = ratio < stop.tolerance
@@ -260,6 +270,7 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
         ids=case.ids.copy(),
         positions=stepper.x.T.copy(),
         velocities=stepper.whole_step_velocity().T.copy(),
+        spins=None if not scene.rotation else stepper.whole_step_spin().T.copy(),
         contacts=contacts_in_touch(case, stepper.contacts, stepper.state),
         energy=ledger.table(),
         trace=trace.table(),

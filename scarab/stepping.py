@@ -15,6 +15,7 @@ import importlib.util
 import numpy as np
 
 from .forces import ContactState, normal_contacts
+from .tangential import carry_history, shear_springs
 
 
 class NumpyStepper:
@@ -29,33 +30,60 @@ class NumpyStepper:
         self.contacts = scene.contacts_at(self.x)
         self.rebuilds = 0
         self.work_gravity = self.work_loads = self.dissipated = 0.0
+        if scene.rotation:  # only a scene with shear springs turns its balls
+            self.dt_over_inertia = case.dt / case.inertias
+            self.history = np.zeros((3, len(self.contacts.keys)))
+            self.friction_loss = self.shear_energy = 0.0
 
     def refresh_contacts(self):
         fresh = self.scene.refresh(self.contacts, self.x)
-        self.rebuilds += fresh is not self.contacts
+        if fresh is not self.contacts:
+            self.rebuilds += 1
+            if self.scene.rotation:
+                self.history = carry_history(self.contacts, self.history, fresh)
         self.contacts = fresh
 
-    def _evaluate(self, v, t):
+    def _evaluate(self, v, w, t, advance):
         self.state = normal_contacts(self.x, v, self.contacts, self.scene.damped, self.case.damping_may_pull)
         self.forces = self.state.on_balls + self.scene.external_forces(t)
+        if self.scene.rotation:
+            shear = shear_springs(v, w, self.scene.radii, self.contacts, self.state, self.history, self.case.dt, advance)
+            self.history, self.moments, self.shear_energy = shear.history, shear.moments, shear.energy
+            self.forces = self.forces + shear.forces
+            self.friction_loss += shear.slip_loss
 
-    def start(self, v_whole, t):
+    def start(self, v_whole, t, w_whole=None):
         """Forces at x with the dashpots on the whole-step velocity v_whole, and
-        v(n-1/2) = v_whole - F dt / (2 m)."""
-        self._evaluate(v_whole, t)
+        v(n-1/2) = v_whole - F dt / (2 m); likewise w(n-1/2) from w_whole and the moments."""
+        if self.scene.rotation:
+            w_whole = np.zeros_like(v_whole) if w_whole is None else w_whole
+        self._evaluate(v_whole, w_whole, t, advance=False)
         self.vh = v_whole - 0.5 * self.forces * self.dt_over_m
+        if self.scene.rotation:
+            self.wh = w_whole - 0.5 * self.moments * self.dt_over_inertia
 
     def step(self, t_prev, t):
         """Kick, drift, refresh the contacts, forces at t, work of the step."""
         self.vh += self.forces * self.dt_over_m
+        if self.scene.rotation:
+            self.wh += self.moments * self.dt_over_inertia
         dx = self.vh * self.case.dt
         self.x += dx
         self.refresh_contacts()
         previous_damping = self.state.damping_on_balls
-        self._evaluate(self.vh, t)
+        self._evaluate(self.vh, self.wh if self.scene.rotation else None, t, advance=True)
         self.add_work(*self.scene.external_work(t_prev, t, dx))
         if previous_damping is not None:
             self.dissipated -= 0.5 * float(np.sum((previous_damping + self.state.damping_on_balls) * dx))
+
+    def whole_step_spin(self):
+        """w_n = w(n-1/2) + M_n dt / (2 I), rad/s; None in a scene without rotation."""
+        return self.wh + 0.5 * self.moments * self.dt_over_inertia if self.scene.rotation else None
+
+    def rotation_ledger(self):
+        """(rotational kinetic energy, shear spring energy, friction dissipation), J."""
+        spin = self.whole_step_spin()
+        return 0.5 * float(np.add.reduce(spin * spin, 0) @ self.case.inertias), self.shear_energy, self.friction_loss
 
     def add_work(self, gravity, loads):
         """Book work (J) of gravity and loads done outside a step (a reset's jump)."""
@@ -174,7 +202,7 @@ class CompiledStepper(NumpyStepper):
             n_pairs=self.contacts.n_pairs,
         )
 
-    def start(self, v_whole, t):
+    def start(self, v_whole, t, w_whole=None):
         self.vh[:] = v_whole
         LIBRARY.scarab_forces(self._ref, t, t, 0)
         self.vh[:] = v_whole - 0.5 * self.forces * self.dt_over_m
@@ -193,9 +221,12 @@ class CompiledStepper(NumpyStepper):
 
 
 def stepper_for(case, scene, kernel="auto"):
-    """A stepper: "numpy", "compiled", or "auto" (compiled where it is built)."""
+    """A stepper: "numpy", "compiled", or "auto" (compiled where it is built and the scene
+    needs no shear springs, which only the NumPy stepper has so far)."""
     if kernel == "auto":
-        kernel = "compiled" if LIBRARY is not None else "numpy"
+        kernel = "compiled" if LIBRARY is not None and not scene.rotation else "numpy"
+    if kernel == "compiled" and scene.rotation:
+        raise ValueError("the compiled kernel has no shear springs or rotation yet: use kernel numpy")
     if kernel not in ("numpy", "compiled"):
         raise ValueError(f"unknown kernel {kernel!r}: use numpy, compiled or auto")
     return (CompiledStepper if kernel == "compiled" else NumpyStepper)(case, scene)

@@ -1,0 +1,95 @@
+"""Incremental shear springs with Coulomb friction, and the moments they make
+(paper eq. 5-11; a wall is a body of infinite mass that neither moves nor turns).
+
+For contact k between a first body a (ball i, or a wall) and a second body b, with unit
+normal u from a to b and overlap d, the material contact points sit at lever arms
+l = R - d/2 from the centres (the paper's contact point r_K = r_i + e R_i + d_ji/2) and move
+with v_K(b) = v_b + w_b x (-u l_b), v_K(a) = v_a + w_a x (u l_a). Their relative
+displacement accumulates while the contact lasts,
+
+    xi += (v_K(b) - v_K(a)) dt,   then   xi -= (xi . u) u   (eq. 10: onto the tangent plane),
+
+so the stored displacement turns with the contact; it is dropped when the contact opens.
+The shear force on b is -k_t xi (+k_t xi on a, eq. 11). Where |k_t xi| > mu fn the link
+slips: xi is scaled back so that |k_t xi| = mu fn, and the friction force mu fn times
+that slip |xi_trial - xi| is the energy friction dissipates in the step. The
+moments are M = (r_K - r_centre) x F: -l_b u x F_b on b and -l_a u x F_b on a.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .forces import row_dot, sum_per_body
+
+
+@dataclass(frozen=True)
+class ShearState:
+    """Shear springs of all candidate contacts at one step."""
+
+    history: np.ndarray      # xi, the stored tangential displacement, (3, m), m
+    forces: np.ndarray       # shear forces summed on balls, (3, n), N
+    moments: np.ndarray      # their moments on balls, (3, n), N m
+    energy: float            # 1/2 sum k_t |xi|^2, J
+    slip_loss: float         # energy removed by slip in this update, J
+
+
+def carry_history(old_contacts, old_history, new_contacts):
+    """The stored displacements of contacts present in both lists, zeros for new ones."""
+    history = np.zeros((3, len(new_contacts.keys)))
+    if old_history is not None:
+        _, old, new = np.intersect1d(old_contacts.keys, new_contacts.keys, return_indices=True)
+        history[:, new] = old_history[:, old]
+    return history
+
+
+def cross(a, b):
+    """Cross products of matching columns of two (3, m) arrays."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def shear_springs(velocities, spins, radii, contacts, normal, history, dt, advance):
+    """Shear forces and moments from the stored displacements `history`.
+
+    velocities, spins: v and w the contacts see ((3, n), half-step n-1/2 in the leapfrog).
+    With `advance`, the displacement of the step (velocities x dt) is added first; without,
+    the stored one is only turned, capped and used (a start or a reset: no time passes).
+    """
+    n, mp = velocities.shape[1], contacts.n_pairs
+    u, overlap = normal.direction, normal.overlap
+    touching = overlap > 0.0
+    lever_b = radii[np.concatenate([contacts.j, contacts.wall_ball])] - 0.5 * overlap
+    xi = history.copy()
+    before = contacts.shear_stiffness * np.sqrt(row_dot(history, history))  # |F_t| at the step's start
+    if advance:
+        b = np.concatenate([contacts.j, contacts.wall_ball])
+        point_b = velocities.take(b, 1) + cross(spins.take(b, 1), -u * lever_b)
+        lever_a = radii[contacts.i] - 0.5 * overlap[:mp]
+        point_a = velocities.take(contacts.i, 1) + cross(spins.take(contacts.i, 1), u[:, :mp] * lever_a)
+        point_b[:, :mp] -= point_a
+        xi += point_b * dt
+    xi -= row_dot(xi, u) * u
+    xi *= touching
+    force = -contacts.shear_stiffness * xi
+    size = np.sqrt(row_dot(force, force))
+    limit = contacts.friction * np.maximum(normal.fn, 0.0)
+    slipping = size > limit
+    scale = np.where(slipping, limit / np.where(size > 0.0, size, 1.0), 1.0)
+    slip = np.sqrt(row_dot(xi, xi)) * (1.0 - scale)  # |xi_trial - xi|, the slip of the step, m
+    xi *= scale
+    force *= scale
+    turning = cross(u, force)
+    lever_a = radii[contacts.i] - 0.5 * overlap[:mp]
+    summed = sum_per_body(
+        contacts,
+        np.concatenate([-force[:, :mp], -lever_a * turning[:, :mp]]),
+        np.concatenate([force, -lever_b * turning]),
+        n,
+    )
+    return ShearState(
+        history=xi,
+        forces=summed[:3],
+        moments=summed[3:],
+        energy=0.5 * float(np.dot(contacts.shear_stiffness, row_dot(xi, xi))),
+        slip_loss=float(np.dot(0.5 * (before + limit), slip)),
+    )

@@ -1,0 +1,75 @@
+"""Shear springs, Coulomb friction and rotation against analytical mechanics."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from scarab.adapters import get_adapter
+from scarab.case import ContactLaw, load_case
+from scarab.errors import NotSupportedError
+from scarab.solver import run
+
+from conftest import case_path
+
+MU, G, U0 = 0.3, 9.80665, 1.0  # the sliding ball's friction, gravity and initial speed
+
+
+@pytest.fixture(scope="module")
+def sliding():
+    case = load_case(case_path("sliding_ball"))
+    return case, run(case)
+
+
+def test_a_sliding_ball_decelerates_at_mu_g_then_rolls_at_five_sevenths(sliding):
+    case, result = sliding
+    tr = result.trace_of(1)
+    t, vx = tr["t"], tr["vx"]
+    sliding_phase = (t > 0.02) & (t < 0.08)
+    slope, intercept = np.polyfit(t[sliding_phase], vx[sliding_phase], 1)
+    assert slope == pytest.approx(-MU * G, rel=1e-9)
+    rolling_speed = vx[t > 0.12].mean()
+    assert rolling_speed == pytest.approx(5.0 * U0 / 7.0, rel=1e-4)
+    slip_end = (rolling_speed - intercept) / slope
+    assert slip_end == pytest.approx(2.0 * U0 / (7.0 * MU * G), rel=1e-3)
+    # rolling without slipping: w_y = v / R
+    assert result.spins[0, 1] == pytest.approx(result.velocities[0, 0] / 0.01, rel=2e-3)
+    assert result.info["neighbour_rebuilds"] > 10  # the shear history survived every rebuild
+    assert {"shear_spring", "friction", "rotation"} <= set(result.info["active_effects"])
+
+
+def test_friction_dissipates_two_sevenths_of_the_kinetic_energy(sliding):
+    _, result = sliding
+    e = result.energy
+    initial = 0.5 * 0.02 * U0 ** 2
+    assert e["dissipated_friction"][-1] == pytest.approx(2.0 / 7.0 * initial, rel=1e-4)
+    # rolling at v = 5 u0 / 7: 1/2 I w^2 = 1/2 (2/5 m R^2)(v / R)^2 = m v^2 / 5
+    assert e["kinetic_rotational"][-1] == pytest.approx(0.02 * (5.0 * U0 / 7.0) ** 2 / 5.0, rel=5e-3)
+
+
+def test_balance_with_friction_is_second_order_in_dt(sliding):
+    case, _ = sliding
+    errors = [np.abs(run(dataclasses.replace(case, dt=dt)).energy["balance_error"]).max() for dt in (4e-5, 2e-5, 1e-5)]
+    orders = [math.log2(errors[0] / errors[1]), math.log2(errors[1] / errors[2])]
+    assert all(1.8 < p < 2.3 for p in orders), (errors, orders)
+    assert errors[1] < 1e-8 * 0.01
+
+
+def test_an_inert_shear_spring_changes_nothing():
+    """Head-on along x: no tangential motion, so switching shear springs and friction on
+    must give the minimal pipeline's answer to 1e-12 (and no spin)."""
+    case = load_case(case_path("head_on_c43"))
+    law = case.ball_ball
+    inert = dataclasses.replace(case, ball_ball=ContactLaw(law.normal_stiffness, law.normal_damping, 3e5, 0.5))
+    minimal, full = run(case), run(inert)
+    assert "rotation" not in minimal.info["active_effects"] and "rotation" in full.info["active_effects"]
+    assert np.abs(minimal.positions - full.positions).max() < 1e-12
+    assert np.abs(minimal.velocities - full.velocities).max() < 1e-12
+    assert np.abs(full.spins).max() == 0.0
+
+
+@pytest.mark.parametrize("code", ["yade", "liggghts"])
+def test_peers_refuse_shear_springs_until_they_are_exported(code):
+    with pytest.raises(NotSupportedError, match=f"not supported by {code.upper() if code == 'yade' else 'LIGGGHTS'}"):
+        get_adapter(code).check_supported(load_case(case_path("sliding_ball")))
