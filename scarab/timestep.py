@@ -10,6 +10,8 @@ mass-normalised stiffness and damping matrices, ball by ball:
 
     w_i^2 <= sum_j k_ij (1/m_i + 1/sqrt(m_i m_j)) + sum_walls k_w / m_i
 
+(with k = k_n + k_t (1 + m R^2 / I) where shear springs also turn the balls)
+
 (likewise 2 g_i with c in place of k), over the contacts of ball i: its
 neighbours within a small gap at the start (the coordination), and at least one
 contact with the stiffest partner that can reach it (the lightest ball or a wall)
@@ -37,8 +39,12 @@ def oscillator_limit(omega, gamma):
 def critical_time_step(case):
     """Estimated critical step (s) of the case, from stiffnesses, masses and coordination."""
     m, radii, x = case.masses, case.radii, case.positions
-    kb, cb = case.ball_ball.normal_stiffness, case.ball_ball.normal_damping
-    kw, cw = case.ball_wall.normal_stiffness, case.ball_wall.normal_damping
+    # a shear spring k_t acts on translation and, through the lever R, on rotation: it adds
+    # k_t (1 + m R^2 / I) (3.5 k_t for solid spheres) to the stiffness a ball feels
+    coupling = 1.0 + float(np.max(m * radii * radii / case.inertias))
+    kb = case.ball_ball.normal_stiffness + coupling * case.ball_ball.shear_stiffness
+    kw = case.ball_wall.normal_stiffness + coupling * case.ball_wall.shear_stiffness
+    cb, cw = case.ball_ball.normal_damping, case.ball_wall.normal_damping
     n = case.n_balls
 
     pair_weight = np.zeros(n)  # sum_j (1/m_i + 1/sqrt(m_i m_j)) over near neighbours
