@@ -73,3 +73,22 @@ def test_an_inert_shear_spring_changes_nothing():
 def test_peers_refuse_shear_springs_until_they_are_exported(code):
     with pytest.raises(NotSupportedError, match=f"not supported by {code.upper() if code == 'yade' else 'LIGGGHTS'}"):
         get_adapter(code).check_supported(load_case(case_path("sliding_ball")))
+
+
+@pytest.mark.parametrize("name, degrees, mu", [("incline_rolling", 20.0, 0.5), ("incline_sliding", 30.0, 0.1)])
+def test_a_ball_on_an_incline(name, degrees, mu):
+    """Rolling without slipping (tan t <= 3.5 mu): a = 5/7 g sin t; sliding: g (sin t - mu cos t)."""
+    theta = math.radians(degrees)
+    rolls = math.tan(theta) <= 3.5 * mu
+    expected = 5.0 / 7.0 * G * math.sin(theta) if rolls else G * (math.sin(theta) - mu * math.cos(theta))
+    case = load_case(case_path(name))
+    result = run(case)
+    tr = result.trace_of(1)
+    down = np.array([-math.cos(theta), 0.0, -math.sin(theta)])
+    speed = np.stack([tr["vx"], tr["vy"], tr["vz"]], axis=1) @ down
+    late = tr["t"] > 0.02
+    acceleration = np.polyfit(tr["t"][late], speed[late], 1)[0]
+    assert acceleration == pytest.approx(expected, rel=1e-4)
+    assert np.abs(result.energy["balance_error"]).max() < 1e-7 * result.energy["work_gravity"][-1]
+    slip = result.energy["dissipated_friction"][-1]
+    assert (slip < 1e-6 * result.energy["work_gravity"][-1]) if rolls else (slip > 0.0)
