@@ -92,3 +92,17 @@ def test_a_ball_on_an_incline(name, degrees, mu):
     assert np.abs(result.energy["balance_error"]).max() < 1e-7 * result.energy["work_gravity"][-1]
     slip = result.energy["dissipated_friction"][-1]
     assert (slip < 1e-6 * result.energy["work_gravity"][-1]) if rolls else (slip > 0.0)
+
+
+def test_oblique_impact_in_gross_sliding():
+    case = load_case(case_path("oblique_impact"))
+    result = run(case)
+    v0, v1, w1 = case.velocities[0], result.velocities[0], result.spins[0]
+    assert not any(result.contacts.keys())  # the ball has left the floor
+    e = -v1[2] / v0[2]  # the normal restitution this dashpot gives
+    assert 0.5 < e < 1.0
+    mu, radius, vn = 0.1, 0.01, -v0[2]
+    assert v1[0] == pytest.approx(v0[0] - mu * (1.0 + e) * vn, rel=1e-4)
+    assert w1[1] == pytest.approx(2.5 * mu * (1.0 + e) * vn / radius, rel=2e-3)
+    assert result.energy["dissipated_friction"][-1] > 0.0
+    assert np.abs(result.energy["balance_error"]).max() < 1e-6 * result.energy["kinetic"][0]
