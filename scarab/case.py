@@ -53,7 +53,13 @@ class ContactLaw:
     normal_stiffness: float
     normal_damping: float
     shear_stiffness: float = 0.0
-    friction: float = 0.0
+    friction: float = 0.0          # sliding coefficient
+    static_friction: float = None  # static coefficient (>= friction); None: the same as friction
+
+    @property
+    def static_limit(self):
+        """The static coefficient in force: static_friction, or friction if not given."""
+        return self.friction if self.static_friction is None else self.static_friction
 
 
 @dataclass(frozen=True)
@@ -342,10 +348,14 @@ def _read_law(table):
     if friction is not None and friction > 0.0 and shear == 0.0:
         raise table.error("shear_stiffness", "is required with friction: the shear spring (N/m) "
                           "that carries the tangential force until it slips")
+    friction = friction or 0.0
+    static = table.number("static_friction", None, minimum=0.0)
+    if static is not None and static < friction:
+        raise table.error("static_friction", f"{static!r} is below the sliding coefficient friction = {friction!r}")
     law = ContactLaw(
         table.number("normal_stiffness", required=True, positive=True),
         table.number("normal_damping", 0.0, minimum=0.0),
-        shear, friction or 0.0,
+        shear, friction, static,
     )
     table.finish()
     return law

@@ -52,7 +52,8 @@ class ContactList:
     stiffness: np.ndarray    # k_n per contact, N/m
     damping: np.ndarray      # c_n per contact, N s/m
     shear_stiffness: np.ndarray  # k_t per contact, N/m
-    friction: np.ndarray     # Coulomb coefficient per contact
+    friction: np.ndarray     # sliding Coulomb coefficient per contact
+    static_friction: np.ndarray  # static coefficient per contact (a sticking link's limit)
     keys: np.ndarray         # a number naming each contact, to carry its history across rebuilds
     sum_index: np.ndarray    # bincount bins: ball of concat(i, j, wall_ball) + component * n, for 6 components
     built_at: np.ndarray     # ball positions when built, (3, n)
@@ -97,6 +98,7 @@ def build(positions, radii, wall_points, wall_normals, skin, ball_ball, ball_wal
         damping=per_contact("normal_damping"),
         shear_stiffness=per_contact("shear_stiffness"),
         friction=per_contact("friction"),
+        static_friction=per_contact("static_limit"),
         keys=np.concatenate([i * n + j, n * n + wall_ball * len(wall_normals) + wall]),
         sum_index=(np.concatenate([i, j, wall_ball])[None, :] + n * np.arange(6)[:, None]).ravel(),
         built_at=built_at,

@@ -15,7 +15,7 @@ import importlib.util
 import numpy as np
 
 from .forces import ContactState, normal_contacts
-from .tangential import carry_history, shear_springs
+from .tangential import carry, shear_springs
 
 
 class NumpyStepper:
@@ -33,6 +33,7 @@ class NumpyStepper:
         if scene.rotation:  # only a scene with shear springs turns its balls
             self.dt_over_inertia = case.dt / case.inertias
             self.history = np.zeros((3, len(self.contacts.keys)))
+            self.sliding = np.zeros(len(self.contacts.keys), dtype=bool)
             self.friction_loss = self.shear_energy = 0.0
 
     def refresh_contacts(self):
@@ -40,15 +41,18 @@ class NumpyStepper:
         if fresh is not self.contacts:
             self.rebuilds += 1
             if self.scene.rotation:
-                self.history = carry_history(self.contacts, self.history, fresh)
+                self.history = carry(self.contacts, self.history, fresh)
+                self.sliding = carry(self.contacts, self.sliding, fresh)
         self.contacts = fresh
 
     def _evaluate(self, v, w, t, advance):
         self.state = normal_contacts(self.x, v, self.contacts, self.scene.damped, self.case.damping_may_pull)
         self.forces = self.state.on_balls + self.scene.external_forces(t)
         if self.scene.rotation:
-            shear = shear_springs(v, w, self.scene.radii, self.contacts, self.state, self.history, self.case.dt, advance)
-            self.history, self.moments, self.shear_energy = shear.history, shear.moments, shear.energy
+            shear = shear_springs(v, w, self.scene.radii, self.contacts, self.state, self.history, self.sliding,
+                                  self.case.dt, advance)
+            self.history, self.sliding = shear.history, shear.sliding
+            self.moments, self.shear_energy = shear.moments, shear.energy
             self.forces = self.forces + shear.forces
             self.friction_loss += shear.slip_loss
 

@@ -10,9 +10,11 @@ displacement accumulates while the contact lasts,
     xi += (v_K(b) - v_K(a)) dt,   then   xi -= (xi . u) u   (eq. 10: onto the tangent plane),
 
 so the stored displacement turns with the contact; it is dropped when the contact opens.
-The shear force on b is -k_t xi (+k_t xi on a, eq. 11). Where |k_t xi| > mu fn the link
-slips: xi is scaled back so that |k_t xi| = mu fn, and the friction force mu fn times
-that slip |xi_trial - xi| is the energy friction dissipates in the step. The
+The shear force on b is -k_t xi (+k_t xi on a, eq. 11). A sticking link breaks when
+|k_t xi| > mu_s fn (static coefficient; the paper: molecular bonding and static friction
+differ only in this limit) and then slips at the sliding coefficient: xi is scaled back so
+that |k_t xi| = mu fn, and the friction force (mean over the step) times that slip
+|xi_trial - xi| is the energy friction dissipates in the step. The
 moments are M = (r_K - r_centre) x F: -l_b u x F_b on b and -l_a u x F_b on a.
 """
 
@@ -28,19 +30,20 @@ class ShearState:
     """Shear springs of all candidate contacts at one step."""
 
     history: np.ndarray      # xi, the stored tangential displacement, (3, m), m
+    sliding: np.ndarray      # which links slip (they stick again below the sliding limit), (m,)
     forces: np.ndarray       # shear forces summed on balls, (3, n), N
     moments: np.ndarray      # their moments on balls, (3, n), N m
     energy: float            # 1/2 sum k_t |xi|^2, J
     slip_loss: float         # energy removed by slip in this update, J
 
 
-def carry_history(old_contacts, old_history, new_contacts):
-    """The stored displacements of contacts present in both lists, zeros for new ones."""
-    history = np.zeros((3, len(new_contacts.keys)))
-    if old_history is not None:
-        _, old, new = np.intersect1d(old_contacts.keys, new_contacts.keys, return_indices=True)
-        history[:, new] = old_history[:, old]
-    return history
+def carry(old_contacts, old_values, new_contacts):
+    """Per-contact values (last axis over contacts) of the contacts present in both lists,
+    zeros (or False) for new ones."""
+    values = np.zeros(old_values.shape[:-1] + (len(new_contacts.keys),), dtype=old_values.dtype)
+    _, old, new = np.intersect1d(old_contacts.keys, new_contacts.keys, return_indices=True)
+    values[..., new] = old_values[..., old]
+    return values
 
 
 def cross(a, b):
@@ -48,38 +51,39 @@ def cross(a, b):
     return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-def shear_springs(velocities, spins, radii, contacts, normal, history, dt, advance):
+def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, dt, advance):
     """Shear forces and moments from the stored displacements `history`.
 
     velocities, spins: v and w the contacts see ((3, n), half-step n-1/2 in the leapfrog).
     With `advance`, the displacement of the step (velocities x dt) is added first; without,
     the stored one is only turned, capped and used (a start or a reset: no time passes).
+    A sticking link (not `sliding`) holds up to the static coefficient, a sliding one slips
+    at the sliding coefficient and sticks again once its force falls below that limit.
     """
     n, mp = velocities.shape[1], contacts.n_pairs
     u, overlap = normal.direction, normal.overlap
-    touching = overlap > 0.0
-    lever_b = radii[np.concatenate([contacts.j, contacts.wall_ball])] - 0.5 * overlap
+    b = np.concatenate([contacts.j, contacts.wall_ball])
+    lever_a = radii[contacts.i] - 0.5 * overlap[:mp]
+    lever_b = radii[b] - 0.5 * overlap
     xi = history.copy()
     before = contacts.shear_stiffness * np.sqrt(row_dot(history, history))  # |F_t| at the step's start
     if advance:
-        b = np.concatenate([contacts.j, contacts.wall_ball])
         point_b = velocities.take(b, 1) + cross(spins.take(b, 1), -u * lever_b)
-        lever_a = radii[contacts.i] - 0.5 * overlap[:mp]
         point_a = velocities.take(contacts.i, 1) + cross(spins.take(contacts.i, 1), u[:, :mp] * lever_a)
         point_b[:, :mp] -= point_a
         xi += point_b * dt
     xi -= row_dot(xi, u) * u
-    xi *= touching
+    xi *= overlap > 0.0
     force = -contacts.shear_stiffness * xi
     size = np.sqrt(row_dot(force, force))
-    limit = contacts.friction * np.maximum(normal.fn, 0.0)
-    slipping = size > limit
+    fn = np.maximum(normal.fn, 0.0)
+    limit = contacts.friction * fn  # the sliding limit
+    slipping = size > np.where(sliding, limit, contacts.static_friction * fn)
     scale = np.where(slipping, limit / np.where(size > 0.0, size, 1.0), 1.0)
     slip = np.sqrt(row_dot(xi, xi)) * (1.0 - scale)  # |xi_trial - xi|, the slip of the step, m
     xi *= scale
     force *= scale
     turning = cross(u, force)
-    lever_a = radii[contacts.i] - 0.5 * overlap[:mp]
     summed = sum_per_body(
         contacts,
         np.concatenate([-force[:, :mp], -lever_a * turning[:, :mp]]),
@@ -88,6 +92,7 @@ def shear_springs(velocities, spins, radii, contacts, normal, history, dt, advan
     )
     return ShearState(
         history=xi,
+        sliding=slipping,
         forces=summed[:3],
         moments=summed[3:],
         energy=0.5 * float(np.dot(contacts.shear_stiffness, row_dot(xi, xi))),

@@ -69,6 +69,10 @@ def test_minimal_case_is_valid(tmp_path):
         ("[control]", "[contrl]\n[control]", "contrl", "unknown key"),
         ("normal_stiffness = 1e6", "normal_stiffness = 1e6\nnormal_damping = -3.0", "contact.ball_ball.normal_damping", "must be >= 0"),
         ("normal_stiffness = 1e6", "", "contact.ball_ball.normal_stiffness", "is required but missing"),
+        ("normal_stiffness = 1e6", "normal_stiffness = 1e6\nshear_stiffness = 1e5", "contact.ball_ball.friction",
+         "is required with shear_stiffness"),
+        ("normal_stiffness = 1e6", "normal_stiffness = 1e6\nshear_stiffness = 1e5\nfriction = 0.5\nstatic_friction = 0.2",
+         "contact.ball_ball.static_friction", "is below the sliding coefficient"),
     ],
 )
 def test_rule(tmp_path, old, new, key, words):

@@ -75,11 +75,13 @@ def test_peers_refuse_shear_springs_until_they_are_exported(code):
         get_adapter(code).check_supported(load_case(case_path("sliding_ball")))
 
 
-@pytest.mark.parametrize("name, degrees, mu", [("incline_rolling", 20.0, 0.5), ("incline_sliding", 30.0, 0.1)])
-def test_a_ball_on_an_incline(name, degrees, mu):
-    """Rolling without slipping (tan t <= 3.5 mu): a = 5/7 g sin t; sliding: g (sin t - mu cos t)."""
+@pytest.mark.parametrize("name, degrees, mu, mu_static", [
+    ("incline_rolling", 20.0, 0.5, 0.5), ("incline_sliding", 30.0, 0.1, 0.1), ("incline_static", 30.0, 0.05, 0.35)])
+def test_a_ball_on_an_incline(name, degrees, mu, mu_static):
+    """Rolling without slipping where static friction holds the contact point
+    (tan t <= 3.5 mu_s): a = 5/7 g sin t; else sliding at g (sin t - mu cos t)."""
     theta = math.radians(degrees)
-    rolls = math.tan(theta) <= 3.5 * mu
+    rolls = math.tan(theta) <= 3.5 * mu_static
     expected = 5.0 / 7.0 * G * math.sin(theta) if rolls else G * (math.sin(theta) - mu * math.cos(theta))
     case = load_case(case_path(name))
     result = run(case)
