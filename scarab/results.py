@@ -3,9 +3,10 @@
 A run folder holds
 - positions.csv  id,x,y,z[,vx,vy,vz[,wx,wy,wz]]   final positions (m), whole-step
                  velocities (m/s) and, where balls rotate, angular velocities (rad/s)
-- contacts.csv   a,b,fn,overlap,nx,ny,nz   one row per contact in touch: ball id a,
-                 ball id or wall name b, normal force fn (N), overlap (m, > 0 when
-                 interpenetrating), unit normal n from a towards b
+- contacts.csv   a,b,fn,overlap,nx,ny,nz[,ft,ftx,fty,ftz]   one row per contact in touch:
+                 ball id a, ball id or wall name b, normal force fn (N), overlap (m, > 0
+                 when interpenetrating), unit normal n from a towards b, and where there
+                 are shear springs the shear force on a (N)
 - energy.csv     t and the ledger terms (J), see `scarab.energy.LEDGER_COLUMNS`
 - trace.csv      t,id,x,y,z,vx,vy,vz,fx,fy,fz   traced balls over time
 - run.json       code, version, case hash, dt, steps, times, equilibrium reached, ...
@@ -25,13 +26,15 @@ TRACE_COLUMNS = ["t", "id", "x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz"]
 @dataclass
 class Contacts:
     """Contacts in touch: a (ball ids), b (ball ids or wall names, as str), fn (N),
-    overlap (m), normal (unit, from a to b)."""
+    overlap (m), normal (unit, from a to b) and, where there are shear springs, the
+    shear force on ball a (N, (m, 3))."""
 
     a: np.ndarray
     b: np.ndarray
     fn: np.ndarray
     overlap: np.ndarray
     normal: np.ndarray
+    shear: np.ndarray = None
 
     def keys(self):
         """Pair keys (a, b) with b as text, for matching contacts across codes."""
@@ -100,11 +103,13 @@ def write_result(result, folder):
         rows.append([ball] + [_fmt(v) for v in values])
     _write_csv(folder / "positions.csv", header, rows)
     c = result.contacts
+    shear = c.shear if c.shear is not None else np.zeros((len(c.fn), 0))
     _write_csv(
         folder / "contacts.csv",
-        ["a", "b", "fn", "overlap", "nx", "ny", "nz"],
+        ["a", "b", "fn", "overlap", "nx", "ny", "nz"] + (["ft", "ftx", "fty", "ftz"] if c.shear is not None else []),
         [[a, b, _fmt(f), _fmt(o)] + [_fmt(v) for v in n]
-         for a, b, f, o, n in zip(c.a.tolist(), c.b.tolist(), c.fn, c.overlap, c.normal)],
+         + ([_fmt(np.linalg.norm(t))] + [_fmt(v) for v in t] if c.shear is not None else [])
+         for a, b, f, o, n, t in zip(c.a.tolist(), c.b.tolist(), c.fn, c.overlap, c.normal, shear)],
     )
     if result.energy is not None:
         names = list(result.energy)
@@ -141,6 +146,7 @@ def read_result(folder):
         fn=np.array([float(r[2]) for r in rows]),
         overlap=np.array([float(r[3]) for r in rows]),
         normal=np.array([[float(v) for v in r[4:7]] for r in rows]).reshape(-1, 3),
+        shear=np.array([[float(v) for v in r[8:11]] for r in rows]).reshape(-1, 3) if "ftx" in header else None,
     )
     energy = trace = None
     if (folder / "energy.csv").exists():

@@ -161,11 +161,15 @@ def unbalanced_ratio(forces, state):
     return float(np.sqrt(np.max(np.add.reduce(forces * forces, 0)))) / float(touching.mean())
 
 
-def contacts_in_touch(case, contacts, state):
-    """The `Contacts` table of candidate contacts that overlap or carry force."""
+def contacts_in_touch(case, contacts, state, shear=None):
+    """The `Contacts` table of candidate contacts that overlap or carry force; with `shear`
+    (the shear force on each contact's second body, (3, m)) also the shear force on ball a."""
     touching = (state.overlap > 0.0) | (state.fn > 0.0)
     m = contacts.n_pairs
     pair, wall = touching[:m], touching[m:]
+    on_a = None
+    if shear is not None:  # a is the first ball of a pair, the ball of a wall contact
+        on_a = np.concatenate([-shear[:, :m][:, pair].T, shear[:, m:][:, wall].T])
     names = np.array(case.wall_names(), dtype=object)
     return Contacts(
         a=np.concatenate([case.ids[contacts.i[pair]], case.ids[contacts.wall_ball[wall]]]),
@@ -176,6 +180,7 @@ def contacts_in_touch(case, contacts, state):
         fn=state.fn[touching],
         overlap=state.overlap[touching],
         normal=np.concatenate([state.direction[:, :m][:, pair].T, -state.direction[:, m:][:, wall].T]),
+        shear=on_a,
     )
 
 
@@ -271,7 +276,8 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
         positions=stepper.x.T.copy(),
         velocities=stepper.whole_step_velocity().T.copy(),
         spins=None if not scene.rotation else stepper.whole_step_spin().T.copy(),
-        contacts=contacts_in_touch(case, stepper.contacts, stepper.state),
+        contacts=contacts_in_touch(case, stepper.contacts, stepper.state,
+                                   stepper.shear_per_contact if scene.rotation else None),
         energy=ledger.table(),
         trace=trace.table(),
         info=info,

@@ -51,7 +51,7 @@ class NumpyStepper:
         if self.scene.rotation:
             shear = shear_springs(v, w, self.scene.radii, self.contacts, self.state, self.history, self.sliding,
                                   self.case.dt, advance)
-            self.history, self.sliding = shear.history, shear.sliding
+            self.history, self.sliding, self.shear_per_contact = shear.history, shear.sliding, shear.per_contact
             self.moments, self.shear_energy = shear.moments, shear.energy
             self.forces = self.forces + shear.forces
             self.friction_loss += shear.slip_loss

@@ -31,6 +31,7 @@ class ShearState:
 
     history: np.ndarray      # xi, the stored tangential displacement, (3, m), m
     sliding: np.ndarray      # which links slip (they stick again below the sliding limit), (m,)
+    per_contact: np.ndarray  # shear force on each contact's second body, (3, m), N
     forces: np.ndarray       # shear forces summed on balls, (3, n), N
     moments: np.ndarray      # their moments on balls, (3, n), N m
     energy: float            # 1/2 sum k_t |xi|^2, J
@@ -93,6 +94,7 @@ def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, 
     return ShearState(
         history=xi,
         sliding=slipping,
+        per_contact=force,
         forces=summed[:3],
         moments=summed[3:],
         energy=0.5 * float(np.dot(contacts.shear_stiffness, row_dot(xi, xi))),

@@ -108,3 +108,24 @@ def test_oblique_impact_in_gross_sliding():
     assert w1[1] == pytest.approx(2.5 * mu * (1.0 + e) * vn / radius, rel=2e-3)
     assert result.energy["dissipated_friction"][-1] > 0.0
     assert np.abs(result.energy["balance_error"]).max() < 1e-6 * result.energy["kinetic"][0]
+
+
+def test_contacts_file_holds_the_shear_force(tmp_path):
+    """On a rolling incline the floor's shear force on the ball lies in the tangent plane,
+    points up the slope and stays within mu fn (without a tangential dashpot the suddenly
+    loaded shear spring swings about the rolling value 2/7 m g sin t, between 0 and twice
+    it); the file round-trips it."""
+    from scarab.adapters import run_case
+    from scarab.results import read_result
+
+    case = load_case(case_path("incline_rolling"))
+    result = run_case(case, "scarab", tmp_path / "run", kernel="numpy")
+    back = read_result(tmp_path / "run")
+    assert np.array_equal(back.contacts.shear, result.contacts.shear)
+    theta = math.radians(20.0)
+    up_slope = np.array([math.cos(theta), 0.0, math.sin(theta)])
+    ft, normal, fn = result.contacts.shear[0], result.contacts.normal[0], result.contacts.fn[0]
+    rolling_value = 2.0 / 7.0 * 0.02 * G * math.sin(theta)
+    assert abs(ft @ normal) < 1e-12 * np.linalg.norm(ft)
+    assert 0.0 < ft @ up_slope <= 2.0 * rolling_value * (1 + 1e-6)
+    assert np.linalg.norm(ft) <= 0.5 * fn * (1 + 1e-12)
