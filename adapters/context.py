@@ -36,6 +36,11 @@ def plane_triangle(point, normal, centre, inradius):
     return [(c + 2.0 * inradius * (np.cos(a) * u + np.sin(a) * v)).tolist() for a in angles]
 
 
+def _law(law):
+    return {"kn": float(law.normal_stiffness), "cn": float(law.normal_damping),
+            "kt": float(law.shear_stiffness), "mu": float(law.friction), "mu_static": float(law.static_limit)}
+
+
 def case_context(case):
     """Plain data of `case` for a template. Each wall has name, point, inward normal, and
     for walls normal to an axis also axis (0, 1, 2), position along it and sense (+1/-1);
@@ -56,9 +61,11 @@ def case_context(case):
             "id": int(ball_id), "x": float(x[0]), "y": float(x[1]), "z": float(x[2]),
             "r": float(r), "m": float(m), "inertia": float(inertia),
             "vx": float(v[0]), "vy": float(v[1]), "vz": float(v[2]),
+            "wx": float(w[0]), "wy": float(w[1]), "wz": float(w[2]),
         }
-        for ball_id, x, v, r, m, inertia in zip(
-            case.ids, case.positions, case.velocities, case.radii, case.masses, case.inertias)
+        for ball_id, x, v, w, r, m, inertia in zip(
+            case.ids, case.positions, case.velocities, case.angular_velocities, case.radii, case.masses,
+            case.inertias)
     ]
     return {
         "name": _safe_name(case.name),
@@ -67,8 +74,8 @@ def case_context(case):
         "n_steps": int(case.n_steps),
         "balls": balls,
         "walls": walls,
-        "ball_ball": {"kn": float(case.ball_ball.normal_stiffness), "cn": float(case.ball_ball.normal_damping)},
-        "ball_wall": {"kn": float(case.ball_wall.normal_stiffness), "cn": float(case.ball_wall.normal_damping)},
+        "ball_ball": _law(case.ball_ball),
+        "ball_wall": _law(case.ball_wall),
         "damping_may_pull": bool(case.damping_may_pull),
         "gravity": {"g": _floats(case.gravity.vector), "ramp_time": float(case.gravity.ramp_time)},
         "loads": [

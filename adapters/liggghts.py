@@ -1,7 +1,10 @@
 """LIGGGHTS adapter: a case as a LIGGGHTS-PUBLIC 3.8.0 input deck, run, and read back.
 
 Model in LIGGGHTS: `pair_style gran model hooke/stiffness` with `absolute_damping on`,
-tangential off, and walls with the same model: `fix wall/gran ... primitive` planes for
+tangential off, or `tangential history` with `coefficientFriction` where the case has
+shear springs (LIGGGHTS' conventions, lever R - overlap/2 and slip rescaling, are the
+native solver's: they agree to round-off; shear energy and friction loss are not
+measured, their ledger columns are NaN), and walls with the same model: `fix wall/gran ... primitive` planes for
 walls normal to an axis, otherwise one `fix mesh/surface` triangle (an STL file written
 into the run folder, much larger than the scene) per wall, all mesh walls in one
 `fix wall/gran ... mesh` (LIGGGHTS allows only one); their summed force on a ball is split
@@ -63,8 +66,8 @@ from .templating import environment
 EXECUTABLE = "liggghts"
 LOG = "log.liggghts"
 VERSION_LINE = re.compile(r"^LIGGGHTS \((Version [^,)]*)")
-# ball-ball contact dumps: ids, force on i, overlap; and where the dashpot may pull (the
-# normal force can be negative) also both positions, to give the force its sign
+# ball-ball contact dumps: ids, force on i, overlap; and where the dashpot may pull or shear
+# springs act, also both positions, to give the normal force its sign and direction
 LOC_COLUMNS = "c_pgl[7] c_pgl[8] c_pgl[10] c_pgl[11] c_pgl[12] c_pgl[13]"
 LOC_POSITIONS = " c_pgl[1] c_pgl[2] c_pgl[3] c_pgl[4] c_pgl[5] c_pgl[6]"
 LOCFMT_FAST = "%.0f %.0f %.12g %.12g %.12g %.12g"
@@ -182,6 +185,10 @@ def template_values(case, ledger=True):
                                     f"its mass {b['m']!r} exactly (LIGGGHTS sets masses from densities)")
         data_balls.append(dict(b, diameter=2.0 * b["r"], density=density))
     mesh_walls = [w for w in walls if w["mesh"]]
+    shear = any(values[law]["kt"] > 0.0 for law in ("ball_ball", "ball_wall"))
+    # the contact dump's force is the normal force alone only without shear springs and
+    # without a pulling dashpot; otherwise the positions give its normal component and sign
+    signed = values["damping_may_pull"] or shear
     force_fixes = [w["id"] for w in walls if not w["mesh"]] + (["wm"] if mesh_walls else [])
     for w in walls:
         w["force_fix"] = "wm" if w["mesh"] else w["id"]
@@ -192,9 +199,10 @@ def template_values(case, ledger=True):
         segments=segs, skin=0.25 * min(radii), box=box, balls=data_balls,
         limit="off" if values["damping_may_pull"] else "on",
         ledger=ledger, bb_dump=len(balls) > 1, loc_every=1 if ledger else values["energy_every"],
-        loc_columns=LOC_COLUMNS + (LOC_POSITIONS if values["damping_may_pull"] else ""),
-        locfmt=LOCFMT_FAST + (" %.17g" * 6 if values["damping_may_pull"] else ""),
-        locfmt_full=LOCFMT_FULL + (" %.17g" * 6 if values["damping_may_pull"] else ""),
+        tangential="history" if shear else "off", rotation=shear,
+        loc_columns=LOC_COLUMNS + (LOC_POSITIONS if signed else ""),
+        locfmt=LOCFMT_FAST + (" %.17g" * 6 if signed else ""),
+        locfmt_full=LOCFMT_FULL + (" %.17g" * 6 if signed else ""),
     )
     return values
 
@@ -314,7 +322,8 @@ def parse_thermo(path):
 
 def normal_force(rows):
     """Normal force (N) of each ball-ball contact row of a local dump: |F| where the force
-    cannot pull, else signed, -F_i . (x_j - x_i) / |x_j - x_i| (rows then hold positions)."""
+    is normal and cannot pull, else its signed normal part -F_i . (x_j - x_i) / |x_j - x_i|
+    (rows then hold positions)."""
     force = rows[:, 2:5]
     if rows.shape[1] < 12:
         return np.sqrt(np.einsum("ij,ij->i", force, force))
@@ -366,11 +375,12 @@ class LiggghtsAdapter(Adapter):
     name = "liggghts"
 
     def check_supported(self, case):
-        if any(law.shear_stiffness > 0.0 for law in (case.ball_ball, case.ball_wall)):
-            raise NotSupportedError(
-                "not supported by LIGGGHTS: shear springs, friction and rotation are not exported to LIGGGHTS yet "
-                "(only the native solver has them so far)"
-            )
+        for law in (case.ball_ball, case.ball_wall):
+            if law.static_limit != law.friction:
+                raise NotSupportedError(
+                    f"not supported by LIGGGHTS: static_friction {law.static_limit!r} different from friction "
+                    f"{law.friction!r} (hooke/stiffness has one Coulomb coefficient)"
+                )
         template_values(case)  # walls, masses, relaxation schedule
         if case.n_balls < 1:
             raise NotSupportedError("not supported by LIGGGHTS: a case without balls")
@@ -440,8 +450,9 @@ class LiggghtsAdapter(Adapter):
             raise ValueError("LIGGGHTS' masses differ from the case's (positions.dump)")
         X = {int(r[0]): r[2:5] for r in pos}
 
-        # contacts: ball-ball from pair/gran/local, ball-wall from positions + store_force
-        a_, b_, fn_, ov_, n_ = [], [], [], [], []
+        # contacts: ball-ball from pair/gran/local, ball-wall from positions + store_force;
+        # with shear springs also the shear force on ball a (the force less its normal part)
+        a_, b_, fn_, ov_, n_, ft_ = [], [], [], [], [], []
         final_contacts = single_block(folder / "contacts.dump") if lg["bb_dump"] else np.zeros((0, 6))
         for r, fn in zip(final_contacts, normal_force(final_contacts)):
             i, j = int(r[0]), int(r[1])
@@ -450,16 +461,21 @@ class LiggghtsAdapter(Adapter):
                 continue
             a, b = min(i, j), max(i, j)
             d = X[b] - X[a]
-            a_.append(a), b_.append(str(b)), fn_.append(fn), ov_.append(overlap), n_.append(d / math.sqrt(float(d @ d)))
+            normal = d / math.sqrt(float(d @ d))
+            on_a = r[2:5] if a == i else -r[2:5]
+            a_.append(a), b_.append(str(b)), fn_.append(fn), ov_.append(overlap), n_.append(normal)
+            ft_.append(on_a - (on_a @ normal) * normal)
         if lg["walls"]:
             for r in single_block(folder / "walls.dump"):
                 i = int(r[0])
-                for w, fn, overlap in wall_contacts(lg, r, X[i], radius[i]):
+                for w, fn, overlap, shear in wall_contacts(lg, r, X[i], radius[i]):
                     if fn > 0.0 or overlap > 0.0:
                         a_.append(i), b_.append(w["name"]), fn_.append(max(fn, 0.0)), ov_.append(overlap)
                         n_.append(-np.array(w["normal"]))
+                        ft_.append(shear)
         contacts = Contacts(np.array(a_, dtype=np.int64), np.array(b_, dtype=object), np.array(fn_),
-                            np.array(ov_), (np.array(n_) + 0.0).reshape(-1, 3))
+                            np.array(ov_), (np.array(n_) + 0.0).reshape(-1, 3),
+                            shear=np.array(ft_).reshape(-1, 3) if lg["rotation"] else None)
 
         # relaxation resets that happened: states before and after
         post_local, post_pos, jump_g, jump_l = {}, {}, {}, {}
@@ -537,21 +553,25 @@ class LiggghtsAdapter(Adapter):
                     dd = r[ci["Dw"]] + dissipated_bb[s]
                 else:
                     wg = wl = dd = math.nan
-                table.append((s * dt, ke, ebb, ebw, wg, wl, dd, removed,
-                              ke + ebb + ebw + dd + removed - wg - wl - e0))
-        from scarab.energy import LEDGER_COLUMNS
+                row = (s * dt, ke, ebb, ebw, wg, wl, dd, removed, ke + ebb + ebw + dd + removed - wg - wl - e0)
+                if lg["rotation"]:  # shear spring energy and friction loss are not measured here
+                    row = row[:-1] + (math.nan, r[ci["erot"]], math.nan, math.nan)
+                table.append(row)
+        from scarab.energy import LEDGER_COLUMNS, ROTATION_COLUMNS
 
         table = np.array(table)
-        energy = {name: table[:, k].copy() for k, name in enumerate(LEDGER_COLUMNS)}
+        columns = LEDGER_COLUMNS + (ROTATION_COLUMNS if lg["rotation"] else [])
+        energy = {name: table[:, k].copy() for k, name in enumerate(columns)}
         return RunResult(
             ids=ids.copy(), positions=_by_case_order(pos, index, 2, 5),
             velocities=_by_case_order(pos, index, 5, 8), contacts=contacts, energy=energy, trace=trace_table,
             info={"steps": last_step, "unbalanced_ratio": float(first[last_step][ci["ratio"]])},
+            spins=_by_case_order(pos, index, 11, 14) if lg["rotation"] else None,
         )
 
 
 def wall_contacts(lg, row, x, radius):
-    """(wall, normal force N, overlap m) of one ball against every wall, from its row of
+    """(wall, normal force N, overlap m, shear force N) of one ball against every wall, from its row of
     walls.dump. A primitive wall's fix stores its own force on the ball; all mesh walls
     share one fix (LIGGGHTS allows one mesh wall/gran), so their summed force F is split
     over the mesh walls the ball overlaps by solving sum_w fn_w n_w = F (least squares;
@@ -565,13 +585,16 @@ def wall_contacts(lg, row, x, radius):
             if overlap > 0.0:
                 touching.append((w, normal, overlap, force))
         else:
-            out.append((w, float(force @ normal), overlap))
+            fn = float(force @ normal)
+            out.append((w, fn, overlap, force - fn * normal))
     if touching:
         normals = np.array([t[1] for t in touching]).T
         if np.linalg.matrix_rank(normals) < len(touching):
             raise ValueError(f"a ball touches mesh walls with dependent normals at {x.tolist()}")
         fn, *_ = np.linalg.lstsq(normals, touching[0][3], rcond=None)
-        out += [(t[0], float(f), t[2]) for t, f in zip(touching, fn)]
+        # the shear force of one mesh wall is the rest of the shared force; of several, unknown
+        rest = touching[0][3] - normals @ fn if len(touching) == 1 else np.full(3, math.nan)
+        out += [(t[0], float(f), t[2], rest) for t, f in zip(touching, fn)]
     return out
 
 

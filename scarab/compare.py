@@ -15,6 +15,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from .errors import NotSupportedError, ScarabError
+from .solver import Scene
 
 CODES = ("scarab", "yade", "liggghts")
 EXECUTABLES = {"yade": "yade", "liggghts": "liggghts"}
@@ -82,7 +83,9 @@ def compare(case, codes=CODES, out=None, report=None, require=False, update_base
     with ProcessPoolExecutor(max_workers=max(1, min(len(todo), os.cpu_count() or 1))) as pool:
         futures = {pool.submit(_run_one, str(case.path), code, str(out / code), ledger): code for code in todo}
         equilibrium = None
-        if case.equilibrium is not None:
+        # frictional statics depend on the loading path: the frictionless exact solver is no
+        # reference for them, so such a case is judged against the native solver
+        if case.equilibrium is not None and not Scene.of(case).rotation:
             equilibrium = solve_equilibrium(case)
             write_result(equilibrium, out / "equilibrium")
             progress(f"  exact equilibrium: residual {equilibrium.info['max_residual_force_N']:.2g} N")

@@ -69,10 +69,13 @@ def test_an_inert_shear_spring_changes_nothing():
     assert np.abs(full.spins).max() == 0.0
 
 
-@pytest.mark.parametrize("code", ["yade", "liggghts"])
-def test_peers_refuse_shear_springs_until_they_are_exported(code):
-    with pytest.raises(NotSupportedError, match=f"not supported by {code.upper() if code == 'yade' else 'LIGGGHTS'}"):
-        get_adapter(code).check_supported(load_case(case_path("sliding_ball")))
+def test_what_the_peers_cannot_run_is_refused_before_running():
+    """YADE is not given shear springs yet; LIGGGHTS has one friction coefficient only."""
+    with pytest.raises(NotSupportedError, match="not supported by YADE: shear springs"):
+        get_adapter("yade").check_supported(load_case(case_path("sliding_ball")))
+    get_adapter("liggghts").check_supported(load_case(case_path("sliding_ball")))
+    with pytest.raises(NotSupportedError, match="not supported by LIGGGHTS: static_friction"):
+        get_adapter("liggghts").check_supported(load_case(case_path("incline_static")))
 
 
 @pytest.mark.parametrize("name, degrees, mu, mu_static", [
