@@ -63,7 +63,6 @@ class Comparison:
     budgets: list             # rows: code, final ledger terms
     costs: list               # rows: code, version, wall clock, steps, dt, effects
     provenance: dict
-    baseline_note: str = ""
     extras: dict = field(default_factory=dict)  # arrays the figures use
 
     @property
