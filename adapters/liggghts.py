@@ -375,6 +375,8 @@ class LiggghtsAdapter(Adapter):
     name = "liggghts"
 
     def check_supported(self, case):
+        if case.bonds is not None:
+            raise NotSupportedError("not supported by LIGGGHTS: bonds are not exported to LIGGGHTS yet")
         for law in (case.ball_ball, case.ball_wall):
             if law.static_limit != law.friction:
                 raise NotSupportedError(

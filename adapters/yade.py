@@ -74,6 +74,8 @@ class YadeAdapter(Adapter):
     name = "yade"
 
     def check_supported(self, case):
+        if case.bonds is not None:
+            raise NotSupportedError("not supported by YADE: bonds are not exported to YADE yet")
         if any(law.shear_stiffness > 0.0 for law in (case.ball_ball, case.ball_wall)):
             raise NotSupportedError(
                 "not supported by YADE: shear springs, friction and rotation are not exported to YADE yet "

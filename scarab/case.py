@@ -6,6 +6,7 @@ problem raises `CaseError` naming the file and key. The result is a frozen
 `Case` holding plain NumPy arrays over balls (SI units).
 """
 
+import dataclasses
 import hashlib
 import tomllib
 from dataclasses import dataclass, field
@@ -102,6 +103,17 @@ class EquilibriumStop:
 
 
 @dataclass(frozen=True)
+class Bonds:
+    """Glued, non-releasing links between ball pairs (the paper's "glued" bonds): a
+    normal spring about the pair's distance when glued, resisting compression and
+    tension, that breaks for good once its tension exceeds the tensile strength."""
+
+    pairs: np.ndarray          # (k, 2) ball indices (not ids)
+    normal_stiffness: float    # N/m
+    tensile_strength: float    # N
+
+
+@dataclass(frozen=True)
 class Tolerances:
     """How closely codes must agree, in two tiers (after LAMMPS' granular tests): against
     the exact, published or analytical reference, and against a stored baseline."""
@@ -159,6 +171,7 @@ class Case:
     max_initial_overlap: float
     relaxation: Relaxation
     equilibrium: EquilibriumStop
+    bonds: Bonds
     trace_balls: tuple
     trace_every: int
     energy_every: int
@@ -238,6 +251,7 @@ def _build(path, sha256, root):
 
     relaxation = _read_relaxation(root.table("relaxation"), dt, end_time)
     equilibrium = _read_equilibrium(root.table("equilibrium"))
+    bonds_table = root.table("bonds")
 
     output = root.table("output")
     output = output if output is not None else Table(path, "output", {})
@@ -257,11 +271,13 @@ def _build(path, sha256, root):
         inertias=inertias, angular_velocities=spins,
         walls=walls, ball_ball=ball_ball, ball_wall=ball_wall, damping_may_pull=damping_may_pull,
         gravity=gravity_ramp, loads=loads, dt=dt, end_time=end_time,
-        max_initial_overlap=max_overlap, relaxation=relaxation, equilibrium=equilibrium,
+        max_initial_overlap=max_overlap, relaxation=relaxation, equilibrium=equilibrium, bonds=None,
         trace_balls=trace_balls, trace_every=trace_every, energy_every=energy_every,
         references=references, tolerances=tolerances,
     )
     _check_geometry(case)
+    if bonds_table is not None:
+        case = dataclasses.replace(case, bonds=_read_bonds(bonds_table, case))
     for array in (ids, positions, velocities, radii, masses, inertias, spins):
         array.setflags(write=False)  # a case is input: no run may change it
     return case
@@ -403,6 +419,42 @@ def _read_equilibrium(table):
     )
     table.finish()
     return stop
+
+
+def _read_bonds(table, case):
+    """`glue = "touching"` bonds every pair within max_initial_overlap of touching at the
+    start; `pairs = [[a, b], ...]` bonds the listed ball ids."""
+    from .neighbours import close_pairs
+
+    glue = table.string("glue", None)
+    listed = table.raw("pairs", None)
+    if (glue is None) == (listed is None):
+        raise table.error("glue", 'give either glue = "touching" or pairs = [[id, id], ...]')
+    if glue is not None:
+        if glue != "touching":
+            raise table.error("glue", f'{glue!r} is not known; valid: "touching"')
+        candidates = close_pairs(case.positions, 2.0 * case.radii.max() + case.max_initial_overlap)
+        i, j = candidates[:, 0], candidates[:, 1]
+        gap = np.linalg.norm(case.positions[j] - case.positions[i], axis=1) - case.radii[i] - case.radii[j]
+        pairs = candidates[np.abs(gap) <= case.max_initial_overlap]
+    else:
+        ok = isinstance(listed, list) and all(
+            isinstance(p, list) and len(p) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in p)
+            for p in listed
+        )
+        if not ok or not listed:
+            raise table.error("pairs", f"must be a non-empty list of [ball id, ball id], got {listed!r}")
+        _check_ids_exist([v for p in listed for v in p], case.ids, table, "pairs")
+        pairs = np.sort(case.index_of(np.array(listed)), axis=1)
+    bonds = Bonds(
+        pairs=pairs.reshape(-1, 2),
+        normal_stiffness=table.number("normal_stiffness", required=True, positive=True),
+        tensile_strength=table.number("tensile_strength", required=True, positive=True),
+    )
+    table.finish()
+    if len(bonds.pairs) == 0:
+        raise table.error("glue", "no pair of balls touches at the start: nothing to glue")
+    return bonds
 
 
 def _read_tolerances(table):

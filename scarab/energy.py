@@ -10,7 +10,9 @@ Terms, all in J, at whole steps n:
 - removed_by_relaxation: kinetic plus elastic energy taken out by the paper's
   resets (mean positions, zero velocities)
 - in scenes with shear springs also kinetic_rotational (1/2 sum I |w_n|^2), elastic_shear
-  (1/2 sum k_t |xi|^2) and dissipated_friction (spring energy removed by Coulomb slip)
+  (1/2 sum k_t |xi|^2) and dissipated_friction (the work Coulomb slip takes out); with
+  bonds elastic_bonds (1/2 k_b (d - d_0)^2 of intact bonds) and released_by_bonds (the
+  elastic energy a bond held when it broke)
 - balance_error = kinetic (+ rotational) + elastic (+ shear) + dissipated (+ friction)
   + removed - work_gravity - work_loads - (the stored energies at t = 0)
 
@@ -25,8 +27,10 @@ LEDGER_COLUMNS = [
     "t", "kinetic", "elastic_ball_ball", "elastic_ball_wall", "work_gravity",
     "work_loads", "dissipated_damping", "removed_by_relaxation", "balance_error",
 ]
-# in scenes with shear springs (only there):
+# terms of scenes that have them: stored energies and energies lost
 ROTATION_COLUMNS = ["kinetic_rotational", "elastic_shear", "dissipated_friction"]
+BOND_COLUMNS = ["elastic_bonds", "released_by_bonds"]
+STORED = {"kinetic_rotational", "elastic_shear", "elastic_bonds"}
 
 
 def kinetic_energy(masses, velocities):
@@ -37,8 +41,8 @@ def kinetic_energy(masses, velocities):
 class Ledger:
     """Rows of the ledger; the work terms come from the stepper's running sums."""
 
-    def __init__(self, capacity, rotation=False):
-        self.columns = LEDGER_COLUMNS + (ROTATION_COLUMNS if rotation else [])
+    def __init__(self, capacity, extra_columns=()):
+        self.columns = LEDGER_COLUMNS + list(extra_columns)
         self.rows = np.empty((capacity, len(self.columns)))
         self.count = 0
         self.removed = 0.0
@@ -48,16 +52,18 @@ class Ledger:
         """Book energy (J) taken out by a relaxation reset."""
         self.removed += energy
 
-    def record(self, t, kinetic, elastic_pairs, elastic_walls, work_gravity, work_loads, dissipated,
-               rotational=0.0, shear=0.0, friction=0.0):
-        stored = kinetic + elastic_pairs + elastic_walls + rotational + shear
+    def record(self, t, kinetic, elastic_pairs, elastic_walls, work_gravity, work_loads, dissipated, extras=None):
+        """One row; `extras` maps the extra columns to their values (J)."""
+        extras = extras or {}
+        stored = kinetic + elastic_pairs + elastic_walls + sum(v for k, v in extras.items() if k in STORED)
+        lost = dissipated + sum(v for k, v in extras.items() if k not in STORED)
         if self.initial is None:
             self.initial = stored
-        balance = stored + dissipated + friction + self.removed - work_gravity - work_loads - self.initial
+        balance = stored + lost + self.removed - work_gravity - work_loads - self.initial
         if self.count == len(self.rows):
             self.rows = np.concatenate([self.rows, np.empty_like(self.rows)])
         row = (t, kinetic, elastic_pairs, elastic_walls, work_gravity, work_loads, dissipated, self.removed, balance)
-        self.rows[self.count] = row + ((rotational, shear, friction) if len(self.columns) > len(row) else ())
+        self.rows[self.count] = row + tuple(extras[name] for name in self.columns[len(row):])
         self.count += 1
 
     def table(self):

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import __version__
-from .energy import Ledger, kinetic_energy
+from .energy import BOND_COLUMNS, ROTATION_COLUMNS, STORED, Ledger, kinetic_energy
 from .neighbours import build
 from .results import Contacts, RunResult
 from .stepping import stepper_for
@@ -58,6 +58,8 @@ class Scene:
         effects = ["normal_spring"] + (["normal_damping"] if damped else [])
         if rotation:
             effects += ["shear_spring", "friction", "rotation"]
+        if case.bonds is not None:
+            effects += ["bonds"]
         effects += (["gravity"] if gravity else []) + (["external_loads"] if groups else [])
         return cls(
             masses=case.masses,
@@ -197,14 +199,14 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
     dt, n_steps = case.dt, case.n_steps
     stepper = stepper_for(case, scene, kernel)
     stepper.start(np.array(case.velocities.T, order="C"), 0.0, np.array(case.angular_velocities.T, order="C"))
-    ledger = Ledger(n_steps // case.energy_every + 2, rotation=scene.rotation)
+    extra_columns = (ROTATION_COLUMNS if scene.rotation else []) + (BOND_COLUMNS if case.bonds else [])
+    ledger = Ledger(n_steps // case.energy_every + 2, extra_columns)
     trace = Trace(case)
 
     def record(t, n, final):
         if n % case.energy_every == 0 or final:
             kinetic = kinetic_energy(scene.masses, stepper.whole_step_velocity())
-            extra = stepper.rotation_ledger() if scene.rotation else ()
-            ledger.record(t, kinetic, *stepper.state.elastic_energy(), *stepper.totals(), *extra)
+            ledger.record(t, kinetic, *stepper.state.elastic_energy(), *stepper.totals(), stepper.extra_ledger())
         if n % case.trace_every == 0 or final:
             trace.record(t, stepper.x, stepper.whole_step_velocity(), stepper.forces)
 
@@ -225,14 +227,14 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
             # Energy taken out: kinetic + elastic + potential of the external
             # forces (held at their value at t) before minus after the jump.
             before = kinetic_energy(scene.masses, stepper.whole_step_velocity()) + sum(stepper.state.elastic_energy())
-            if scene.rotation:
-                before += sum(stepper.rotation_ledger()[:2])
+            before += sum(v for k, v in stepper.extra_ledger().items() if k in STORED)
             jump = resets.take_mean() - stepper.x
             stepper.move(jump)
             stepper.start(np.zeros_like(jump), t)
             jump_gravity, jump_loads = scene.external_work(t, t, jump)
             stepper.add_work(jump_gravity, jump_loads)
-            after = sum(stepper.state.elastic_energy()) + (stepper.shear_energy if scene.rotation else 0.0)
+            after = sum(stepper.state.elastic_energy())
+            after += sum(v for k, v in stepper.extra_ledger().items() if k in STORED)
             ledger.remove(before - after + jump_gravity + jump_loads)
         if stop is not None and n >= ramp_end_step and n % stop.check_every == 0:
             ratio = unbalanced_ratio(stepper.forces, stepper.state)
@@ -267,6 +269,7 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
         "equilibrium_reached": bool(reached),
         "unbalanced_ratio": ratio if np.isfinite(ratio) else None,
         "neighbour_rebuilds": stepper.rebuilds,
+        **stepper.bond_report(),
         "kernel": stepper.name,
         "active_effects": list(scene.effects),
         "n_balls": case.n_balls,

@@ -35,6 +35,57 @@ class NumpyStepper:
             self.history = np.zeros((3, len(self.contacts.keys)))
             self.sliding = np.zeros(len(self.contacts.keys), dtype=bool)
             self.friction_loss = self.shear_energy = 0.0
+        bonds = case.bonds
+        if bonds is not None:  # glued pairs: spring about the distance they were glued at
+            self.bond_i, self.bond_j = bonds.pairs[:, 0], bonds.pairs[:, 1]
+            self.bond_index = np.concatenate([self.bond_i, self.bond_j])
+            self.bond_length = np.linalg.norm(self.x[:, self.bond_j] - self.x[:, self.bond_i], axis=0)
+            self.bond_broken_at = np.full(len(self.bond_i), np.nan)  # s
+            self.bond_tension_at_break = np.full(len(self.bond_i), np.nan)  # N
+            self.bond_energy = self.bond_released = 0.0
+
+    def _bond_forces(self, t, advance):
+        """Forces (N, (3, n)) of the intact bonds at x; with `advance`, bonds whose tension
+        exceeds the strength break first, their elastic energy booked as released."""
+        bonds, n = self.case.bonds, self.x.shape[1]
+        l = self.x.take(self.bond_j, 1) - self.x.take(self.bond_i, 1)
+        length = np.sqrt(np.add.reduce(l * l, 0))
+        stretch = length - self.bond_length
+        intact = np.isnan(self.bond_broken_at)
+        if advance:
+            breaking = intact & (bonds.normal_stiffness * stretch > bonds.tensile_strength)
+            self.bond_released += 0.5 * bonds.normal_stiffness * float(np.dot(stretch[breaking], stretch[breaking]))
+            self.bond_broken_at[breaking] = t
+            self.bond_tension_at_break[breaking] = bonds.normal_stiffness * stretch[breaking]
+            intact &= ~breaking
+        force = -bonds.normal_stiffness * stretch * intact  # on j along e: compression pushes apart
+        self.bond_energy = 0.5 * bonds.normal_stiffness * float(np.dot(stretch * intact, stretch))
+        weights = np.concatenate([-force * l / length, force * l / length], axis=1)
+        return np.stack([np.bincount(self.bond_index, w, n) for w in weights])
+
+    def extra_ledger(self):
+        """The ledger terms of the effects this scene has beyond normal contacts (J)."""
+        extra = {}
+        if self.scene.rotation:
+            extra.update(zip(("kinetic_rotational", "elastic_shear", "dissipated_friction"), self.rotation_ledger()))
+        if self.case.bonds is not None:
+            extra.update(elastic_bonds=self.bond_energy, released_by_bonds=self.bond_released)
+        return extra
+
+    def bond_report(self):
+        """run.json entries of the bonds: how many broke, and which, when (s) and at what
+        tension (N)."""
+        if self.case.bonds is None:
+            return {}
+        broken = np.flatnonzero(~np.isnan(self.bond_broken_at))
+        ids = self.case.ids
+        return {
+            "bonds": len(self.bond_i),
+            "bonds_broken": int(broken.size),
+            "bond_breaks": [[float(self.bond_broken_at[k]), int(ids[self.bond_i[k]]), int(ids[self.bond_j[k]]),
+                             float(self.bond_tension_at_break[k])]
+                            for k in broken[np.argsort(self.bond_broken_at[broken])]],
+        }
 
     def refresh_contacts(self):
         fresh = self.scene.refresh(self.contacts, self.x)
@@ -48,6 +99,8 @@ class NumpyStepper:
     def _evaluate(self, v, w, t, advance):
         self.state = normal_contacts(self.x, v, self.contacts, self.scene.damped, self.case.damping_may_pull)
         self.forces = self.state.on_balls + self.scene.external_forces(t)
+        if self.case.bonds is not None:
+            self.forces = self.forces + self._bond_forces(t, advance)
         if self.scene.rotation:
             shear = shear_springs(v, w, self.scene.radii, self.contacts, self.state, self.history, self.sliding,
                                   self.case.dt, advance)
@@ -226,11 +279,12 @@ class CompiledStepper(NumpyStepper):
 
 def stepper_for(case, scene, kernel="auto"):
     """A stepper: "numpy", "compiled", or "auto" (compiled where it is built and the scene
-    needs no shear springs, which only the NumPy stepper has so far)."""
+    needs no shear springs or bonds, which only the NumPy stepper has so far)."""
+    plain = not scene.rotation and case.bonds is None
     if kernel == "auto":
-        kernel = "compiled" if LIBRARY is not None and not scene.rotation else "numpy"
-    if kernel == "compiled" and scene.rotation:
-        raise ValueError("the compiled kernel has no shear springs or rotation yet: use kernel numpy")
+        kernel = "compiled" if LIBRARY is not None and plain else "numpy"
+    if kernel == "compiled" and not plain:
+        raise ValueError("the compiled kernel has no shear springs, rotation or bonds yet: use kernel numpy")
     if kernel not in ("numpy", "compiled"):
         raise ValueError(f"unknown kernel {kernel!r}: use numpy, compiled or auto")
     return (CompiledStepper if kernel == "compiled" else NumpyStepper)(case, scene)

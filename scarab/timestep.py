@@ -45,6 +45,8 @@ def critical_time_step(case):
     kb = case.ball_ball.normal_stiffness + coupling * case.ball_ball.shear_stiffness
     kw = case.ball_wall.normal_stiffness + coupling * case.ball_wall.shear_stiffness
     cb, cw = case.ball_ball.normal_damping, case.ball_wall.normal_damping
+    if case.bonds is not None:  # a bond acts beside the contact of its pair
+        kb += case.bonds.normal_stiffness
     n = case.n_balls
 
     pair_weight = np.zeros(n)  # sum_j (1/m_i + 1/sqrt(m_i m_j)) over near neighbours
