@@ -15,7 +15,6 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from .errors import NotSupportedError, ScarabError
-from .solver import Scene
 
 CODES = ("scarab", "yade", "liggghts")
 EXECUTABLES = {"yade": "yade", "liggghts": "liggghts"}
@@ -57,7 +56,7 @@ def compare(case, codes=CODES, out=None, report=None, require=False, update_base
             junit=None, ledger=True, progress=print):
     """Run the comparison, write the run folders, the report and its tables; return
     (Comparison, exit code)."""
-    from scarab.equilibrium import solve_equilibrium
+    from scarab.equilibrium import has_exact_equilibrium, solve_equilibrium
     from scarab.reports.comparison import CodeRun, baseline_of, build_comparison
     from scarab.reports.render import render_html, write_junit, write_tables
     from scarab.results import write_result
@@ -83,9 +82,9 @@ def compare(case, codes=CODES, out=None, report=None, require=False, update_base
     with ProcessPoolExecutor(max_workers=max(1, min(len(todo), os.cpu_count() or 1))) as pool:
         futures = {pool.submit(_run_one, str(case.path), code, str(out / code), ledger): code for code in todo}
         equilibrium = None
-        # frictional statics depend on the loading path: the frictionless exact solver is no
+        # frictional and bonded statics depend on the loading path: the exact solver is no
         # reference for them, so such a case is judged against the native solver
-        if case.equilibrium is not None and not Scene.of(case).rotation:
+        if has_exact_equilibrium(case):
             equilibrium = solve_equilibrium(case)
             write_result(equilibrium, out / "equilibrium")
             progress(f"  exact equilibrium: residual {equilibrium.info['max_residual_force_N']:.2g} N")

@@ -31,6 +31,12 @@ TOUCH = 1e-9  # contacts closer than this fraction of R count as touching in the
 REGULARISATION = 1e-15  # times the largest stiffness, added on the diagonal
 
 
+def has_exact_equilibrium(case):
+    """Whether a case ends in the static state this solver finds: it has an equilibrium
+    stop, and no friction or bonds (whose statics depend on the loading path)."""
+    return case.equilibrium is not None and not Scene.of(case).rotation and case.bonds is None
+
+
 def _hessian(x, contacts, case):
     """Sparse stiffness matrix (3n x 3n, N/m) of the contacts at positions x ((3, n))."""
     n = x.shape[1]
@@ -72,6 +78,11 @@ def solve_equilibrium(case, force_tolerance=1e-7, max_iterations=100):
     """
     started = time.perf_counter()
     scene = Scene.of(case)
+    if scene.rotation or case.bonds is not None:
+        raise ScarabError(
+            f"{case.path}: the exact equilibrium covers frictionless, bond-free cases only; this case has "
+            "shear springs or bonds, whose static state depends on the loading path"
+        )
     external = scene.external_forces(np.inf)
     x = np.array(case.positions.T, order="C")
     rest = np.zeros_like(x)

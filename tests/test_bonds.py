@@ -62,3 +62,12 @@ def test_glue_rules(tmp_path):
 def test_peers_refuse_bonds(code):
     with pytest.raises(NotSupportedError, match="bonds"):
         get_adapter(code).check_supported(load_case(case_path("bonded_pair")))
+
+
+def test_no_exact_equilibrium_is_claimed_for_bonded_or_frictional_cases():
+    from scarab.equilibrium import solve_equilibrium
+    from scarab.errors import ScarabError
+
+    for name in ("bonded_pair", "paper_50_balls_friction"):
+        with pytest.raises(ScarabError, match="frictionless, bond-free cases only"):
+            solve_equilibrium(load_case(case_path(name)))
