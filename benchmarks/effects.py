@@ -35,15 +35,16 @@ def main():
     dt = 0.9 * critical_time_step(full)  # the stiffer scene needs the smaller step: time both at it
     case, full = (dataclasses.replace(c, dt=dt, end_time=args.steps * dt) for c in (case, full))
     rows = [("minimal, NumPy kernel", case, "numpy"), ("every effect on, NumPy kernel", full, "numpy"),
-            ("minimal, compiled kernel", case, "compiled")]
+            ("minimal, compiled kernel", case, "compiled"), ("every effect on, compiled kernel", full, "compiled")]
     times = {}
     print(f"paper case, {args.steps} steps of dt = {case.dt:.3g} s (best of 3):")
     for label, scene, kernel in rows:
         best, effects = min(per_step(scene, kernel) for _ in range(3))
         times[label] = best
         print(f"  {label:32s} {best:8.1f} us/step   effects: {', '.join(effects)}")
-    ratio = times["every effect on, NumPy kernel"] / times["minimal, NumPy kernel"]
-    print(f"ratio every effect / minimal (NumPy): {ratio:.2f}")
+    for kernel in ("NumPy", "compiled"):
+        ratio = times[f"every effect on, {kernel} kernel"] / times[f"minimal, {kernel} kernel"]
+        print(f"ratio every effect / minimal ({kernel}): {ratio:.2f}")
 
 
 if __name__ == "__main__":

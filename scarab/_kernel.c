@@ -27,6 +27,13 @@ typedef struct {
     double *built_at;                                       /* (3, n) */
     double quarter_skin_sq;
     double work_gravity, work_loads, dissipated;
+    /* shear springs and rotation (rotation != 0 only): see scarab/tangential.py */
+    int64_t rotation;
+    double *wh, *dt_over_inertia, *moments, *radii;          /* (3, n), (n), (3, n), (n) */
+    double *history, *shear;                                /* (3, m): xi and shear force on b */
+    unsigned char *sliding;                                 /* (m) */
+    double *shear_stiffness, *friction, *static_friction;   /* per contact */
+    double shear_energy, friction_loss;
 } Scene;
 
 static double ramp(double t, double ramp_time)
@@ -34,6 +41,61 @@ static double ramp(double t, double ramp_time)
     if (ramp_time <= 0.0) return 1.0;
     double f = t / ramp_time;
     return f < 1.0 ? f : 1.0;
+}
+
+static void shear_spring(Scene *s, int64_t k, double ov, double *u, int64_t a, int64_t b, int64_t advance)
+{
+    /* incremental shear spring with Coulomb slip of contact k (a < 0: a wall) */
+    const int64_t n = s->n, m = s->m_pairs + s->m_walls;
+    const double *v = s->vh, *w = s->wh;
+    double lb = s->radii[b] - 0.5 * ov, la = a >= 0 ? s->radii[a] - 0.5 * ov : 0.0;
+    double xi[3], old2 = 0.0;
+    for (int c = 0; c < 3; c++) { xi[c] = s->history[c * m + k]; old2 += xi[c] * xi[c]; }
+    double kt = s->shear_stiffness[k];
+    double before = kt * sqrt(old2);
+    if (advance) {
+        double wb[3] = {w[b], w[n + b], w[2 * n + b]};
+        double rb[3] = {-u[0] * lb, -u[1] * lb, -u[2] * lb};
+        double rel[3] = {
+            v[b] + wb[1] * rb[2] - wb[2] * rb[1],
+            v[n + b] + wb[2] * rb[0] - wb[0] * rb[2],
+            v[2 * n + b] + wb[0] * rb[1] - wb[1] * rb[0],
+        };
+        if (a >= 0) {
+            double wa[3] = {w[a], w[n + a], w[2 * n + a]};
+            double ra[3] = {u[0] * la, u[1] * la, u[2] * la};
+            rel[0] -= v[a] + wa[1] * ra[2] - wa[2] * ra[1];
+            rel[1] -= v[n + a] + wa[2] * ra[0] - wa[0] * ra[2];
+            rel[2] -= v[2 * n + a] + wa[0] * ra[1] - wa[1] * ra[0];
+        }
+        for (int c = 0; c < 3; c++) xi[c] += rel[c] * s->dt;
+    }
+    double along = xi[0] * u[0] + xi[1] * u[1] + xi[2] * u[2];
+    for (int c = 0; c < 3; c++) xi[c] = ov > 0.0 ? xi[c] - along * u[c] : 0.0;
+    double f[3], size2 = 0.0;
+    for (int c = 0; c < 3; c++) { f[c] = -kt * xi[c]; size2 += f[c] * f[c]; }
+    double size = sqrt(size2), fn = s->fn[k] > 0.0 ? s->fn[k] : 0.0;
+    double limit = s->friction[k] * fn;
+    double threshold = s->sliding[k] ? limit : s->static_friction[k] * fn;
+    int slipping = size > threshold;
+    double scale = slipping ? limit / (size > 0.0 ? size : 1.0) : 1.0;
+    double xi_size = sqrt(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]);
+    s->friction_loss += 0.5 * (before + limit) * xi_size * (1.0 - scale);
+    s->sliding[k] = (unsigned char)slipping;
+    double kept2 = 0.0;
+    for (int c = 0; c < 3; c++) {
+        xi[c] *= scale; f[c] *= scale; kept2 += xi[c] * xi[c];
+        s->history[c * m + k] = xi[c];
+        s->shear[c * m + k] = f[c];
+        s->forces[c * n + b] += f[c];
+        if (a >= 0) s->forces[c * n + a] -= f[c];
+    }
+    s->shear_energy += 0.5 * kt * kept2;
+    double turn[3] = {u[1] * f[2] - u[2] * f[1], u[2] * f[0] - u[0] * f[2], u[0] * f[1] - u[1] * f[0]};
+    for (int c = 0; c < 3; c++) {
+        s->moments[c * n + b] -= lb * turn[c];
+        if (a >= 0) s->moments[c * n + a] -= la * turn[c];
+    }
 }
 
 static void contact(Scene *s, int64_t k, double ov, double approach, double *e, int64_t a, int64_t b)
@@ -72,6 +134,10 @@ void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
         memset(s->damp, 0, 3 * n * sizeof(double));
     }
     memset(s->forces, 0, 3 * n * sizeof(double));
+    if (s->rotation) {
+        memset(s->moments, 0, 3 * n * sizeof(double));
+        s->shear_energy = 0.0;
+    }
     for (int64_t k = 0; k < mp; k++) {
         int64_t i = s->pi[k], j = s->pj[k];
         double l[3], e[3], dist2 = 0.0;
@@ -83,6 +149,7 @@ void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
             approach -= (v[c * n + j] - v[c * n + i]) * e[c];
         }
         contact(s, k, s->rsum[k] - dist, approach, e, i, j);
+        if (s->rotation) shear_spring(s, k, s->rsum[k] - dist, e, i, j, accumulate);
     }
     for (int64_t w = 0; w < mw; w++) {
         int64_t k = mp + w, i = s->wb[w];
@@ -94,6 +161,7 @@ void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
             approach -= v[c * n + i] * e[c];
         }
         contact(s, k, s->wrad[w] + s->woff[w] - along, approach, e, -1, i);
+        if (s->rotation) shear_spring(s, k, s->wrad[w] + s->woff[w] - along, e, -1, i, accumulate);
     }
     double fg = ramp(t, s->gravity_ramp);
     if (s->has_gravity)
@@ -141,6 +209,7 @@ int64_t scarab_step(Scene *s, double t_prev, double t)
             s->vh[q] += s->forces[q] * s->dt_over_m[i];
             s->dx[q] = s->vh[q] * s->dt;
             s->x[q] += s->dx[q];
+            if (s->rotation) s->wh[q] += s->moments[q] * s->dt_over_inertia[i];
             double d = s->x[q] - s->built_at[q];
             moved2 += d * d;
         }

@@ -22,6 +22,8 @@ class NumpyStepper:
     """Leapfrog steps as NumPy array work over all balls and candidate contacts."""
 
     name = "numpy"
+    friction_loss = 0.0  # J, friction dissipation since t = 0 (scenes with shear springs)
+    shear_energy = 0.0   # J, energy in the shear springs now
 
     def __init__(self, case, scene):
         self.case, self.scene = case, scene
@@ -34,7 +36,6 @@ class NumpyStepper:
             self.dt_over_inertia = case.dt / case.inertias
             self.history = np.zeros((3, len(self.contacts.keys)))
             self.sliding = np.zeros(len(self.contacts.keys), dtype=bool)
-            self.friction_loss = self.shear_energy = 0.0
         bonds = case.bonds
         if bonds is not None:  # glued pairs: spring about the distance they were glued at
             self.bond_i, self.bond_j = bonds.pairs[:, 0], bonds.pairs[:, 1]
@@ -194,6 +195,11 @@ class _Scene(ctypes.Structure):
         ("load_full", _P), ("load_ramp", _P),
         ("built_at", _P), ("quarter_skin_sq", ctypes.c_double),
         ("work_gravity", ctypes.c_double), ("work_loads", ctypes.c_double), ("dissipated", ctypes.c_double),
+        ("rotation", ctypes.c_int64),
+        ("wh", _P), ("dt_over_inertia", _P), ("moments", _P), ("radii", _P),
+        ("history", _P), ("shear", _P), ("sliding", ctypes.POINTER(ctypes.c_ubyte)),
+        ("shear_stiffness", _P), ("friction", _P), ("static_friction", _P),
+        ("shear_energy", ctypes.c_double), ("friction_loss", ctypes.c_double),
     ]
 
 
@@ -226,6 +232,13 @@ class CompiledStepper(NumpyStepper):
         s.gravity_ramp, s.has_gravity = scene.gravity.ramp_time, int(scene.weights_full is not None)
         s.load_full, s.load_ramp = _ptr(self.load_full), _ptr(self.load_ramp)
         s.quarter_skin_sq = 0.25 * scene.skin * scene.skin
+        if scene.rotation:
+            s.rotation = 1
+            self.wh, self.moments = np.zeros((3, n)), np.zeros((3, n))
+            self.radii = np.ascontiguousarray(scene.radii)
+            s.wh, s.moments = _ptr(self.wh), _ptr(self.moments)
+            s.dt_over_inertia, s.radii = _ptr(self.dt_over_inertia), _ptr(self.radii)
+            self.sliding = self.sliding.astype(np.uint8)
         self._ref = ctypes.byref(s)
         self._bind_contacts()
 
@@ -243,6 +256,14 @@ class CompiledStepper(NumpyStepper):
         s.rsum, s.wn, s.woff, s.wrad = _ptr(rsum), _ptr(wn), _ptr(woff), _ptr(wrad)
         s.stiffness, s.damping, s.built_at = _ptr(k), _ptr(c), _ptr(built)
         s.fn, s.elastic, s.overlap, s.dir = _ptr(self.fn), _ptr(self.elastic), _ptr(self.overlap), _ptr(self.dir)
+        if self.scene.rotation:  # the stored displacements were carried over by refresh_contacts
+            self.history = np.ascontiguousarray(self.history)
+            self.shear_per_contact = np.zeros((3, m))
+            self._held += [np.ascontiguousarray(a, dtype=float) for a in (
+                cl.shear_stiffness, cl.friction, cl.static_friction)]
+            s.history, s.shear = _ptr(self.history), _ptr(self.shear_per_contact)
+            s.sliding = self.sliding.ctypes.data_as(ctypes.POINTER(ctypes.c_ubyte))
+            s.shear_stiffness, s.friction, s.static_friction = (_ptr(a) for a in self._held[-3:])
 
     def refresh_contacts(self):
         before = self.contacts
@@ -261,8 +282,15 @@ class CompiledStepper(NumpyStepper):
 
     def start(self, v_whole, t, w_whole=None):
         self.vh[:] = v_whole
+        if self.scene.rotation:
+            self.wh[:] = 0.0 if w_whole is None else w_whole
         LIBRARY.scarab_forces(self._ref, t, t, 0)
         self.vh[:] = v_whole - 0.5 * self.forces * self.dt_over_m
+        if self.scene.rotation:
+            self.wh -= 0.5 * self.moments * self.dt_over_inertia
+
+    shear_energy = property(lambda self: self.c.shear_energy)
+    friction_loss = property(lambda self: self.c.friction_loss)
 
     def step(self, t_prev, t):
         if LIBRARY.scarab_step(self._ref, t_prev, t):
@@ -279,12 +307,11 @@ class CompiledStepper(NumpyStepper):
 
 def stepper_for(case, scene, kernel="auto"):
     """A stepper: "numpy", "compiled", or "auto" (compiled where it is built and the scene
-    needs no shear springs or bonds, which only the NumPy stepper has so far)."""
-    plain = not scene.rotation and case.bonds is None
+    has no bonds, which only the NumPy stepper has so far)."""
     if kernel == "auto":
-        kernel = "compiled" if LIBRARY is not None and plain else "numpy"
-    if kernel == "compiled" and not plain:
-        raise ValueError("the compiled kernel has no shear springs, rotation or bonds yet: use kernel numpy")
+        kernel = "compiled" if LIBRARY is not None and case.bonds is None else "numpy"
+    if kernel == "compiled" and case.bonds is not None:
+        raise ValueError("the compiled kernel has no bonds yet: use kernel numpy")
     if kernel not in ("numpy", "compiled"):
         raise ValueError(f"unknown kernel {kernel!r}: use numpy, compiled or auto")
     return (CompiledStepper if kernel == "compiled" else NumpyStepper)(case, scene)

@@ -1,4 +1,5 @@
-"""The compiled step kernel against the NumPy reference, and the neighbour search paths."""
+"""The compiled step kernel against the NumPy reference (with and without shear springs),
+and the neighbour search paths."""
 
 import numpy as np
 import pytest
@@ -13,7 +14,8 @@ from conftest import case_path
 pytestmark = pytest.mark.skipif(LIBRARY is None, reason="the compiled kernel is not built")
 
 
-@pytest.mark.parametrize("name", ["paper_50_balls", "head_on_c43", "head_on_clamped_c14", "resting_ball", "free_fall"])
+@pytest.mark.parametrize("name", ["paper_50_balls", "head_on_c43", "head_on_clamped_c14", "resting_ball", "free_fall",
+                                  "sliding_ball", "oblique_impact", "incline_static", "paper_50_balls_friction"])
 def test_compiled_and_numpy_steps_agree_to_round_off(name):
     case = load_case(case_path(name))
     ref, fast = run(case, kernel="numpy"), run(case, kernel="compiled")
@@ -29,6 +31,9 @@ def test_compiled_and_numpy_steps_agree_to_round_off(name):
     work = max(abs(ref.energy["work_loads"][-1]) + abs(ref.energy["work_gravity"][-1]), ref.energy["kinetic"][0], 1e-12)
     for term, values in ref.energy.items():
         assert np.abs(values - fast.energy[term]).max() < 1e-10 * work, term
+    if ref.spins is not None:  # shear springs: spins and shear forces too
+        assert np.abs(ref.spins - fast.spins).max() < 1e-10 * max(np.abs(ref.spins).max(), 1.0)
+        assert np.allclose(ref.contacts.shear, fast.contacts.shear, rtol=1e-8, atol=1e-9)
 
 
 def test_compiled_kernel_follows_neighbour_rebuilds():
