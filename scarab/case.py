@@ -7,6 +7,7 @@ problem raises `CaseError` naming the file and key. The result is a frozen
 """
 
 import dataclasses
+import math
 import hashlib
 import tomllib
 from dataclasses import dataclass, field
@@ -48,14 +49,17 @@ class Wall:
 
 @dataclass(frozen=True)
 class ContactLaw:
-    """Linear normal spring (N/m) and viscous dashpot (N s/m) of one contact, and its
-    incremental shear spring (N/m) with Coulomb friction coefficient (-)."""
+    """Linear normal spring (N/m) and viscous dashpot (N s/m) of one contact, its
+    incremental shear spring (N/m) with Coulomb friction coefficient (-), a tangential
+    dashpot (N s/m, acting while the link sticks) and a rolling friction coefficient (-)."""
 
     normal_stiffness: float
     normal_damping: float
     shear_stiffness: float = 0.0
     friction: float = 0.0          # sliding coefficient
     static_friction: float = None  # static coefficient (>= friction); None: the same as friction
+    tangential_damping: float = 0.0  # c_t, N s/m
+    rolling_friction: float = 0.0    # mu_r of the constant directional torque model
 
     @property
     def static_limit(self):
@@ -104,13 +108,30 @@ class EquilibriumStop:
 
 @dataclass(frozen=True)
 class Bonds:
-    """Glued, non-releasing links between ball pairs (the paper's "glued" bonds): a
-    normal spring about the pair's distance when glued, resisting compression and
-    tension, that breaks for good once its tension exceeds the tensile strength."""
+    """Glued, non-releasing links (the paper's "glued" bonds) between ball pairs and
+    between balls and walls, beside their ordinary contacts: springs about the state they
+    were glued in that resist stretch and compression (N/m, with an optional dashpot,
+    N s/m), shear (N/m), bending and twisting (N m/rad). A bond breaks for good once its
+    tension or its shear force exceeds its strength (N, per bond)."""
 
-    pairs: np.ndarray          # (k, 2) ball indices (not ids)
+    pairs: np.ndarray          # (k, 2) ball indices (not ids) of ball-ball bonds
+    walls: np.ndarray          # (kw, 2) ball index, wall index of ball-wall bonds
     normal_stiffness: float    # N/m
-    tensile_strength: float    # N
+    normal_damping: float      # N s/m
+    shear_stiffness: float     # N/m
+    bending_stiffness: float   # N m/rad
+    twisting_stiffness: float  # N m/rad
+    tensile_strength: np.ndarray  # N, per bond (ball pairs first, then ball-wall)
+    shear_strength: np.ndarray    # N, per bond; inf: never breaks in shear
+
+    @property
+    def count(self):
+        return len(self.pairs) + len(self.walls)
+
+    @property
+    def turning(self):
+        """Whether the bonds exert moments (shear, bending or twisting springs)."""
+        return self.shear_stiffness > 0.0 or self.bending_stiffness > 0.0 or self.twisting_stiffness > 0.0
 
 
 @dataclass(frozen=True)
@@ -368,10 +389,15 @@ def _read_law(table):
     static = table.number("static_friction", None, minimum=0.0)
     if static is not None and static < friction:
         raise table.error("static_friction", f"{static!r} is below the sliding coefficient friction = {friction!r}")
+    for key in ("tangential_damping", "rolling_friction"):
+        if table.number(key, 0.0, minimum=0.0) > 0.0 and shear == 0.0:
+            raise table.error(key, "needs shear_stiffness: without a shear spring the balls do not turn")
     law = ContactLaw(
         table.number("normal_stiffness", required=True, positive=True),
         table.number("normal_damping", 0.0, minimum=0.0),
         shear, friction, static,
+        table.number("tangential_damping", 0.0, minimum=0.0),
+        table.number("rolling_friction", 0.0, minimum=0.0),
     )
     table.finish()
     return law
@@ -422,39 +448,77 @@ def _read_equilibrium(table):
 
 
 def _read_bonds(table, case):
-    """`glue = "touching"` bonds every pair within max_initial_overlap of touching at the
-    start; `pairs = [[a, b], ...]` bonds the listed ball ids."""
-    from .neighbours import close_pairs
-
+    """`glue = "touching"` bonds every ball pair and ball-wall pair within
+    max_initial_overlap of touching at the start; `pairs = [[id, id or wall], ...]` bonds
+    the listed ones. `[[bonds.strength]]` entries give single bonds other strengths."""
     glue = table.string("glue", None)
     listed = table.raw("pairs", None)
     if (glue is None) == (listed is None):
-        raise table.error("glue", 'give either glue = "touching" or pairs = [[id, id], ...]')
+        raise table.error("glue", 'give either glue = "touching" or pairs = [[id, id or wall name], ...]')
     if glue is not None:
         if glue != "touching":
             raise table.error("glue", f'{glue!r} is not known; valid: "touching"')
-        candidates = close_pairs(case.positions, 2.0 * case.radii.max() + case.max_initial_overlap)
-        i, j = candidates[:, 0], candidates[:, 1]
-        gap = np.linalg.norm(case.positions[j] - case.positions[i], axis=1) - case.radii[i] - case.radii[j]
-        pairs = candidates[np.abs(gap) <= case.max_initial_overlap]
+        pairs, walls = _touching(case)
     else:
-        ok = isinstance(listed, list) and all(
-            isinstance(p, list) and len(p) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in p)
-            for p in listed
-        )
-        if not ok or not listed:
-            raise table.error("pairs", f"must be a non-empty list of [ball id, ball id], got {listed!r}")
-        _check_ids_exist([v for p in listed for v in p], case.ids, table, "pairs")
-        pairs = np.sort(case.index_of(np.array(listed)), axis=1)
+        if not isinstance(listed, list) or not listed:
+            raise table.error("pairs", f"must be a non-empty list of [ball id, ball id or wall name], got {listed!r}")
+        bonded = [_read_pair(Table(table.path, table.key(f"pairs[{k}]"), {"pair": p}), case.ids, case.walls)
+                  for k, p in enumerate(listed)]
+        pairs, walls = _bond_indices(case, bonded, table.key("pairs"))
+    if len(pairs) + len(walls) == 0:
+        raise table.error("glue", "nothing touches at the start: nothing to glue")
+    count = len(pairs) + len(walls)
+    tensile = np.full(count, table.number("tensile_strength", required=True, positive=True))
+    shear = np.full(count, table.number("shear_strength", None, positive=True) or math.inf)
+    keys = [(int(case.ids[a]), int(case.ids[b])) for a, b in pairs]
+    keys += [(int(case.ids[a]), case.walls[w].name) for a, w in walls]
+    for entry in table.tables("strength"):
+        pair = _read_pair(entry, case.ids, case.walls)
+        if pair not in keys and pair[::-1] not in keys:
+            raise entry.error("pair", f"{list(pair)} is not bonded; bonded: {[list(k) for k in keys]}")
+        k = keys.index(pair) if pair in keys else keys.index(pair[::-1])
+        tensile[k] = entry.number("tensile_strength", tensile[k], positive=True)
+        shear[k] = entry.number("shear_strength", None, positive=True) or shear[k]
+        entry.finish()
     bonds = Bonds(
-        pairs=pairs.reshape(-1, 2),
+        pairs=pairs, walls=walls,
         normal_stiffness=table.number("normal_stiffness", required=True, positive=True),
-        tensile_strength=table.number("tensile_strength", required=True, positive=True),
+        normal_damping=table.number("normal_damping", 0.0, minimum=0.0),
+        shear_stiffness=table.number("shear_stiffness", 0.0, minimum=0.0),
+        bending_stiffness=table.number("bending_stiffness", 0.0, minimum=0.0),
+        twisting_stiffness=table.number("twisting_stiffness", 0.0, minimum=0.0),
+        tensile_strength=tensile, shear_strength=shear,
     )
     table.finish()
-    if len(bonds.pairs) == 0:
-        raise table.error("glue", "no pair of balls touches at the start: nothing to glue")
+    for array in (pairs, walls, tensile, shear):
+        array.setflags(write=False)
     return bonds
+
+
+def _touching(case):
+    """(ball pairs (k, 2), ball-wall pairs (kw, 2)) of indices within max_initial_overlap
+    of touching."""
+    from .neighbours import close_pairs
+
+    tol = case.max_initial_overlap
+    candidates = close_pairs(case.positions, 2.0 * case.radii.max() + tol)
+    i, j = candidates[:, 0], candidates[:, 1]
+    gap = np.linalg.norm(case.positions[j] - case.positions[i], axis=1) - case.radii[i] - case.radii[j]
+    walls = []
+    for w, wall in enumerate(case.walls):
+        wall_gap = (case.positions - wall.point) @ wall.normal - case.radii
+        walls += [(b, w) for b in np.flatnonzero(np.abs(wall_gap) <= tol)]
+    return candidates[np.abs(gap) <= tol].reshape(-1, 2), np.array(walls, dtype=int).reshape(-1, 2)
+
+
+def _bond_indices(case, bonded, key):
+    """Index arrays of listed bonds ((ball id, ball id or wall name) tuples)."""
+    names = case.wall_names()
+    pairs = sorted({tuple(sorted(case.index_of([a, b]).tolist())) for a, b in bonded if not isinstance(b, str)})
+    walls = sorted({(int(case.index_of([a])[0]), names.index(b)) for a, b in bonded if isinstance(b, str)})
+    if any(a == b for a, b in pairs):
+        raise CaseError(case.path, key, "a ball cannot be bonded to itself")
+    return np.array(pairs, dtype=int).reshape(-1, 2), np.array(walls, dtype=int).reshape(-1, 2)
 
 
 def _read_tolerances(table):

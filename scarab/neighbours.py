@@ -54,8 +54,10 @@ class ContactList:
     shear_stiffness: np.ndarray  # k_t per contact, N/m
     friction: np.ndarray     # sliding Coulomb coefficient per contact
     static_friction: np.ndarray  # static coefficient per contact (a sticking link's limit)
+    tangential_damping: np.ndarray  # c_t per contact, N s/m
+    rolling_friction: np.ndarray    # mu_r per contact
     keys: np.ndarray         # a number naming each contact, to carry its history across rebuilds
-    sum_index: np.ndarray    # bincount bins: ball of concat(i, j, wall_ball) + component * n, for 6 components
+    sum_index: np.ndarray    # bincount bins (see summing_index)
     built_at: np.ndarray     # ball positions when built, (3, n)
 
     @property
@@ -65,6 +67,12 @@ class ContactList:
     def needs_rebuild(self, positions, skin):
         moved = positions - self.built_at
         return float(np.max(np.add.reduce(moved * moved, 0))) > 0.25 * skin * skin
+
+
+def summing_index(i, j, wall_ball, n):
+    """bincount bins of links between balls i and j and between wall_ball and walls: the
+    ball of concat(i, j, wall_ball) + component * n, for 6 components."""
+    return (np.concatenate([i, j, wall_ball])[None, :] + n * np.arange(6)[:, None]).ravel()
 
 
 def build(positions, radii, wall_points, wall_normals, skin, ball_ball, ball_wall):
@@ -99,7 +107,9 @@ def build(positions, radii, wall_points, wall_normals, skin, ball_ball, ball_wal
         shear_stiffness=per_contact("shear_stiffness"),
         friction=per_contact("friction"),
         static_friction=per_contact("static_limit"),
+        tangential_damping=per_contact("tangential_damping"),
+        rolling_friction=per_contact("rolling_friction"),
         keys=np.concatenate([i * n + j, n * n + wall_ball * len(wall_normals) + wall]),
-        sum_index=(np.concatenate([i, j, wall_ball])[None, :] + n * np.arange(6)[:, None]).ravel(),
+        sum_index=summing_index(i, j, wall_ball, n),
         built_at=built_at,
     )

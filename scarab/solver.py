@@ -39,8 +39,11 @@ class Scene:
     skin: float               # Verlet skin, m
     ball_ball: object         # ContactLaw of ball pairs
     ball_wall: object         # ContactLaw of ball-wall contacts
-    damped: bool              # any dashpot in the scene
-    rotation: bool            # shear springs, so moments and rotation
+    damped: bool              # any normal dashpot in the scene
+    shear: bool               # contacts have shear springs (history, friction)
+    tangential_damping: bool  # contacts have tangential dashpots
+    rolling: bool             # contacts have rolling resistance
+    rotation: bool            # anything exerts moments (shear springs, turning bonds), so balls turn
     effects: tuple            # names of the active effects
 
     @classmethod
@@ -54,13 +57,17 @@ class Scene:
             groups.append((load, full))
         damped = case.ball_ball.normal_damping > 0.0 or (walls and case.ball_wall.normal_damping > 0.0)
         laws = [case.ball_ball] + ([case.ball_wall] if walls else [])
-        rotation = any(law.shear_stiffness > 0.0 for law in laws)
-        effects = ["normal_spring"] + (["normal_damping"] if damped else [])
-        if rotation:
-            effects += ["shear_spring", "friction", "rotation"]
-        if case.bonds is not None:
-            effects += ["bonds"]
-        effects += (["gravity"] if gravity else []) + (["external_loads"] if groups else [])
+        shear = any(law.shear_stiffness > 0.0 for law in laws)
+        tangential_damping = any(law.tangential_damping > 0.0 for law in laws)
+        rolling = any(law.rolling_friction > 0.0 for law in laws)
+        bonds = case.bonds
+        rotation = shear or (bonds is not None and bonds.turning)
+        named = [
+            ("normal_spring", True), ("normal_damping", damped), ("shear_spring", shear), ("friction", shear),
+            ("tangential_damping", tangential_damping), ("rolling_resistance", rolling), ("rotation", rotation),
+            ("bonds", bonds is not None), ("gravity", gravity), ("external_loads", bool(groups)),
+        ]
+        effects = [name for name, active in named if active]
         return cls(
             masses=case.masses,
             radii=case.radii,
@@ -73,6 +80,9 @@ class Scene:
             ball_ball=case.ball_ball,
             ball_wall=case.ball_wall,
             damped=bool(damped),
+            shear=shear,
+            tangential_damping=tangential_damping,
+            rolling=rolling,
             rotation=rotation,
             effects=tuple(effects),
         )
@@ -199,7 +209,8 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
     dt, n_steps = case.dt, case.n_steps
     stepper = stepper_for(case, scene, kernel)
     stepper.start(np.array(case.velocities.T, order="C"), 0.0, np.array(case.angular_velocities.T, order="C"))
-    extra_columns = (ROTATION_COLUMNS if scene.rotation else []) + (BOND_COLUMNS if case.bonds else [])
+    extra_columns = (ROTATION_COLUMNS if scene.rotation else []) + (["dissipated_rolling"] if scene.rolling else [])
+    extra_columns += BOND_COLUMNS if case.bonds else []
     ledger = Ledger(n_steps // case.energy_every + 2, extra_columns)
     trace = Trace(case)
 
@@ -280,7 +291,7 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
         velocities=stepper.whole_step_velocity().T.copy(),
         spins=None if not scene.rotation else stepper.whole_step_spin().T.copy(),
         contacts=contacts_in_touch(case, stepper.contacts, stepper.state,
-                                   stepper.shear_per_contact if scene.rotation else None),
+                                   stepper.shear_per_contact if scene.shear else None),
         energy=ledger.table(),
         trace=trace.table(),
         info=info,

@@ -14,16 +14,26 @@ import importlib.util
 
 import numpy as np
 
+from .bonds import bond_forces, glue
 from .forces import ContactState, normal_contacts
+from .rolling import rolling_torques
 from .tangential import carry, shear_springs
 
 
 class NumpyStepper:
-    """Leapfrog steps as NumPy array work over all balls and candidate contacts."""
+    """Leapfrog steps as NumPy array work over all balls and candidate contacts.
+
+    The step is assembled from the pieces the scene uses (normal contacts always; shear
+    springs, rolling resistance, bonds only where the case has them). Each piece
+    returns forces on the balls, moments where it turns them, and the part of those
+    that dissipates (dashpots, rolling torques), whose work the ledger sums by the
+    trapezoidal rule over the step's displacement and rotation.
+    """
 
     name = "numpy"
     friction_loss = 0.0  # J, friction dissipation since t = 0 (scenes with shear springs)
     shear_energy = 0.0   # J, energy in the shear springs now
+    rolling_loss = 0.0   # J, work taken out by rolling resistance since t = 0
 
     def __init__(self, case, scene):
         self.case, self.scene = case, scene
@@ -32,83 +42,91 @@ class NumpyStepper:
         self.contacts = scene.contacts_at(self.x)
         self.rebuilds = 0
         self.work_gravity = self.work_loads = self.dissipated = 0.0
-        if scene.rotation:  # only a scene with shear springs turns its balls
+        self.dissipative = self.rolling_moments = None
+        if scene.rotation:
             self.dt_over_inertia = case.dt / case.inertias
+        if scene.shear:
             self.history = np.zeros((3, len(self.contacts.keys)))
             self.sliding = np.zeros(len(self.contacts.keys), dtype=bool)
-        bonds = case.bonds
-        if bonds is not None:  # glued pairs: spring about the distance they were glued at
-            self.bond_i, self.bond_j = bonds.pairs[:, 0], bonds.pairs[:, 1]
-            self.bond_index = np.concatenate([self.bond_i, self.bond_j])
-            self.bond_length = np.linalg.norm(self.x[:, self.bond_j] - self.x[:, self.bond_i], axis=0)
-            self.bond_broken_at = np.full(len(self.bond_i), np.nan)  # s
-            self.bond_tension_at_break = np.full(len(self.bond_i), np.nan)  # N
+        if case.bonds is not None:
+            self.bond_links, self.bond_state = glue(case.bonds, case.walls, self.x)
+            self.bond_broken_at = np.full(case.bonds.count, np.nan)  # s
+            self.bond_load_at_break = np.full((case.bonds.count, 2), np.nan)  # tension, shear force, N
             self.bond_energy = self.bond_released = 0.0
-
-    def _bond_forces(self, t, advance):
-        """Forces (N, (3, n)) of the intact bonds at x; with `advance`, bonds whose tension
-        exceeds the strength break first, their elastic energy booked as released."""
-        bonds, n = self.case.bonds, self.x.shape[1]
-        l = self.x.take(self.bond_j, 1) - self.x.take(self.bond_i, 1)
-        length = np.sqrt(np.add.reduce(l * l, 0))
-        stretch = length - self.bond_length
-        intact = np.isnan(self.bond_broken_at)
-        if advance:
-            breaking = intact & (bonds.normal_stiffness * stretch > bonds.tensile_strength)
-            self.bond_released += 0.5 * bonds.normal_stiffness * float(np.dot(stretch[breaking], stretch[breaking]))
-            self.bond_broken_at[breaking] = t
-            self.bond_tension_at_break[breaking] = bonds.normal_stiffness * stretch[breaking]
-            intact &= ~breaking
-        force = -bonds.normal_stiffness * stretch * intact  # on j along e: compression pushes apart
-        self.bond_energy = 0.5 * bonds.normal_stiffness * float(np.dot(stretch * intact, stretch))
-        weights = np.concatenate([-force * l / length, force * l / length], axis=1)
-        return np.stack([np.bincount(self.bond_index, w, n) for w in weights])
 
     def extra_ledger(self):
         """The ledger terms of the effects this scene has beyond normal contacts (J)."""
         extra = {}
         if self.scene.rotation:
             extra.update(zip(("kinetic_rotational", "elastic_shear", "dissipated_friction"), self.rotation_ledger()))
+        if self.scene.rolling:
+            extra["dissipated_rolling"] = self.rolling_loss
         if self.case.bonds is not None:
             extra.update(elastic_bonds=self.bond_energy, released_by_bonds=self.bond_released)
         return extra
 
     def bond_report(self):
-        """run.json entries of the bonds: how many broke, and which, when (s) and at what
-        tension (N)."""
+        """run.json entries of the bonds: how many broke, and which, when (s) and under what
+        tension and shear force (N)."""
         if self.case.bonds is None:
             return {}
         broken = np.flatnonzero(~np.isnan(self.bond_broken_at))
-        ids = self.case.ids
+        ids, names, links = self.case.ids, self.case.wall_names(), self.bond_links
+        ends = [(int(ids[a]), int(ids[b])) for a, b in zip(links.i, links.j)]
+        ends += [(int(ids[b]), names[w]) for b, w in self.case.bonds.walls]
         return {
-            "bonds": len(self.bond_i),
+            "bonds": self.case.bonds.count,
             "bonds_broken": int(broken.size),
-            "bond_breaks": [[float(self.bond_broken_at[k]), int(ids[self.bond_i[k]]), int(ids[self.bond_j[k]]),
-                             float(self.bond_tension_at_break[k])]
-                            for k in broken[np.argsort(self.bond_broken_at[broken])]],
+            "bond_breaks": [[float(self.bond_broken_at[k]), *ends[k], *map(float, self.bond_load_at_break[k])]
+                            for k in broken[np.argsort(self.bond_broken_at[broken], kind="stable")]],
         }
 
     def refresh_contacts(self):
         fresh = self.scene.refresh(self.contacts, self.x)
         if fresh is not self.contacts:
             self.rebuilds += 1
-            if self.scene.rotation:
+            if self.scene.shear:
                 self.history = carry(self.contacts, self.history, fresh)
                 self.sliding = carry(self.contacts, self.sliding, fresh)
         self.contacts = fresh
 
     def _evaluate(self, v, w, t, advance):
-        self.state = normal_contacts(self.x, v, self.contacts, self.scene.damped, self.case.damping_may_pull)
-        self.forces = self.state.on_balls + self.scene.external_forces(t)
-        if self.case.bonds is not None:
-            self.forces = self.forces + self._bond_forces(t, advance)
-        if self.scene.rotation:
-            shear = shear_springs(v, w, self.scene.radii, self.contacts, self.state, self.history, self.sliding,
-                                  self.case.dt, advance)
+        """Forces (and moments) at x for the velocities v and spins w the contacts see."""
+        scene, case = self.scene, self.case
+        self.state = normal_contacts(self.x, v, self.contacts, scene.damped, case.damping_may_pull)
+        forces = self.state.on_balls + scene.external_forces(t)
+        moments = np.zeros_like(forces) if scene.rotation else None
+        lost_f = self.state.damping_on_balls  # dissipative forces and moments
+        lost_m = None
+        if scene.shear:
+            shear = shear_springs(v, w, scene.radii, self.contacts, self.state, self.history, self.sliding,
+                                  case.dt, advance)
             self.history, self.sliding, self.shear_per_contact = shear.history, shear.sliding, shear.per_contact
-            self.moments, self.shear_energy = shear.moments, shear.energy
-            self.forces = self.forces + shear.forces
+            self.shear_energy = shear.energy
+            forces += shear.forces
+            moments += shear.moments
             self.friction_loss += shear.slip_loss
+            lost_f, lost_m = _add(lost_f, shear.damping_forces), shear.damping_moments
+        if scene.rolling:
+            self.rolling_moments = rolling_torques(w, scene.radii, self.contacts, self.state)
+            moments += self.rolling_moments
+        if case.bonds is not None:
+            bond = bond_forces(case.bonds, self.bond_links, self.bond_state, scene.radii, self.x, v,
+                               w if case.bonds.turning else None, case.dt, advance)
+            self._book_breaks(bond, t)
+            forces += bond.forces
+            if bond.moments is not None:
+                moments += bond.moments
+            lost_f = _add(lost_f, bond.damping_forces)
+        self.forces, self.moments = forces, moments
+        self.dissipative = (lost_f, lost_m)
+
+    def _book_breaks(self, bond, t):
+        self.bond_state, self.bond_energy = bond.state, bond.energy
+        if bond.breaking.any():
+            self.bond_released += bond.released
+            self.bond_broken_at[bond.breaking] = t
+            self.bond_load_at_break[bond.breaking] = np.stack([bond.tension, bond.shear_force], 1)[bond.breaking]
 
     def start(self, v_whole, t, w_whole=None):
         """Forces at x with the dashpots on the whole-step velocity v_whole, and
@@ -123,16 +141,21 @@ class NumpyStepper:
     def step(self, t_prev, t):
         """Kick, drift, refresh the contacts, forces at t, work of the step."""
         self.vh += self.forces * self.dt_over_m
+        dx = self.vh * self.case.dt
+        turn = None
         if self.scene.rotation:
             self.wh += self.moments * self.dt_over_inertia
-        dx = self.vh * self.case.dt
+            turn = self.wh * self.case.dt
         self.x += dx
         self.refresh_contacts()
-        previous_damping = self.state.damping_on_balls
+        previous, previous_rolling = self.dissipative, self.rolling_moments
         self._evaluate(self.vh, self.wh if self.scene.rotation else None, t, advance=True)
         self.add_work(*self.scene.external_work(t_prev, t, dx))
-        if previous_damping is not None:
-            self.dissipated -= 0.5 * float(np.sum((previous_damping + self.state.damping_on_balls) * dx))
+        for before, now, motion in zip(previous, self.dissipative, (dx, turn)):
+            if now is not None:
+                self.dissipated -= 0.5 * float(np.vdot(before + now, motion))
+        if self.scene.rolling:
+            self.rolling_loss -= 0.5 * float(np.vdot(previous_rolling + self.rolling_moments, turn))
 
     def whole_step_spin(self):
         """w_n = w(n-1/2) + M_n dt / (2 I), rad/s; None in a scene without rotation."""
@@ -159,6 +182,11 @@ class NumpyStepper:
 
     def whole_step_velocity(self):
         return self.vh + 0.5 * self.forces * self.dt_over_m
+
+
+def _add(a, b):
+    """a + b where either may be None (nothing)."""
+    return b if a is None else a if b is None else a + b
 
 
 def _library():
@@ -305,13 +333,21 @@ class CompiledStepper(NumpyStepper):
         return self.c.work_gravity, self.c.work_loads, self.c.dissipated
 
 
+def compiled_supports(case, scene):
+    """None if the compiled kernel has every effect of the scene, else what it lacks."""
+    missing = [name for name, used in (("bonds", case.bonds is not None), ("rolling resistance", scene.rolling),
+                                       ("tangential dashpots", scene.tangential_damping)) if used]
+    return ", ".join(missing) or None
+
+
 def stepper_for(case, scene, kernel="auto"):
-    """A stepper: "numpy", "compiled", or "auto" (compiled where it is built and the scene
-    has no bonds, which only the NumPy stepper has so far)."""
-    if kernel == "auto":
-        kernel = "compiled" if LIBRARY is not None and case.bonds is None else "numpy"
-    if kernel == "compiled" and case.bonds is not None:
-        raise ValueError("the compiled kernel has no bonds yet: use kernel numpy")
-    if kernel not in ("numpy", "compiled"):
+    """A stepper: "numpy", "compiled", or "auto" (compiled where it is built and has every
+    effect of the scene; bonds, rolling resistance and tangential dashpots are NumPy only)."""
+    if kernel not in ("numpy", "compiled", "auto"):
         raise ValueError(f"unknown kernel {kernel!r}: use numpy, compiled or auto")
+    lacking = compiled_supports(case, scene)
+    if kernel == "auto":
+        kernel = "compiled" if LIBRARY is not None and lacking is None else "numpy"
+    if kernel == "compiled" and lacking is not None:
+        raise ValueError(f"the compiled kernel has no {lacking} yet: use kernel numpy")
     return (CompiledStepper if kernel == "compiled" else NumpyStepper)(case, scene)

@@ -16,6 +16,10 @@ differ only in this limit) and then slips at the sliding coefficient: xi is scal
 that |k_t xi| = mu fn, and the friction force (mean over the step) times that slip
 |xi_trial - xi| is the energy friction dissipates in the step. The
 moments are M = (r_K - r_centre) x F: -l_b u x F_b on b and -l_a u x F_b on a.
+
+An optional tangential dashpot adds -c_t v_t on b (v_t the tangential part of the
+contact points' relative velocity) while the link sticks; a slipping link carries exactly
+mu fn (as LIGGGHTS' `tangential history` and YADE's ViscEl law do).
 """
 
 from dataclasses import dataclass
@@ -34,6 +38,8 @@ class ShearState:
     per_contact: np.ndarray  # shear force on each contact's second body, (3, m), N
     forces: np.ndarray       # shear forces summed on balls, (3, n), N
     moments: np.ndarray      # their moments on balls, (3, n), N m
+    damping_forces: np.ndarray   # the tangential dashpots' part of forces, (3, n), N; None without
+    damping_moments: np.ndarray  # and of moments, (3, n), N m; None without
     energy: float            # 1/2 sum k_t |xi|^2, J
     slip_loss: float         # energy removed by slip in this update, J
 
@@ -52,6 +58,38 @@ def cross(a, b):
     return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+def levers(radii, links, overlap):
+    """Lever arms l = R - overlap/2 (m) of the first bodies (ball pairs only, (m_pairs,))
+    and of the second bodies ((m,)) of links (contacts or bonds: i, j, wall_ball, n_pairs)."""
+    mp = links.n_pairs
+    second = np.concatenate([links.j, links.wall_ball])
+    return radii[links.i] - 0.5 * overlap[:mp], radii[second] - 0.5 * overlap
+
+
+def point_velocity(velocities, spins, links, u, lever_a, lever_b):
+    """Velocity (m/s, (3, m)) of the second body's material contact point relative to the
+    first body's, v_b + w_b x (-u l_b) - v_a - w_a x (u l_a) (a wall stands still)."""
+    mp = links.n_pairs
+    second = np.concatenate([links.j, links.wall_ball])
+    relative = velocities.take(second, 1) + cross(spins.take(second, 1), -u * lever_b)
+    relative[:, :mp] -= velocities.take(links.i, 1) + cross(spins.take(links.i, 1), u[:, :mp] * lever_a)
+    return relative
+
+
+def sum_with_moments(links, force, u, lever_a, lever_b, n):
+    """(forces, moments) on balls ((3, n) each) of tangential forces `force` ((3, m), N, on
+    each link's second body, minus that on the first) acting at the contact points."""
+    mp = links.n_pairs
+    turning = cross(u, force)
+    summed = sum_per_body(
+        links,
+        np.concatenate([-force[:, :mp], -lever_a * turning[:, :mp]]),
+        np.concatenate([force, -lever_b * turning]),
+        n,
+    )
+    return summed[:3], summed[3:]
+
+
 def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, dt, advance):
     """Shear forces and moments from the stored displacements `history`.
 
@@ -61,20 +99,19 @@ def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, 
     A sticking link (not `sliding`) holds up to the static coefficient, a sliding one slips
     at the sliding coefficient and sticks again once its force falls below that limit.
     """
-    n, mp = velocities.shape[1], contacts.n_pairs
+    n = velocities.shape[1]
     u, overlap = normal.direction, normal.overlap
-    b = np.concatenate([contacts.j, contacts.wall_ball])
-    lever_a = radii[contacts.i] - 0.5 * overlap[:mp]
-    lever_b = radii[b] - 0.5 * overlap
+    lever_a, lever_b = levers(radii, contacts, overlap)
+    damped = bool(np.any(contacts.tangential_damping > 0.0))
     xi = history.copy()
     before = contacts.shear_stiffness * np.sqrt(row_dot(history, history))  # |F_t| at the step's start
+    if advance or damped:
+        relative = point_velocity(velocities, spins, contacts, u, lever_a, lever_b)
     if advance:
-        point_b = velocities.take(b, 1) + cross(spins.take(b, 1), -u * lever_b)
-        point_a = velocities.take(contacts.i, 1) + cross(spins.take(contacts.i, 1), u[:, :mp] * lever_a)
-        point_b[:, :mp] -= point_a
-        xi += point_b * dt
+        xi += relative * dt
+    touching = overlap > 0.0
     xi -= row_dot(xi, u) * u
-    xi *= overlap > 0.0
+    xi *= touching
     force = -contacts.shear_stiffness * xi
     size = np.sqrt(row_dot(force, force))
     fn = np.maximum(normal.fn, 0.0)
@@ -84,19 +121,21 @@ def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, 
     slip = np.sqrt(row_dot(xi, xi)) * (1.0 - scale)  # |xi_trial - xi|, the slip of the step, m
     xi *= scale
     force *= scale
-    turning = cross(u, force)
-    summed = sum_per_body(
-        contacts,
-        np.concatenate([-force[:, :mp], -lever_a * turning[:, :mp]]),
-        np.concatenate([force, -lever_b * turning]),
-        n,
-    )
+    damping_forces = damping_moments = None
+    if damped:  # the dashpot of a sticking link
+        tangential = relative - row_dot(relative, u) * u
+        dashpot = -contacts.tangential_damping * (touching & ~slipping) * tangential
+        damping_forces, damping_moments = sum_with_moments(contacts, dashpot, u, lever_a, lever_b, n)
+        force = force + dashpot
+    forces, moments = sum_with_moments(contacts, force, u, lever_a, lever_b, n)
     return ShearState(
         history=xi,
         sliding=slipping,
         per_contact=force,
-        forces=summed[:3],
-        moments=summed[3:],
+        forces=forces,
+        moments=moments,
+        damping_forces=damping_forces,
+        damping_moments=damping_moments,
         energy=0.5 * float(np.dot(contacts.shear_stiffness, row_dot(xi, xi))),
         slip_loss=float(np.dot(0.5 * (before + limit), slip)),
     )

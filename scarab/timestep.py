@@ -10,7 +10,8 @@ mass-normalised stiffness and damping matrices, ball by ball:
 
     w_i^2 <= sum_j k_ij (1/m_i + 1/sqrt(m_i m_j)) + sum_walls k_w / m_i
 
-(with k = k_n + k_t (1 + m R^2 / I) where shear springs also turn the balls)
+(with k = k_n + k_t (1 + m R^2 / I) where shear springs also turn the balls, plus the
+springs of bonds, a rotational one k_r counting as k_r m / I)
 
 (likewise 2 g_i with c in place of k), over the contacts of ball i: its
 neighbours within a small gap at the start (the coordination), and at least one
@@ -42,11 +43,18 @@ def critical_time_step(case):
     # a shear spring k_t acts on translation and, through the lever R, on rotation: it adds
     # k_t (1 + m R^2 / I) (3.5 k_t for solid spheres) to the stiffness a ball feels
     coupling = 1.0 + float(np.max(m * radii * radii / case.inertias))
-    kb = case.ball_ball.normal_stiffness + coupling * case.ball_ball.shear_stiffness
-    kw = case.ball_wall.normal_stiffness + coupling * case.ball_wall.shear_stiffness
-    cb, cw = case.ball_ball.normal_damping, case.ball_wall.normal_damping
-    if case.bonds is not None:  # a bond acts beside the contact of its pair
-        kb += case.bonds.normal_stiffness
+    bb, bw = case.ball_ball, case.ball_wall
+    kb = bb.normal_stiffness + coupling * bb.shear_stiffness
+    kw = bw.normal_stiffness + coupling * bw.shear_stiffness
+    cb = bb.normal_damping + coupling * bb.tangential_damping
+    cw = bw.normal_damping + coupling * bw.tangential_damping
+    bonds = case.bonds
+    if bonds is not None:  # a bond acts beside the contact of its pair; a rotational spring
+        # k_r (N m/rad) on a ball of inertia I acts like a spring k_r m / I on its mass
+        k_bond = bonds.normal_stiffness + coupling * bonds.shear_stiffness
+        k_bond += float(np.max(m / case.inertias)) * (bonds.bending_stiffness + bonds.twisting_stiffness)
+        kb, kw = kb + k_bond, kw + k_bond
+        cb, cw = cb + bonds.normal_damping, cw + bonds.normal_damping
     n = case.n_balls
 
     pair_weight = np.zeros(n)  # sum_j (1/m_i + 1/sqrt(m_i m_j)) over near neighbours

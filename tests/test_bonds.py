@@ -23,7 +23,7 @@ def test_a_pulled_bond_breaks_at_its_tensile_strength(pulled):
     case, result = pulled
     info = result.info
     assert info["bonds"] == 1 and info["bonds_broken"] == 1 and "bonds" in info["active_effects"]
-    t_break, a, b, tension = info["bond_breaks"][0]
+    t_break, a, b, tension, shear = info["bond_breaks"][0]
     assert (a, b) == (1, 2)
     assert STRENGTH <= tension <= STRENGTH * (1 + 1e-3)  # the tension it broke at
     # quasi-static loading: the load then equals the tension (up to the pair's small ringing)
