@@ -38,7 +38,8 @@ def plane_triangle(point, normal, centre, inradius):
 
 def _law(law):
     return {"kn": float(law.normal_stiffness), "cn": float(law.normal_damping),
-            "kt": float(law.shear_stiffness), "mu": float(law.friction), "mu_static": float(law.static_limit)}
+            "kt": float(law.shear_stiffness), "mu": float(law.friction), "mu_static": float(law.static_limit),
+            "ct": float(law.tangential_damping), "mur": float(law.rolling_friction)}
 
 
 def case_context(case):

@@ -185,7 +185,10 @@ def template_values(case, ledger=True):
                                     f"its mass {b['m']!r} exactly (LIGGGHTS sets masses from densities)")
         data_balls.append(dict(b, diameter=2.0 * b["r"], density=density))
     mesh_walls = [w for w in walls if w["mesh"]]
-    shear = any(values[law]["kt"] > 0.0 for law in ("ball_ball", "ball_wall"))
+    laws = [values[law] for law in ("ball_ball", "ball_wall")]
+    shear = any(law["kt"] > 0.0 for law in laws)
+    tangential_damping = any(law["ct"] > 0.0 for law in laws)
+    rolling = any(law["mur"] > 0.0 for law in laws)
     # the contact dump's force is the normal force alone only without shear springs and
     # without a pulling dashpot; otherwise the positions give its normal component and sign
     signed = values["damping_may_pull"] or shear
@@ -197,9 +200,11 @@ def template_values(case, ledger=True):
         n_end=n_end, n_ramp=n_ramp, walls=walls, mesh_walls=mesh_walls, force_fixes=force_fixes, gnorm=gnorm, gdir=gdir, half_dt=0.5 * dt,
         gterms=[(AXES[c], g[c]) for c in range(3) if g[c] != 0.0], loads=loads, resets=resets,
         segments=segs, skin=0.25 * min(radii), box=box, balls=data_balls,
-        limit="off" if values["damping_may_pull"] else "on",
         ledger=ledger, bb_dump=len(balls) > 1, loc_every=1 if ledger else values["energy_every"],
         tangential="history" if shear else "off", rotation=shear,
+        rolling=rolling, rolling_model=" rolling_friction cdt" if rolling else "",
+        options=f"absolute_damping on tangential_damping {'on' if tangential_damping else 'off'} limitForce "
+                + ("off" if values["damping_may_pull"] else "on"),
         loc_columns=LOC_COLUMNS + (LOC_POSITIONS if signed else ""),
         locfmt=LOCFMT_FAST + (" %.17g" * 6 if signed else ""),
         locfmt_full=LOCFMT_FULL + (" %.17g" * 6 if signed else ""),
@@ -556,13 +561,13 @@ class LiggghtsAdapter(Adapter):
                 else:
                     wg = wl = dd = math.nan
                 row = (s * dt, ke, ebb, ebw, wg, wl, dd, removed, ke + ebb + ebw + dd + removed - wg - wl - e0)
-                if lg["rotation"]:  # shear spring energy and friction loss are not measured here
-                    row = row[:-1] + (math.nan, r[ci["erot"]], math.nan, math.nan)
+                if lg["rotation"]:  # shear spring energy, friction and rolling losses are not measured here
+                    row = row[:-1] + (math.nan, r[ci["erot"]], math.nan, math.nan) + (math.nan,) * lg["rolling"]
                 table.append(row)
         from scarab.energy import LEDGER_COLUMNS, ROTATION_COLUMNS
 
         table = np.array(table)
-        columns = LEDGER_COLUMNS + (ROTATION_COLUMNS if lg["rotation"] else [])
+        columns = LEDGER_COLUMNS + (ROTATION_COLUMNS if lg["rotation"] else []) + ["dissipated_rolling"] * lg["rolling"]
         energy = {name: table[:, k].copy() for k, name in enumerate(columns)}
         return RunResult(
             ids=ids.copy(), positions=_by_case_order(pos, index, 2, 5),

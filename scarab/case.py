@@ -25,7 +25,14 @@ QUANTITIES = {
     "contact_duration": "time `pair` spends in geometric contact (value in s)",
     "restitution": "ratio of separation to approach speed of `pair` (value: -)",
     "parabola": "largest deviation of `ball` from the free-flight parabola (value in m)",
+    "velocity": "final velocity of `ball` (value: [vx, vy, vz] in m/s)",
+    "spin": "final angular velocity of `ball` (value: [wx, wy, wz] in rad/s)",
+    "acceleration": "mean acceleration of `ball` over `window` = [t0, t1] s, the slope of its traced "
+                    "velocity (value: [ax, ay, az] in m/s^2)",
+    "bond_break_time": "time the bond of `pair` broke (value in s)",
 }
+VECTOR_QUANTITIES = ("position", "velocity", "spin", "acceleration")
+BALL_QUANTITIES = VECTOR_QUANTITIES + ("parabola",)
 
 
 @dataclass(frozen=True)
@@ -160,6 +167,7 @@ class Reference:
     ball: int = None
     pair: tuple = None
     source: str = ""
+    window: tuple = None  # (t0, t1) in s, for quantities measured over an interval
 
     def describe(self):
         target = f"ball {self.ball}" if self.ball is not None else f"contact {self.pair[0]}-{self.pair[1]}"
@@ -538,13 +546,18 @@ def _read_reference(table, ids, walls):
     if quantity not in QUANTITIES:
         valid = "; ".join(f"{k}: {v}" for k, v in QUANTITIES.items())
         raise table.error("quantity", f"{quantity!r} is not known; valid: {valid}")
-    ball, pair = None, None
-    if quantity in ("position", "parabola"):
+    ball, pair, window = None, None, None
+    if quantity in BALL_QUANTITIES:
         ball = table.integer("ball", required=True)
         _check_ids_exist([ball], ids, table, "ball")
     else:
         pair = _read_pair(table, ids, walls)
-    value = table.vector("value", required=True) if quantity == "position" else table.number("value", required=True)
+    if quantity == "acceleration":
+        window = tuple(table.vector("window", required=True, length=2))
+        if not 0.0 <= window[0] < window[1]:
+            raise table.error("window", f"must be [t0, t1] with 0 <= t0 < t1 (s), got {list(window)}")
+    vector = quantity in VECTOR_QUANTITIES
+    value = table.vector("value", required=True) if vector else table.number("value", required=True)
     absolute = table.number("tolerance", minimum=0.0)
     relative = table.number("relative_tolerance", minimum=0.0)
     if (absolute is None) == (relative is None):
@@ -553,7 +566,7 @@ def _read_reference(table, ids, walls):
     table.finish()
     return Reference(
         quantity, value, absolute if relative is None else relative, relative is not None,
-        ball, pair, source,
+        ball, pair, source, window,
     )
 
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from .measure import measure
 
-DYNAMIC = ("contact_duration", "restitution", "parabola")
+DYNAMIC = ("contact_duration", "restitution", "parabola", "velocity", "spin", "acceleration", "bond_break_time")
 
 
 @dataclass(frozen=True)
@@ -33,9 +33,10 @@ def check_references(case, result):
         if ref.quantity in DYNAMIC and result.trace is None:
             continue  # a static equilibrium has no trace to measure dynamics on
         measured = measure(case, result, ref)
-        diff = np.abs(np.asarray(measured, dtype=float) - np.asarray(ref.value, dtype=float))
-        if ref.relative:
-            diff = diff / np.maximum(np.abs(np.asarray(ref.value, dtype=float)), 1e-300)
+        expected = np.asarray(ref.value, dtype=float)
+        diff = np.abs(np.asarray(measured, dtype=float) - expected)
+        if ref.relative:  # relative to the size of the value (the norm of a vector)
+            diff = diff / max(float(np.linalg.norm(expected)), 1e-300)
         checks.append(Check(
             ref.describe(), ref.value, measured, float(np.max(diff)), ref.tolerance, ref.relative, ref.source,
         ))

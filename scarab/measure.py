@@ -69,11 +69,45 @@ def parabola(case, result, ball):
     return float(np.abs(got - exact).max())
 
 
+def acceleration(result, ball, window):
+    """Least-squares slope (m/s^2, vector) of the traced velocity of `ball` over the
+    trace times in window = (t0, t1) (s)."""
+    tr = _trace(result, ball)
+    inside = (tr["t"] >= window[0]) & (tr["t"] <= window[1])
+    if inside.sum() < 3:
+        raise ValueError(f"ball {ball} has fewer than 3 trace samples in {list(window)} s")
+    velocity = np.stack([tr["vx"], tr["vy"], tr["vz"]], axis=1)[inside]
+    return np.polyfit(tr["t"][inside], velocity, 1)[0]
+
+
+def final_spin(result, ball):
+    """Final angular velocity (rad/s) of `ball`."""
+    if result.spins is None:
+        raise ValueError("this run has no angular velocities (its balls do not turn)")
+    return result.spins[int(np.flatnonzero(result.ids == ball)[0])]
+
+
+def bond_break_time(case, result, pair):
+    """Time (s) the bond of `pair` broke, from the run's record of breaks."""
+    for t, a, b, *_ in result.info.get("bond_breaks", []):
+        if {a, b} == set(pair):
+            return t
+    raise ValueError(f"the bond {pair[0]}-{pair[1]} did not break")
+
+
 def measure(case, result, reference):
     """The value of `reference.quantity` in `result`."""
     q = reference.quantity
     if q == "position":
         return result.position_of(reference.ball)
+    if q == "velocity":
+        return result.velocities[int(np.flatnonzero(result.ids == reference.ball)[0])]
+    if q == "spin":
+        return final_spin(result, reference.ball)
+    if q == "acceleration":
+        return acceleration(result, reference.ball, reference.window)
+    if q == "bond_break_time":
+        return bond_break_time(case, result, reference.pair)
     if q == "parabola":
         return parabola(case, result, reference.ball)
     if q == "contact_force":

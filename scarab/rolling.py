@@ -8,9 +8,10 @@ w_r = w_b - w_a of its second body b on its first a (a wall does not turn) with 
 
 of constant size (the elastic normal force times the rolling lever), turned against the
 spin; its component about the normal u (torsion) is removed. The lever l_r is the
-effective radius R_i R_j / (R_i + R_j) for a ball pair and the contact radius
-R - overlap/2 for a ball on a wall. The torque does work -M . w dt, booked in the
-ledger as `dissipated_rolling`.
+effective radius R* = R_i R_j / (R_i + R_j) of a ball pair and R for a ball on a wall
+(measured: LIGGGHTS 3.8.0 uses R there, not the contact radius R - overlap/2; traces then
+agree to round-off). The torque does work -M . w dt, booked in the ledger as
+`dissipated_rolling`.
 """
 
 import numpy as np
@@ -18,10 +19,10 @@ import numpy as np
 from .forces import row_dot, sum_per_body
 
 
-def rolling_lever(radii, contacts, overlap):
-    """l_r per contact (m): R_i R_j / (R_i + R_j) for pairs, R - overlap/2 on walls."""
+def rolling_lever(radii, contacts):
+    """l_r per contact (m): R_i R_j / (R_i + R_j) for pairs, R on walls."""
     ri, rj = radii[contacts.i], radii[contacts.j]
-    return np.concatenate([ri * rj / (ri + rj), radii[contacts.wall_ball] - 0.5 * overlap[contacts.n_pairs:]])
+    return np.concatenate([ri * rj / (ri + rj), radii[contacts.wall_ball]])
 
 
 def rolling_torques(spins, radii, contacts, normal):
@@ -34,7 +35,7 @@ def rolling_torques(spins, radii, contacts, normal):
     size = np.sqrt(row_dot(relative, relative))
     size_or_one = np.where(size > 0.0, size, 1.0)
     magnitude = contacts.rolling_friction * contacts.stiffness * np.maximum(overlap, 0.0)
-    magnitude *= rolling_lever(radii, contacts, overlap) / size_or_one
+    magnitude *= rolling_lever(radii, contacts) / size_or_one
     torque = -magnitude * relative  # on b, then the torsion part removed
     torque -= row_dot(torque, u) * u
     return sum_per_body(contacts, -torque[:, :mp], torque, n)
