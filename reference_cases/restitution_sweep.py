@@ -84,10 +84,11 @@ relative_tolerance = 1e-3
 source = "analytical (clamped dashpot): t_s + c/k"
 
 # YADE and LIGGGHTS follow the native leapfrog recurrence; their ledgers sum the dashpot
-# work to first order in dt (see head_on_clamped_c43.toml).
+# work to first order in dt (see head_on_clamped_c43.toml), an error that grows with c
+# (measured at e = 0.2: 1.02e-3 of the kinetic energy).
 [tolerances]
 trace = 1e-14
-peer_energy_balance_relative = 1e-3
+peer_energy_balance_relative = 2e-3
 '''
 
 

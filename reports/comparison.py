@@ -17,9 +17,9 @@ from scarab.checks import check_references
 from scarab.solver import Scene
 
 PASS, FAIL, SKIP = "pass", "fail", "skipped"
-BUDGET_TERMS = ("work_gravity", "work_loads", "elastic_ball_ball", "elastic_ball_wall", "elastic_shear", "kinetic",
-                "kinetic_rotational", "dissipated_damping", "dissipated_friction", "removed_by_relaxation",
-                "balance_error")
+BUDGET_TERMS = ("work_gravity", "work_loads", "elastic_ball_ball", "elastic_ball_wall", "elastic_shear",
+                "elastic_bonds", "kinetic", "kinetic_rotational", "dissipated_damping", "dissipated_friction",
+                "dissipated_rolling", "released_by_bonds", "removed_by_relaxation", "balance_error")
 
 
 @dataclass
@@ -89,8 +89,13 @@ def _check(code, name, tier, measured, tolerance, detail=""):
 
 
 def _energy_input(energy):
-    return abs(energy["work_gravity"][-1]) + abs(energy["work_loads"][-1]) + abs(energy["kinetic"][0]) + abs(
-        energy["elastic_ball_ball"][0] + energy["elastic_ball_wall"][0])
+    """The energy a run is given (J): the work of gravity and loads plus what is stored at
+    the start (kinetic, rotational, springs, bonds)."""
+    from scarab.energy import STORED
+
+    start = ["kinetic", "elastic_ball_ball", "elastic_ball_wall"] + sorted(STORED)
+    stored = sum(float(energy[name][0]) for name in start if name in energy and np.isfinite(energy[name][0]))
+    return abs(energy["work_gravity"][-1]) + abs(energy["work_loads"][-1]) + abs(stored)
 
 
 def _force_check(code, name, reference, result, tolerance, per_contact):

@@ -147,7 +147,7 @@ def bond_forces(bonds, links, state, radii, x, v, w, dt, advance):
     moments = None
     if turning:
         tangential = -bonds.shear_stiffness * intact * shear
-        moment_b = -intact * (bonds.bending_stiffness * bending + bonds.twisting_stiffness * twist * u)
+        moment_b = -(bonds.bending_stiffness * bending + bonds.twisting_stiffness * twist * u) * intact
         turning_force = cross(u, tangential)
         mp = links.n_pairs
         summed = sum_per_body(

@@ -8,6 +8,7 @@ import pytest
 
 from scarab.adapters import get_adapter
 from scarab.case import ContactLaw, load_case
+from scarab.checks import check_references
 from scarab.errors import NotSupportedError
 from scarab.solver import run
 
@@ -132,3 +133,30 @@ def test_contacts_file_holds_the_shear_force(tmp_path):
     assert abs(ft @ normal) < 1e-12 * np.linalg.norm(ft)
     assert 0.0 < ft @ up_slope <= 2.0 * rolling_value * (1 + 1e-6)
     assert np.linalg.norm(ft) <= 0.5 * fn * (1 + 1e-12)
+
+
+def test_rolling_resistance_takes_out_the_kinetic_energy_the_ball_loses():
+    """Rolling without slip, the constant torque does all the dissipating: the ledger's
+    rolling loss equals the kinetic energy lost (translation and rotation), and the ball
+    slows at the case's analytical rate (its reference)."""
+    case = load_case(case_path("rolling_resistance"))
+    result = run(case)
+    assert all(c.passed for c in check_references(case, result))
+    e = result.energy
+    lost = (e["kinetic"][0] + e["kinetic_rotational"][0]) - (e["kinetic"][-1] + e["kinetic_rotational"][-1])
+    assert e["dissipated_rolling"][-1] == pytest.approx(lost, rel=1e-4)
+    assert e["dissipated_friction"][-1] == 0.0  # the contact point never slips
+    assert {"rolling_resistance", "tangential_damping"} <= set(result.info["active_effects"])
+    assert result.info["kernel"] == "numpy"  # the compiled kernel has neither yet
+    assert np.abs(e["balance_error"]).max() < 1e-9 * lost
+
+
+def test_oblique_impact_in_the_sticking_regime():
+    """Small angle: the link never slips (no friction loss), the impact is elastic, and
+    the rebound matches v_t' = 3/7 v_t, w' = 10/7 v_t / R (the case's references)."""
+    case = load_case(case_path("oblique_sticking"))
+    result = run(case)
+    assert all(c.passed for c in check_references(case, result))
+    e = result.energy
+    assert e["dissipated_friction"][-1] == 0.0
+    assert e["kinetic"][-1] + e["kinetic_rotational"][-1] == pytest.approx(e["kinetic"][0], rel=1e-5)
