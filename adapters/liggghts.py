@@ -57,7 +57,7 @@ from pathlib import Path
 import numpy as np
 
 from scarab.errors import NotSupportedError, RunError
-from scarab.results import Contacts, RunResult, write_result
+from scarab.results import Contacts, RunResult, attach_contact_points, write_result
 
 from .base import Adapter, execute, provenance
 from .context import case_context, plane_triangle
@@ -436,7 +436,7 @@ class LiggghtsAdapter(Adapter):
             "equilibrium_reached": re.search(r"^SCARAB_EQUILIBRIUM step \d+", log, re.M) is not None,
             "wall_ids": {w["id"]: w["name"] for w in values["lg"]["walls"]},
         })
-        write_result(result, folder)
+        write_result(attach_contact_points(case, result), folder)
         return result
 
     @staticmethod

@@ -24,7 +24,7 @@ import scipy.sparse.linalg
 from . import __version__
 from .errors import ScarabError
 from .forces import normal_contacts, row_dot
-from .results import RunResult
+from .results import RunResult, attach_contact_points
 from .solver import Scene, contacts_in_touch
 
 TOUCH = 1e-9  # contacts closer than this fraction of R count as touching in the Hessian
@@ -143,7 +143,7 @@ def solve_equilibrium(case, force_tolerance=1e-7, max_iterations=100):
         "equilibrium_reached": True,
         "n_balls": case.n_balls,
     }
-    return RunResult(
+    return attach_contact_points(case, RunResult(
         ids=case.ids.copy(), positions=x.T.copy(), velocities=None,
         contacts=contacts_in_touch(case, contacts, state), info=info,
-    )
+    ))

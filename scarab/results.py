@@ -3,10 +3,11 @@
 A run folder holds
 - positions.csv  id,x,y,z[,vx,vy,vz[,wx,wy,wz]]   final positions (m), whole-step
                  velocities (m/s) and, where balls rotate, angular velocities (rad/s)
-- contacts.csv   a,b,fn,overlap,nx,ny,nz[,ft,ftx,fty,ftz]   one row per contact in touch:
-                 ball id a, ball id or wall name b, normal force fn (N), overlap (m, > 0
-                 when interpenetrating), unit normal n from a towards b, and where there
-                 are shear springs the shear force on a (N)
+- contacts.csv   a,b,fn,overlap,nx,ny,nz[,px,py,pz][,ft,ftx,fty,ftz]   one row per contact
+                 in touch: ball id a, ball id or wall name b, normal force fn (N), overlap
+                 (m, > 0 when interpenetrating), unit normal n from a towards b, the contact
+                 point p = r_a + (R_a - overlap/2) n (m, paper eq. 6), and where there are
+                 shear springs the shear force on a (N)
 - energy.csv     t and the ledger terms (J), see `scarab.energy.LEDGER_COLUMNS`
 - trace.csv      t,id,x,y,z,vx,vy,vz,fx,fy,fz   traced balls over time
 - run.json       code, version, case hash, dt, steps, times, equilibrium reached, ...
@@ -26,8 +27,8 @@ TRACE_COLUMNS = ["t", "id", "x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz"]
 @dataclass
 class Contacts:
     """Contacts in touch: a (ball ids), b (ball ids or wall names, as str), fn (N),
-    overlap (m), normal (unit, from a to b) and, where there are shear springs, the
-    shear force on ball a (N, (m, 3))."""
+    overlap (m), normal (unit, from a to b), the contact point (m, (m, 3)) and, where
+    there are shear springs, the shear force on ball a (N, (m, 3))."""
 
     a: np.ndarray
     b: np.ndarray
@@ -35,6 +36,7 @@ class Contacts:
     overlap: np.ndarray
     normal: np.ndarray
     shear: np.ndarray = None
+    point: np.ndarray = None
 
     def keys(self):
         """Pair keys (a, b) with b as text, for matching contacts across codes."""
@@ -90,6 +92,16 @@ def _write_csv(path, header, rows):
         writer.writerows(rows)
 
 
+def attach_contact_points(case, result):
+    """Set the contact points of `result` (any code's) from its own final positions:
+    p = r_a + (R_a - overlap/2) n, the paper's r_K (eq. 6)."""
+    c = result.contacts
+    index = case.index_of(c.a)
+    lever = case.radii[index] - 0.5 * c.overlap
+    c.point = result.positions[np.searchsorted(result.ids, c.a)] + lever[:, None] * c.normal
+    return result
+
+
 def write_result(result, folder):
     """Write the run folder files of `result` into `folder` (created if needed)."""
     folder = Path(folder)
@@ -103,13 +115,16 @@ def write_result(result, folder):
         rows.append([ball] + [_fmt(v) for v in values])
     _write_csv(folder / "positions.csv", header, rows)
     c = result.contacts
-    shear = c.shear if c.shear is not None else np.zeros((len(c.fn), 0))
+    empty = np.zeros((len(c.fn), 0))
+    shear = c.shear if c.shear is not None else empty
+    point = c.point if c.point is not None else empty
     _write_csv(
         folder / "contacts.csv",
-        ["a", "b", "fn", "overlap", "nx", "ny", "nz"] + (["ft", "ftx", "fty", "ftz"] if c.shear is not None else []),
-        [[a, b, _fmt(f), _fmt(o)] + [_fmt(v) for v in n]
+        ["a", "b", "fn", "overlap", "nx", "ny", "nz"] + (["px", "py", "pz"] if c.point is not None else [])
+        + (["ft", "ftx", "fty", "ftz"] if c.shear is not None else []),
+        [[a, b, _fmt(f), _fmt(o)] + [_fmt(v) for v in n] + [_fmt(v) for v in q]
          + ([_fmt(np.linalg.norm(t))] + [_fmt(v) for v in t] if c.shear is not None else [])
-         for a, b, f, o, n, t in zip(c.a.tolist(), c.b.tolist(), c.fn, c.overlap, c.normal, shear)],
+         for a, b, f, o, n, q, t in zip(c.a.tolist(), c.b.tolist(), c.fn, c.overlap, c.normal, point, shear)],
     )
     if result.energy is not None:
         names = list(result.energy)
@@ -140,13 +155,21 @@ def read_result(folder):
     velocities = data[:, 4:7] if "vx" in header else None
     spins = data[:, 7:10] if "wx" in header else None
     header, rows = _read_table(folder / "contacts.csv")
+
+    def columns(*names):
+        if names[0] not in header:
+            return None
+        at = [header.index(name) for name in names]
+        return np.array([[float(r[k]) for k in at] for r in rows]).reshape(-1, len(names))
+
     contacts = Contacts(
         a=np.array([int(r[0]) for r in rows], dtype=np.int64),
         b=np.array([r[1] for r in rows], dtype=object),
         fn=np.array([float(r[2]) for r in rows]),
         overlap=np.array([float(r[3]) for r in rows]),
-        normal=np.array([[float(v) for v in r[4:7]] for r in rows]).reshape(-1, 3),
-        shear=np.array([[float(v) for v in r[8:11]] for r in rows]).reshape(-1, 3) if "ftx" in header else None,
+        normal=columns("nx", "ny", "nz"),
+        shear=columns("ftx", "fty", "ftz"),
+        point=columns("px", "py", "pz"),
     )
     energy = trace = None
     if (folder / "energy.csv").exists():

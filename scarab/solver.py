@@ -20,7 +20,7 @@ import numpy as np
 from . import __version__
 from .energy import BOND_COLUMNS, ROTATION_COLUMNS, STORED, Ledger, kinetic_energy
 from .neighbours import build
-from .results import Contacts, RunResult
+from .results import Contacts, RunResult, attach_contact_points
 from .stepping import stepper_for
 from .timestep import check_time_step, critical_time_step
 
@@ -285,7 +285,7 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
         "active_effects": list(scene.effects),
         "n_balls": case.n_balls,
     }
-    return RunResult(
+    return attach_contact_points(case, RunResult(
         ids=case.ids.copy(),
         positions=stepper.x.T.copy(),
         velocities=stepper.whole_step_velocity().T.copy(),
@@ -295,4 +295,4 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
         energy=ledger.table(),
         trace=trace.table(),
         info=info,
-    )
+    ))

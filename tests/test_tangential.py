@@ -133,6 +133,11 @@ def test_contacts_file_holds_the_shear_force(tmp_path):
     assert abs(ft @ normal) < 1e-12 * np.linalg.norm(ft)
     assert 0.0 < ft @ up_slope <= 2.0 * rolling_value * (1 + 1e-6)
     assert np.linalg.norm(ft) <= 0.5 * fn * (1 + 1e-12)
+    # the contact point sits mid-way through the overlap, half of it below the plane
+    wall = case.walls[0]
+    point, overlap = back.contacts.point[0], back.contacts.overlap[0]
+    assert abs((point - wall.point) @ wall.normal + 0.5 * overlap) < 1e-15
+    assert np.array_equal(point, result.contacts.point[0])
 
 
 def test_rolling_resistance_takes_out_the_kinetic_energy_the_ball_loses():
