@@ -59,6 +59,7 @@ class Comparison:
     position_summary: list    # rows: code, max and RMS deviation from the reference (m)
     published: list           # rows: ball id, published x y z, per code x y z
     contacts: list            # rows: a, b, reference fn, per code fn and relative deviation
+    shear_contacts: list      # rows: a, b, native |ft|, per code |ft| and |dft| / fn (scenes with shear springs)
     missing_contacts: list    # rows: code, contact, "missing" or "extra"
     budgets: list             # rows: code, final ledger terms
     costs: list               # rows: code, version, wall clock, steps, dt, effects
@@ -79,6 +80,27 @@ def _position_deviation(result, reference):
 
 def _contact_forces(result):
     return dict(zip(result.contacts.keys(), result.contacts.fn.tolist()))
+
+
+def _shear_forces(result):
+    """Contact key -> shear force vector on ball a (N); empty without shear springs."""
+    c = result.contacts
+    return {} if c.shear is None else dict(zip(c.keys(), c.shear))
+
+
+def _shear_rows(native, others):
+    """Rows a, b, native |ft|, then per code |ft| and |ft - ft_native| / fn_native."""
+    ours, fn = _shear_forces(native), _contact_forces(native)
+    theirs = {code: _shear_forces(result) for code, result in others.items()}
+    rows = []
+    for key, ft in sorted(ours.items(), key=lambda kv: (kv[0][0], str(kv[0][1]))):
+        row = [key[0], key[1], float(np.linalg.norm(ft))]
+        for forces in theirs.values():
+            g = forces.get(key)
+            row += [math.nan, math.nan] if g is None else [
+                float(np.linalg.norm(g)), float(np.linalg.norm(g - ft)) / fn[key] if fn[key] > 0 else math.nan]
+        rows.append(row)
+    return rows
 
 
 def _check(code, name, tier, measured, tolerance, detail=""):
@@ -130,6 +152,11 @@ def _code_checks(case, run, reference, native, baseline):
     if native is not None and result is not native:
         out.append(_force_check(code, "contact forces vs scarab (max relative, per contact)",
                                 native, result, tol.force_relative, per_contact=True))
+        if native.contacts.shear is not None:
+            rows = _shear_rows(native, {code: result})
+            worst = max((row[4] for row in rows if np.isfinite(row[4])), default=0.0)
+            out.append(_check(code, "shear forces vs scarab (max |dft| / fn, per contact)", "reference",
+                              worst if result.contacts.shear is not None else None, tol.force_relative))
     if result.energy is not None:
         balance = np.abs(result.energy["balance_error"])
         measured = float(balance.max() / max(_energy_input(result.energy), 1e-300)) if np.all(np.isfinite(balance)) else None
@@ -224,6 +251,9 @@ def build_comparison(case, runs, equilibrium=None, baseline=None):
         for code, forces in theirs.items():
             missing += [[code, f"{a}-{b}", "missing"] for a, b in sorted(set(ours) - set(forces), key=str)]
             missing += [[code, f"{a}-{b}", "extra"] for a, b in sorted(set(forces) - set(ours), key=str)]
+    shear_contacts = []
+    if native is not None and native.contacts.shear is not None:
+        shear_contacts = _shear_rows(native, {r.code: r.result for r in ran if r.result is not native})
     budgets = []
     for run in ran:
         e = run.result.energy
@@ -250,6 +280,7 @@ def build_comparison(case, runs, equilibrium=None, baseline=None):
         case_name=case.name, case_description=case.description, case_file=str(case.path),
         case_sha256=case.sha256, runs=runs, reference_name=reference_name, checks=checks,
         positions=positions, position_summary=position_summary, published=published, contacts=contacts, missing_contacts=missing,
+        shear_contacts=shear_contacts,
         budgets=budgets, costs=costs, provenance=provenance,
         extras={"case": case, "reference": reference, "equilibrium": equilibrium},
     )

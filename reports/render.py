@@ -58,6 +58,7 @@ def as_dict(cmp):
         "positions": _plain(cmp.positions),
         "published": _plain(cmp.published),
         "contacts": _plain(cmp.contacts),
+        "shear_contacts": _plain(cmp.shear_contacts),
         "missing_contacts": cmp.missing_contacts,
         "budgets": _plain(cmp.budgets),
         "costs": _plain(cmp.costs),
@@ -79,6 +80,10 @@ def write_tables(cmp, stem):
                      cmp.contacts),
         "budgets": (["code", *BUDGET_TERMS], cmp.budgets),
     }
+    if cmp.shear_contacts:
+        peers = [r.code for r in cmp.ran() if r.code != "scarab"]
+        tables["shear"] = (["a", "b", "ft_scarab"] + [f"{k}_{code}" for code in peers for k in ("ft", "deviation_over_fn")],
+                           cmp.shear_contacts)
     for name, (header, rows) in tables.items():
         with open(f"{stem}_{name}.csv", "w", newline="") as handle:
             writer = csv.writer(handle)
