@@ -1,12 +1,14 @@
 """What the effects a scene calls for cost: the paper case's per-step time with the minimal
-pipeline (normal springs and dashpots only, as the paper uses) against the same case with
-shear springs, Coulomb friction and rotation switched on. Figures, not a test.
+pipeline (normal springs and dashpots only, as the paper uses), with shear springs,
+Coulomb friction and rotation, and with every effect on (also tangential dashpots, rolling
+resistance and glued bonds between all touching pairs). Figures, not a test.
 
     python benchmarks/effects.py [--steps 3000]
 """
 
 import argparse
 import dataclasses
+import tempfile
 from pathlib import Path
 
 from scarab.case import ContactLaw, load_case
@@ -14,6 +16,24 @@ from scarab.solver import run
 from scarab.timestep import critical_time_step
 
 CASE = Path(__file__).resolve().parent.parent / "reference_cases" / "paper_50_balls.toml"
+BONDS = """
+[bonds]
+glue = "touching"
+normal_stiffness = 1e8
+shear_stiffness = 5e7
+bending_stiffness = 10.0
+twisting_stiffness = 10.0
+tensile_strength = 1e4
+"""
+
+
+def load_bonds():
+    """The bonds of the paper case glued at all pairs touching at the start, read from
+    the case file with BONDS appended (a temporary copy)."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / CASE.name
+        path.write_text(CASE.read_text() + BONDS)
+        return load_case(path).bonds
 
 
 def per_step(case, kernel):
@@ -28,23 +48,34 @@ def main():
     case = load_case(CASE)
     case = dataclasses.replace(case, equilibrium=None, relaxation=None)
 
-    def with_shear(law):
-        return ContactLaw(law.normal_stiffness, law.normal_damping, 0.5 * law.normal_stiffness, 0.5)
+    def with_shear(law, everything):
+        return ContactLaw(law.normal_stiffness, law.normal_damping, 0.5 * law.normal_stiffness, 0.5,
+                          tangential_damping=0.1 * law.normal_damping if everything else 0.0,
+                          rolling_friction=0.05 if everything else 0.0)
 
-    full = dataclasses.replace(case, ball_ball=with_shear(case.ball_ball), ball_wall=with_shear(case.ball_wall))
-    dt = 0.9 * critical_time_step(full)  # the stiffer scene needs the smaller step: time both at it
-    case, full = (dataclasses.replace(c, dt=dt, end_time=args.steps * dt) for c in (case, full))
-    rows = [("minimal, NumPy kernel", case, "numpy"), ("every effect on, NumPy kernel", full, "numpy"),
-            ("minimal, compiled kernel", case, "compiled"), ("every effect on, compiled kernel", full, "compiled")]
+    def variant(everything):
+        laws = {name: with_shear(getattr(case, name), everything) for name in ("ball_ball", "ball_wall")}
+        scene = dataclasses.replace(case, **laws)
+        if everything:
+            scene = dataclasses.replace(scene, bonds=load_bonds())
+        return scene
+
+    shear, full = variant(False), variant(True)
+    dt = 0.9 * critical_time_step(full)  # the stiffer scenes need a smaller step: time all at it
+    case, shear, full = (dataclasses.replace(c, dt=dt, end_time=args.steps * dt) for c in (case, shear, full))
+    rows = [("minimal, NumPy kernel", case, "numpy"), ("friction, NumPy kernel", shear, "numpy"),
+            ("every effect on, NumPy kernel", full, "numpy"),
+            ("minimal, compiled kernel", case, "compiled"), ("friction, compiled kernel", shear, "compiled")]
     times = {}
     print(f"paper case, {args.steps} steps of dt = {case.dt:.3g} s (best of 3):")
     for label, scene, kernel in rows:
         best, effects = min(per_step(scene, kernel) for _ in range(3))
         times[label] = best
         print(f"  {label:32s} {best:8.1f} us/step   effects: {', '.join(effects)}")
+    print(f"ratio every effect / minimal (NumPy): {times['every effect on, NumPy kernel'] / times['minimal, NumPy kernel']:.2f}")
     for kernel in ("NumPy", "compiled"):
-        ratio = times[f"every effect on, {kernel} kernel"] / times[f"minimal, {kernel} kernel"]
-        print(f"ratio every effect / minimal ({kernel}): {ratio:.2f}")
+        ratio = times[f"friction, {kernel} kernel"] / times[f"minimal, {kernel} kernel"]
+        print(f"ratio friction / minimal ({kernel}): {ratio:.2f}")
 
 
 if __name__ == "__main__":
