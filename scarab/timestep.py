@@ -5,19 +5,21 @@ seeing the half-step velocity v(n-1/2), the scheme is stable for
 
     dt < (2 / w) (sqrt(1 + z^2) - z),   z = g / w.
 
-For a packing, w^2 and 2 g are bounded by Gershgorin's theorem applied to the
-mass-normalised stiffness and damping matrices, ball by ball:
+A packing is many coupled oscillators. The estimate takes the highest frequency of the
+contact network the case starts with (coordination: every pair and ball-wall pair within
+a small gap), the largest eigenvalue of the mass-normalised stiffness matrix
+M^-1/2 K M^-1/2 (3 degrees of freedom per ball, found with SciPy's sparse eigensolver):
 
-    w_i^2 <= sum_j k_ij (1/m_i + 1/sqrt(m_i m_j)) + sum_walls k_w / m_i
+    K = sum over contacts of k_n e e^T + k_t (1 + m R^2 / I) (1 - e e^T)
 
-(with k = k_n + k_t (1 + m R^2 / I) where shear springs also turn the balls, plus the
-springs of bonds, a rotational one k_r counting as k_r m / I)
-
-(likewise 2 g_i with c in place of k), over the contacts of ball i: its
-neighbours within a small gap at the start (the coordination), and at least one
-contact with the stiffest partner that can reach it (the lightest ball or a wall)
-so that impacts that happen later are covered. The bound is an upper bound on
-the true highest frequency, so the estimate is on the safe side.
+(a shear spring also turns the balls, which the factor 1 + m R^2 / I folds into the
+translation; bonds add their springs the same way, a rotational one k_r as k_r m / I).
+Each mode is damped in proportion to its stiffness, so its damping rate is
+g = (c / k) w^2 / 2 with the largest ratio c / k of the scene's dashpots. Contacts that form
+later are covered by one more bound: a single contact between a ball and the lightest
+ball or a wall, w^2 = k (1/m_i + 1/m_j). On the paper's case the estimate (5.10e-6 s) is
+within 1 % of the step at which it measurably goes unstable (between 5.15e-6 and
+5.21e-6 s, tests/test_time_step.py).
 """
 
 import math
@@ -28,6 +30,7 @@ from .errors import TimeStepError
 from .neighbours import close_pairs
 
 NEAR_GAP = 0.05  # balls closer than this fraction of the smaller radius count as neighbours
+DENSE_SIZE = 300  # degrees of freedom up to which the eigenvalue is found with a dense solver
 
 
 def oscillator_limit(omega, gamma):
@@ -37,50 +40,92 @@ def oscillator_limit(omega, gamma):
     return 2.0 / omega * (np.sqrt(1.0 + zeta * zeta) - zeta)
 
 
-def critical_time_step(case):
-    """Estimated critical step (s) of the case, from stiffnesses, masses and coordination."""
-    m, radii, x = case.masses, case.radii, case.positions
-    # a shear spring k_t acts on translation and, through the lever R, on rotation: it adds
-    # k_t (1 + m R^2 / I) (3.5 k_t for solid spheres) to the stiffness a ball feels
-    coupling = 1.0 + float(np.max(m * radii * radii / case.inertias))
-    bb, bw = case.ball_ball, case.ball_wall
-    kb = bb.normal_stiffness + coupling * bb.shear_stiffness
-    kw = bw.normal_stiffness + coupling * bw.shear_stiffness
-    cb = bb.normal_damping + coupling * bb.tangential_damping
-    cw = bw.normal_damping + coupling * bw.tangential_damping
+def _springs(case):
+    """(normal, tangential) stiffness (N/m) of ball pairs and of ball-wall contacts, the
+    tangential ones with their turning factor, and the largest damping-to-stiffness
+    ratio (s) of the scene."""
+    coupling = 1.0 + float(np.max(case.masses * case.radii * case.radii / case.inertias))
+    laws = (case.ball_ball, case.ball_wall)
+    normal = [law.normal_stiffness for law in laws]
+    tangential = [coupling * law.shear_stiffness for law in laws]
+    ratios = [law.normal_damping / law.normal_stiffness for law in laws]
+    ratios += [law.tangential_damping / t for law, t in zip(laws, tangential) if t > 0.0]
     bonds = case.bonds
-    if bonds is not None:  # a bond acts beside the contact of its pair; a rotational spring
-        # k_r (N m/rad) on a ball of inertia I acts like a spring k_r m / I on its mass
-        k_bond = bonds.normal_stiffness + coupling * bonds.shear_stiffness
-        k_bond += float(np.max(m / case.inertias)) * (bonds.bending_stiffness + bonds.twisting_stiffness)
-        kb, kw = kb + k_bond, kw + k_bond
-        cb, cw = cb + bonds.normal_damping, cw + bonds.normal_damping
-    n = case.n_balls
+    if bonds is not None:  # a bond acts beside the contact of its pair
+        rotational = float(np.max(case.masses / case.inertias)) * (bonds.bending_stiffness + bonds.twisting_stiffness)
+        normal = [k + bonds.normal_stiffness + rotational for k in normal]
+        tangential = [t + coupling * bonds.shear_stiffness + rotational for t in tangential]
+        ratios.append(bonds.normal_damping / bonds.normal_stiffness)
+    return normal, tangential, max(ratios)
 
-    pair_weight = np.zeros(n)  # sum_j (1/m_i + 1/sqrt(m_i m_j)) over near neighbours
-    if n > 1:
+
+def _network(case):
+    """Index pairs (i, j) of balls within NEAR_GAP of touching, their unit vectors, and
+    (ball, wall normal) of balls within NEAR_GAP of a wall."""
+    x, radii = case.positions, case.radii
+    i = j = np.zeros(0, dtype=int)
+    if case.n_balls > 1:
         pairs = close_pairs(x, 2.0 * radii.max() * (1 + NEAR_GAP))
         i, j = pairs[:, 0], pairs[:, 1]
         gap = np.linalg.norm(x[j] - x[i], axis=1) - radii[i] - radii[j]
         near = gap < NEAR_GAP * np.minimum(radii[i], radii[j])
         i, j = i[near], j[near]
-        cross = 1.0 / np.sqrt(m[i] * m[j])
-        pair_weight += np.bincount(i, 1.0 / m[i] + cross, n) + np.bincount(j, 1.0 / m[j] + cross, n)
-    wall_weight = np.zeros(n)
+    e = x[j] - x[i]
+    e /= np.linalg.norm(e, axis=1)[:, None]
+    balls, normals = [], []
     for wall in case.walls:
-        gap = (x - wall.point) @ wall.normal - radii
-        wall_weight += np.where(gap < NEAR_GAP * radii, 1.0 / m, 0.0)
+        touching = np.flatnonzero((x - wall.point) @ wall.normal - radii < NEAR_GAP * radii)
+        balls.append(touching)
+        normals.append(np.tile(wall.normal, (len(touching), 1)))
+    return i, j, e, np.concatenate(balls + [np.zeros(0, dtype=int)]), np.concatenate(normals + [np.zeros((0, 3))])
 
-    if n > 1:  # one more contact with the lightest ball, which can come at any time
-        pair_weight = np.maximum(pair_weight, 1.0 / m + 1.0 / np.sqrt(m * m.min()))
+
+def network_frequency(case):
+    """Highest angular frequency (rad/s) of the contact network at the start, 0 if none."""
+    (kn_b, kn_w), (kt_b, kt_w), _ = _springs(case)
+    i, j, e, wall_ball, wall_normal = _network(case)
+    n = case.n_balls
+    blocks_pair = kn_b * e[:, :, None] * e[:, None, :] + kt_b * (np.eye(3) - e[:, :, None] * e[:, None, :])
+    wn = wall_normal
+    blocks_wall = kn_w * wn[:, :, None] * wn[:, None, :] + kt_w * (np.eye(3) - wn[:, :, None] * wn[:, None, :])
+    if len(i) + len(wall_ball) == 0:
+        return 0.0
+    rows, cols, values = [], [], []
+    p, q = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
+    for a, b, blocks, sign in ((i, i, blocks_pair, 1.0), (j, j, blocks_pair, 1.0), (i, j, blocks_pair, -1.0),
+                               (j, i, blocks_pair, -1.0), (wall_ball, wall_ball, blocks_wall, 1.0)):
+        rows.append((3 * a[:, None, None] + p).ravel())
+        cols.append((3 * b[:, None, None] + q).ravel())
+        values.append(sign * blocks.ravel())
+    rows, cols, values = np.concatenate(rows), np.concatenate(cols), np.concatenate(values)
+    scale = np.repeat(1.0 / np.sqrt(case.masses), 3)
+    values = values * scale[rows] * scale[cols]  # M^-1/2 K M^-1/2
+    if 3 * n <= DENSE_SIZE:
+        matrix = np.zeros((3 * n, 3 * n))
+        np.add.at(matrix, (rows, cols), values)
+        largest = float(np.linalg.eigvalsh(matrix)[-1])
+    else:  # SciPy only for big scenes: importing it costs more than a small run
+        import scipy.sparse
+        import scipy.sparse.linalg
+
+        matrix = scipy.sparse.csr_matrix((values, (rows, cols)), shape=(3 * n, 3 * n))
+        largest = float(scipy.sparse.linalg.eigsh(matrix, k=1, which="LA", return_eigenvectors=False, tol=1e-8)[0])
+    return math.sqrt(max(largest, 0.0))
+
+
+def critical_time_step(case):
+    """Estimated critical step (s) of the case: the contact network's highest mode and a
+    single new contact with the stiffest partner, damped as the scene's dashpots are."""
+    (kn_b, kn_w), (kt_b, kt_w), ratio = _springs(case)
+    m = case.masses
+    omega = network_frequency(case)
+    if case.n_balls > 1:  # a ball meeting the lightest ball
+        omega = max(omega, math.sqrt((kn_b + kt_b) * float(np.max(1.0 / m + 1.0 / m.min()))))
     if case.walls:
-        wall_weight = np.maximum(wall_weight, 1.0 / m)
-    omega2 = kb * pair_weight + kw * wall_weight
-    two_gamma = cb * pair_weight + cw * wall_weight
-    loaded = omega2 > 0.0
-    if not loaded.any():
+        omega = max(omega, math.sqrt((kn_w + kt_w) / float(m.min())))
+    if omega == 0.0:
         return math.inf
-    return float(np.min(oscillator_limit(np.sqrt(omega2[loaded]), 0.5 * two_gamma[loaded])))
+    return float(oscillator_limit(omega, 0.5 * ratio * omega * omega))
 
 
 def check_time_step(case, dt=None):
@@ -90,7 +135,7 @@ def check_time_step(case, dt=None):
     if dt > limit:
         raise TimeStepError(
             f"{case.path}: [control.dt] {dt:.6g} s is above the estimated critical time step "
-            f"{limit:.6g} s of this case (leapfrog, stiffest contacts and lightest balls); "
-            f"use dt <= {0.9 * limit:.3g} s, or override the guard on purpose with --unsafe-dt"
+            f"{limit:.6g} s of this case (leapfrog, highest mode of the contact network and new "
+            f"contacts); use dt <= {0.9 * limit:.3g} s, or override the guard on purpose with --unsafe-dt"
         )
     return limit

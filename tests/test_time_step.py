@@ -25,10 +25,33 @@ def test_step_above_the_estimate_is_refused(paper_case):
 
 
 def test_cli_refuses_with_exit_code_2(tmp_path, capsys):
-    text = case_path("paper_50_balls").read_text().replace("dt = 1.75e-6", "dt = 5e-6")
+    text = case_path("paper_50_balls").read_text().replace("dt = 1.75e-6", "dt = 6e-6")
     path = tmp_path / "fast.toml"
     path.write_text(text)
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "above the estimated critical time step" in err and "use dt <=" in err
     assert "Traceback" not in err
+
+
+def _stays_stable(case, dt):
+    """Whether the paper case still settles to equilibrium with a closed ledger at dt: an
+    unstable run under load chatters in place instead of flying apart, so the measure is
+    the energy balance, not the positions."""
+    result = run(dataclasses.replace(case, dt=dt), unsafe_dt=True)
+    e = result.energy
+    balance = abs(e["balance_error"]).max() / (abs(e["work_gravity"][-1]) + abs(e["work_loads"][-1]))
+    return bool(result.info["equilibrium_reached"] and balance < 1e-4)
+
+
+def test_the_estimate_is_safe_and_within_a_factor_two_of_the_measured_critical_step(paper_case):
+    """Bisect for the step at which the paper case goes unstable (measured: 5.15e-6 to
+    5.21e-6 s) and hold the estimate against it."""
+    estimate = critical_time_step(paper_case)
+    stable, unstable = estimate, 2.0 * estimate
+    assert _stays_stable(paper_case, stable) and not _stays_stable(paper_case, unstable)
+    while unstable / stable > 1.005:
+        middle = 0.5 * (stable + unstable)
+        stable, unstable = (middle, unstable) if _stays_stable(paper_case, middle) else (stable, middle)
+    assert estimate <= stable < unstable <= 2.0 * estimate
+    assert unstable / estimate < 1.05  # the measured limit, to within 5 % of the estimate
