@@ -12,6 +12,7 @@ from pathlib import Path
 
 from scarab.errors import NotSupportedError, RunError
 from scarab.results import write_result
+from scarab.stability import InstabilityError, result_problem
 
 
 @dataclass(frozen=True)
@@ -109,7 +110,11 @@ class NativeAdapter(Adapter):
 
         if precision not in (None, "double"):
             raise NotSupportedError(f"not supported by scarab: precision {precision!r} (it computes in double)")
-        result = run(case, progress=progress, unsafe_dt=unsafe_dt, kernel=kernel)
+        try:
+            result = run(case, progress=progress, unsafe_dt=unsafe_dt, kernel=kernel)
+        except InstabilityError as exc:  # keep what was computed up to the step it was found
+            write_result(exc.partial, folder)
+            raise InstabilityError(f"{exc}; results up to that step are in {folder}", exc.partial) from None
         write_result(result, folder)
         return result
 
@@ -130,8 +135,15 @@ def get_adapter(code):
 
 
 def run_case(case, code, folder, **options):
-    """Run `case` with `code` into `folder`; return its RunResult."""
+    """Run `case` with `code` into `folder`; return its RunResult. A peer code's results
+    get the same instability checks the native solver makes while it runs."""
     adapter = get_adapter(code)
     adapter.check_supported(case)
     Path(folder).mkdir(parents=True, exist_ok=True)
-    return adapter.run(case, folder, **options)
+    result = adapter.run(case, folder, **options)
+    problem = None if code == "scarab" else result_problem(case, result, case.stability)
+    if problem is not None:
+        raise InstabilityError(
+            f"{code} ran case {case.name} but its results show it became unstable: {problem}; "
+            f"its results and logs are kept in {folder}", result)
+    return result

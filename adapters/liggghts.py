@@ -393,9 +393,9 @@ class LiggghtsAdapter(Adapter):
             raise NotSupportedError("not supported by LIGGGHTS: a case without balls")
 
     def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True):
-        from scarab.timestep import check_time_step, critical_time_step
+        from scarab.timestep import time_step_limit
 
-        dt_limit = critical_time_step(case) if unsafe_dt else check_time_step(case)
+        dt_limit = time_step_limit(case, unsafe_dt)
         if precision not in (None, "double"):
             raise NotSupportedError(f"not supported by LIGGGHTS: precision {precision!r} (it computes in double)")
         values = template_values(case, ledger)

@@ -90,9 +90,9 @@ class YadeAdapter(Adapter):
         template_values(case)  # walls, series combination
 
     def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True):
-        from scarab.timestep import check_time_step, critical_time_step
+        from scarab.timestep import time_step_limit
 
-        dt_limit = critical_time_step(case) if unsafe_dt else check_time_step(case)
+        dt_limit = time_step_limit(case, unsafe_dt)
         precision = precision or "double"
         if precision not in PRECISIONS:
             raise NotSupportedError(f"YADE precision {precision!r} is not one of {', '.join(PRECISIONS)}")

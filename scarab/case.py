@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CaseError
+from .stability import StabilityLimits
 from .tomlschema import Table
 
 QUANTITIES = {
@@ -206,6 +207,7 @@ class Case:
     energy_every: int
     references: tuple = field(default=())
     tolerances: Tolerances = field(default_factory=Tolerances)
+    stability: StabilityLimits = field(default_factory=StabilityLimits)
 
     @property
     def n_balls(self):
@@ -232,6 +234,14 @@ class Case:
 def load_case(path):
     """Read and validate a case file; raise CaseError on any problem."""
     path = Path(path)
+    data, digest = _read_toml(path, ())
+    return _build(path, digest.hexdigest(), Table(path, "", data))
+
+
+def _read_toml(path, seen):
+    """The file's tables, with `case.extends = "other.toml"` (a path relative to the
+    file) resolved: the other case's tables, overridden key by key by this file's (a
+    table merges, any other value replaces). Returns (data, sha256 of all texts read)."""
     try:
         text = path.read_bytes()
     except OSError as exc:
@@ -240,7 +250,25 @@ def load_case(path):
         data = tomllib.loads(text.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise CaseError(path, None, f"not valid TOML: {exc}") from None
-    return _build(path, hashlib.sha256(text).hexdigest(), Table(path, "", data))
+    base = data.get("case", {}).pop("extends", None) if isinstance(data.get("case"), dict) else None
+    if base is None:
+        return data, hashlib.sha256(text)
+    if not isinstance(base, str):
+        raise CaseError(path, "case.extends", f"must be the path of another case file, got {base!r}")
+    other = (path.parent / base).resolve()
+    if other in seen or len(seen) > 8:
+        raise CaseError(path, "case.extends", f"{base!r} extends itself (a cycle of case files)")
+    base_data, digest = _read_toml(other, seen + (path.resolve(),))
+    digest.update(text)
+    return _merged(base_data, data), digest
+
+
+def _merged(base, override):
+    merged = dict(base)
+    for key, value in override.items():
+        both_tables = isinstance(value, dict) and isinstance(merged.get(key), dict)
+        merged[key] = _merged(merged[key], value) if both_tables else value
+    return merged
 
 
 def _build(path, sha256, root):
@@ -292,6 +320,7 @@ def _build(path, sha256, root):
 
     references = tuple(_read_reference(t, ids, walls) for t in root.tables("references"))
     tolerances = _read_tolerances(root.table("tolerances"))
+    stability = _read_stability(root.table("stability"))
     root.finish()
 
     case = Case(
@@ -302,7 +331,7 @@ def _build(path, sha256, root):
         gravity=gravity_ramp, loads=loads, dt=dt, end_time=end_time,
         max_initial_overlap=max_overlap, relaxation=relaxation, equilibrium=equilibrium, bonds=None,
         trace_balls=trace_balls, trace_every=trace_every, energy_every=energy_every,
-        references=references, tolerances=tolerances,
+        references=references, tolerances=tolerances, stability=stability,
     )
     _check_geometry(case)
     if bonds_table is not None:
@@ -527,6 +556,22 @@ def _bond_indices(case, bonded, key):
     if any(a == b for a, b in pairs):
         raise CaseError(case.path, key, "a ball cannot be bonded to itself")
     return np.array(pairs, dtype=int).reshape(-1, 2), np.array(walls, dtype=int).reshape(-1, 2)
+
+
+def _read_stability(table):
+    if table is None:
+        return StabilityLimits()
+    expect = table.string("expect", None)
+    if expect not in (None, "stable", "unstable"):
+        raise table.error("expect", f'{expect!r} is not known; valid: "stable", "unstable"')
+    limits = StabilityLimits(
+        overlap_fraction=table.number("overlap_fraction", StabilityLimits.overlap_fraction, positive=True),
+        energy_error=table.number("energy_error", StabilityLimits.energy_error, positive=True),
+        override_time_step_guard=table.boolean("override_time_step_guard", False),
+        expect=expect,
+    )
+    table.finish()
+    return limits
 
 
 def _read_tolerances(table):

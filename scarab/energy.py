@@ -66,6 +66,11 @@ class Ledger:
         self.rows[self.count] = row + tuple(extras[name] for name in self.columns[len(row):])
         self.count += 1
 
+    def ends(self):
+        """Column name -> the first and the last recorded rows (views, no copy)."""
+        rows = self.rows[[0, self.count - 1]]
+        return {name: rows[:, k] for k, name in enumerate(self.columns)}
+
     def table(self):
         """Column name -> array over the recorded rows."""
         rows = self.rows[: self.count]

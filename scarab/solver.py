@@ -22,7 +22,8 @@ from .energy import BOND_COLUMNS, ROTATION_COLUMNS, STORED, Ledger, kinetic_ener
 from .neighbours import build
 from .results import Contacts, RunResult, attach_contact_points
 from .stepping import stepper_for
-from .timestep import check_time_step, critical_time_step
+from .stability import CHECK_EVERY, InstabilityError, energy_problem, state_problem, suggested_step
+from .timestep import time_step_limit
 
 
 @dataclass(frozen=True)
@@ -118,6 +119,28 @@ class Scene:
         return gravity, loads
 
 
+class StabilityWatch:
+    """The native run's instability checks (see scarab.stability) on the current state."""
+
+    def __init__(self, case, stepper, ledger):
+        self.case, self.stepper, self.ledger = case, stepper, ledger
+
+    def _contact_name(self, k):
+        c, ids = self.stepper.contacts, self.case.ids
+        if k < c.n_pairs:
+            return f"{ids[c.i[k]]}-{ids[c.j[k]]}"
+        w = k - c.n_pairs
+        return f"{ids[c.wall_ball[w]]}-{self.case.walls[c.wall[w]].name}"
+
+    def problem(self):
+        """The first sign of instability now, as text, or None."""
+        s, c, radii = self.stepper, self.stepper.contacts, self.case.radii
+        smaller = np.concatenate([np.minimum(radii[c.i], radii[c.j]), radii[c.wall_ball]])
+        found = state_problem(self.case, s.x.T, s.whole_step_velocity().T, s.state.overlap / smaller,
+                              self._contact_name, self.case.stability)
+        return found or energy_problem(self.ledger.ends(), self.case.stability)
+
+
 class Trace:
     """Positions, velocities and net forces of the traced balls over time."""
 
@@ -204,7 +227,7 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
     kernel: "numpy" (the reference), "compiled" or "auto" (compiled where built).
     """
     started = time.perf_counter()
-    dt_limit = critical_time_step(case) if unsafe_dt else check_time_step(case)
+    dt_limit = time_step_limit(case, unsafe_dt)
     scene = Scene.of(case)
     dt, n_steps = case.dt, case.n_steps
     stepper = stepper_for(case, scene, kernel)
@@ -214,23 +237,28 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
     ledger = Ledger(n_steps // case.energy_every + 2, extra_columns)
     trace = Trace(case)
 
+    recorded = {"energy": -1, "trace": -1}  # the last step written to each
+
     def record(t, n, final):
-        if n % case.energy_every == 0 or final:
+        if (n % case.energy_every == 0 or final) and recorded["energy"] < n:
             kinetic = kinetic_energy(scene.masses, stepper.whole_step_velocity())
             ledger.record(t, kinetic, *stepper.state.elastic_energy(), *stepper.totals(), stepper.extra_ledger())
-        if n % case.trace_every == 0 or final:
+            recorded["energy"] = n
+        if (n % case.trace_every == 0 or final) and recorded["trace"] < n:
             trace.record(t, stepper.x, stepper.whole_step_velocity(), stepper.forces)
+            recorded["trace"] = n
 
     record(0.0, 0, False)
     resets = ResetSchedule(case.relaxation, dt, stepper.x.shape)
     stop = case.equilibrium
     ramp_end_step = int(np.ceil(case.ramp_end / dt - 1e-9))
-    ratio, reached = np.inf, False
+    ratio, reached, problem = np.inf, False, None
     loop_started = time.perf_counter()
     last_report = loop_started
 
     n = 0
     step, every_energy, every_trace = stepper.step, case.energy_every, case.trace_every
+    watch = StabilityWatch(case, stepper, ledger)
     for n in range(1, n_steps + 1):
         t = n * dt
         step(t - dt, t)
@@ -253,6 +281,10 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
         final = reached or n == n_steps
         if final or n % every_energy == 0 or n % every_trace == 0:
             record(t, n, final)
+        problem = watch.problem() if final or n % CHECK_EVERY == 0 else None
+        if problem is not None:
+            record(t, n, True)  # the state it was found in ends the files
+            break
         if reached:
             break
         if progress is not None and n % 256 == 0:
@@ -263,6 +295,10 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
     loop_seconds = time.perf_counter() - loop_started
     if stop is not None and not reached:
         ratio = unbalanced_ratio(stepper.forces, stepper.state)
+    unstable = None
+    if problem is not None:
+        suggestion = suggested_step(case, dt_limit)
+        unstable = {"step": n, "t": n * dt, "problem": problem, "suggested_dt": suggestion}
 
     info = {
         "code": "scarab",
@@ -284,8 +320,9 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
         "kernel": stepper.name,
         "active_effects": list(scene.effects),
         "n_balls": case.n_balls,
+        **({"unstable": unstable} if unstable else {}),
     }
-    return attach_contact_points(case, RunResult(
+    result = attach_contact_points(case, RunResult(
         ids=case.ids.copy(),
         positions=stepper.x.T.copy(),
         velocities=stepper.whole_step_velocity().T.copy(),
@@ -296,3 +333,10 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
         trace=trace.table(),
         info=info,
     ))
+    if unstable:
+        raise InstabilityError(
+            f"{case.path}: the run became unstable at step {n} (t = {n * dt:.6g} s): {problem}. "
+            f"dt = {dt:.4g} s, estimated critical step {dt_limit:.4g} s: try dt <= {unstable['suggested_dt']:.3g} s",
+            result,
+        )
+    return result

@@ -139,3 +139,11 @@ def check_time_step(case, dt=None):
             f"contacts); use dt <= {0.9 * limit:.3g} s, or override the guard on purpose with --unsafe-dt"
         )
     return limit
+
+
+def time_step_limit(case, unsafe_dt=False):
+    """The estimated critical step (s); unless `unsafe_dt` or the case's
+    `[stability] override_time_step_guard`, a step above it is refused."""
+    if unsafe_dt or case.stability.override_time_step_guard:
+        return critical_time_step(case)
+    return check_time_step(case)

@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 
 from scarab.case import load_case
 from scarab.solver import run
+from scarab.stability import StabilityLimits
 
 from conftest import case_path
 
@@ -36,6 +37,8 @@ def free_scenes(draw):
         BASE, ids=np.arange(1, n + 1), positions=positions, velocities=velocities, radii=radii, masses=masses,
         inertias=0.4 * masses * radii**2, angular_velocities=spins, ball_ball=law, ball_wall=law,
         dt=2e-6, end_time=2e-3, trace_balls=(), max_initial_overlap=1.0,
+        # the scenes explode from overlaps of a third of a radius: let overlaps reach a radius
+        stability=StabilityLimits(overlap_fraction=1.0),
     )
 
 

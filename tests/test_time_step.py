@@ -7,6 +7,7 @@ import pytest
 from scarab.cli import main
 from scarab.errors import TimeStepError
 from scarab.solver import run
+from scarab.stability import InstabilityError
 from scarab.timestep import critical_time_step, oscillator_limit
 
 from conftest import case_path
@@ -37,8 +38,12 @@ def test_cli_refuses_with_exit_code_2(tmp_path, capsys):
 def _stays_stable(case, dt):
     """Whether the paper case still settles to equilibrium with a closed ledger at dt: an
     unstable run under load chatters in place instead of flying apart, so the measure is
-    the energy balance, not the positions."""
-    result = run(dataclasses.replace(case, dt=dt), unsafe_dt=True)
+    the energy balance, not the positions (the run's own instability check uses it too)."""
+    try:
+        result = run(dataclasses.replace(case, dt=dt), unsafe_dt=True)
+    except InstabilityError as exc:
+        assert "energy grows without input" in str(exc)
+        return False
     e = result.energy
     balance = abs(e["balance_error"]).max() / (abs(e["work_gravity"][-1]) + abs(e["work_loads"][-1]))
     return bool(result.info["equilibrium_reached"] and balance < 1e-4)
