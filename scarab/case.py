@@ -31,7 +31,9 @@ QUANTITIES = {
     "acceleration": "mean acceleration of `ball` over `window` = [t0, t1] s, the slope of its traced "
                     "velocity (value: [ax, ay, az] in m/s^2)",
     "bond_break_time": "time the bond of `pair` broke (value in s)",
+    "kinetic_energy": "kinetic energy of all balls at the end, translation and rotation (value in J)",
 }
+SCENE_QUANTITIES = ("kinetic_energy",)
 VECTOR_QUANTITIES = ("position", "velocity", "spin", "acceleration")
 BALL_QUANTITIES = VECTOR_QUANTITIES + ("parabola",)
 
@@ -171,6 +173,8 @@ class Reference:
     window: tuple = None  # (t0, t1) in s, for quantities measured over an interval
 
     def describe(self):
+        if self.ball is None and self.pair is None:
+            return self.quantity.replace("_", " ")
         target = f"ball {self.ball}" if self.ball is not None else f"contact {self.pair[0]}-{self.pair[1]}"
         return f"{self.quantity} of {target}"
 
@@ -342,7 +346,8 @@ def _build(path, sha256, root):
 
 
 def _read_balls(table):
-    """Balls from explicit `[[balls.list]]` entries and `[[balls.grid]]` generators."""
+    """Balls from explicit `[[balls.list]]` entries and `[[balls.grid]]` and
+    `[[balls.random]]` generators."""
     rows = []  # (id, position, velocity, radius, mass, key, inertia or None, angular velocity)
     for entry in table.tables("list"):
         rows.append((
@@ -358,9 +363,11 @@ def _read_balls(table):
         entry.finish()
     for grid in table.tables("grid"):
         rows.extend(_grid_balls(grid, max((r[0] for r in rows), default=0)))
+    for cloud in table.tables("random"):
+        rows.extend(_random_balls(cloud, max((r[0] for r in rows), default=0)))
     table.finish()
     if not rows:
-        raise table.error("list", "the case has no balls: give [[balls.list]] or [[balls.grid]] entries")
+        raise table.error("list", "the case has no balls: give [[balls.list]], [[balls.grid]] or [[balls.random]] entries")
     seen = {}
     for row in rows:
         if row[0] in seen:
@@ -396,6 +403,41 @@ def _grid_balls(grid, last_id):
                 rows.append((ball_id, [x, y, z], velocity, radius, mass, grid.key("first_id"), None, [0.0, 0.0, 0.0]))
                 ball_id += 1
     return rows
+
+
+def _random_balls(cloud, last_id):
+    """A loose random cloud, reproducible from its seed: `count` balls with radii uniform
+    in `radius` ([min, max] or one value, m) and mass from `density` (kg/m^3), each in its
+    own cell of a lattice of spacing 2.2 R_max filling `box` ([[x0, y0, z0], [x1, y1, z1]],
+    m), at a random place in the cell, so no two touch. Cells are drawn at random; ids run
+    from the lowest cell up (z, then y, then x)."""
+    first_id = cloud.integer("first_id", last_id + 1, minimum=1)
+    count = cloud.integer("count", required=True, minimum=1)
+    box = np.array(cloud.vectors("box", 2, required=True), dtype=float)
+    radius = cloud.raw("radius", required=True)
+    sizes = cloud.numbers("radius", required=True, minimum=0.0)
+    if len(sizes) > 2 or min(sizes) <= 0.0 or sizes[0] > sizes[-1]:
+        raise cloud.error("radius", f"must be one radius or [min, max] with 0 < min <= max (m), got {radius!r}")
+    density = cloud.number("density", required=True, positive=True)
+    seed = cloud.integer("seed", required=True, minimum=0)
+    velocity = cloud.vector("velocity", [0.0, 0.0, 0.0])
+    cloud.finish()
+    low, high = sizes[0], sizes[-1]
+    cell = 2.2 * high
+    shape = np.floor((box[1] - box[0]) / cell).astype(int)
+    if np.any(shape < 1) or int(np.prod(shape)) < count:
+        raise cloud.error("count", f"{count} balls of radius up to {high!r} m do not fit loosely in the box "
+                                   f"{box.tolist()}: it holds at most {int(np.prod(np.maximum(shape, 0)))}")
+    rng = np.random.default_rng(seed)
+    cells = np.sort(rng.choice(int(np.prod(shape)), size=count, replace=False))
+    index = np.stack(np.unravel_index(cells, shape[::-1]), axis=1)[:, ::-1]  # (x, y, z) cell indices
+    radii = rng.uniform(low, high, count) if high > low else np.full(count, high)
+    slack = 0.5 * cell - radii
+    centres = box[0] + (index + 0.5) * cell + rng.uniform(-1.0, 1.0, (count, 3)) * slack[:, None]
+    masses = density * 4.0 / 3.0 * np.pi * radii ** 3
+    key = cloud.key("count")
+    return [(first_id + k, centres[k].tolist(), velocity, float(radii[k]), float(masses[k]), key, None, [0.0, 0.0, 0.0])
+            for k in range(count)]
 
 
 def _read_wall(table):
@@ -592,7 +634,9 @@ def _read_reference(table, ids, walls):
         valid = "; ".join(f"{k}: {v}" for k, v in QUANTITIES.items())
         raise table.error("quantity", f"{quantity!r} is not known; valid: {valid}")
     ball, pair, window = None, None, None
-    if quantity in BALL_QUANTITIES:
+    if quantity in SCENE_QUANTITIES:
+        pass
+    elif quantity in BALL_QUANTITIES:
         ball = table.integer("ball", required=True)
         _check_ids_exist([ball], ids, table, "ball")
     else:

@@ -6,7 +6,8 @@ import numpy as np
 
 from .measure import measure
 
-DYNAMIC = ("contact_duration", "restitution", "parabola", "velocity", "spin", "acceleration", "bond_break_time")
+DYNAMIC = ("contact_duration", "restitution", "parabola", "velocity", "spin", "acceleration", "bond_break_time",
+           "kinetic_energy")
 
 
 @dataclass(frozen=True)

@@ -87,6 +87,14 @@ def final_spin(result, ball):
     return result.spins[int(np.flatnonzero(result.ids == ball)[0])]
 
 
+def final_kinetic_energy(case, result):
+    """1/2 sum m v^2 + 1/2 sum I w^2 of the final state (J)."""
+    energy = 0.5 * float(case.masses @ np.einsum("ij,ij->i", result.velocities, result.velocities))
+    if result.spins is not None:
+        energy += 0.5 * float(case.inertias @ np.einsum("ij,ij->i", result.spins, result.spins))
+    return energy
+
+
 def bond_break_time(case, result, pair):
     """Time (s) the bond of `pair` broke, from the run's record of breaks."""
     for t, a, b, *_ in result.info.get("bond_breaks", []):
@@ -106,6 +114,8 @@ def measure(case, result, reference):
         return final_spin(result, reference.ball)
     if q == "acceleration":
         return acceleration(result, reference.ball, reference.window)
+    if q == "kinetic_energy":
+        return final_kinetic_energy(case, result)
     if q == "bond_break_time":
         return bond_break_time(case, result, reference.pair)
     if q == "parabola":
