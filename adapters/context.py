@@ -36,6 +36,19 @@ def plane_triangle(point, normal, centre, inradius):
     return [(c + 2.0 * inradius * (np.cos(a) * u + np.sin(a) * v)).tolist() for a in angles]
 
 
+def exact_argument(function, target, guess, tries=64):
+    """The double x nearest `guess` (within `tries` steps of one ulp either way) for which
+    function(x) == target bit for bit, or None: a value a peer code derives from its input
+    (a mass from a density, tan of a friction angle) then equals the case's value exactly."""
+    lo = hi = guess
+    for _ in range(tries):
+        for x in (lo, hi):
+            if function(x) == target:
+                return x
+        lo, hi = math.nextafter(lo, -math.inf), math.nextafter(hi, math.inf)
+    return None
+
+
 def _law(law):
     return {"kn": float(law.normal_stiffness), "cn": float(law.normal_damping),
             "kt": float(law.shear_stiffness), "mu": float(law.friction), "mu_static": float(law.static_limit)}

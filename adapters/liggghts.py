@@ -60,7 +60,7 @@ from scarab.errors import NotSupportedError, RunError
 from scarab.results import Contacts, RunResult, write_result
 
 from .base import Adapter, execute, provenance
-from .context import case_context, plane_triangle
+from .context import case_context, exact_argument, plane_triangle
 from .templating import environment
 
 EXECUTABLE = "liggghts"
@@ -80,14 +80,7 @@ def density_for_mass(m, r):
     """The density for which LIGGGHTS' read_data (rmass = 4 pi/3 rad^3 rho, rad = diameter/2)
     gives exactly m, or None."""
     rad = 0.5 * (2.0 * r)
-    rho = m / (4.0 / 3.0 * math.pi * r ** 3)
-    lo = hi = rho
-    for _ in range(64):
-        for cand in (lo, hi):
-            if 4.0 * math.pi / 3.0 * rad * rad * rad * cand == m:
-                return cand
-        lo, hi = math.nextafter(lo, 0.0), math.nextafter(hi, math.inf)
-    return None
+    return exact_argument(lambda rho: 4.0 * math.pi / 3.0 * rad * rad * rad * rho, m, m / (4.0 / 3.0 * math.pi * r ** 3))
 
 
 def template_values(case, ledger=True):
