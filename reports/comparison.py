@@ -109,7 +109,7 @@ def _force_check(code, name, reference, result, tolerance, per_contact):
 
 def _code_checks(case, run, reference, native, baseline):
     """The verdict lines of one code that ran."""
-    tol, code, result = case.tolerances, run.code, run.result
+    tol, code, result = case.tolerances.of(run.code), run.code, run.result
     out = []
     for ref in check_references(case, result):
         out.append(Check(code, f"{ref.name} ({ref.source or 'reference'})", "reference",

@@ -17,6 +17,7 @@ import numpy as np
 from .errors import CaseError
 from .tomlschema import Table
 
+PEER_CODES = ("yade", "liggghts")  # the codes a case can give tolerances of their own
 QUANTITIES = {
     "position": "final position of `ball` (value: [x, y, z] in m)",
     "contact_force": "final normal force of contact `pair` (value in N)",
@@ -126,6 +127,11 @@ class Tolerances:
     # scripts sum the dashpot work to first order in dt (measured: the error scales with dt)
     regression_position: float = 1e-13  # m: positions vs the stored baseline
     regression_force_relative: float = 1e-10  # contact forces vs the stored baseline
+    by_code: dict = field(default_factory=dict)  # peer code -> its own Tolerances ([tolerances.yade])
+
+    def of(self, code):
+        """The tolerances `code`'s checks use: its own table where the case has one."""
+        return self.by_code.get(code, self)
 
 
 @dataclass(frozen=True)
@@ -457,16 +463,25 @@ def _read_bonds(table, case):
     return bonds
 
 
-def _read_tolerances(table):
-    if table is None:
-        return Tolerances()
-    defaults = Tolerances()
+def _tolerance_values(table, defaults):
+    """Every tolerance of `table` (a [tolerances] table or a peer's own), `defaults` for the rest."""
     values = {
         name: table.number(name, getattr(defaults, name), positive=True)
-        for name in Tolerances.__dataclass_fields__
+        for name in Tolerances.__dataclass_fields__ if name != "by_code"
     }
     table.finish()
-    return Tolerances(**values)
+    return dataclasses.replace(defaults, **values)
+
+
+def _read_tolerances(table):
+    """[tolerances], with [tolerances.yade] and [tolerances.liggghts] overriding any of its
+    keys for that code alone (where a peer's discretisation differs, with the reason)."""
+    if table is None:
+        return Tolerances()
+    peers = {code: table.table(code) for code in PEER_CODES}
+    shared = _tolerance_values(table, Tolerances())
+    by_code = {code: _tolerance_values(own, shared) for code, own in peers.items() if own is not None}
+    return dataclasses.replace(shared, by_code=by_code)
 
 
 def _read_reference(table, ids, walls):

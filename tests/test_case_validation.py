@@ -106,6 +106,16 @@ def test_unknown_reference_quantity(tmp_path):
     assert error.key == "references[0].quantity" and "valid: position" in error.problem
 
 
+def test_a_peer_can_have_tolerances_of_its_own(tmp_path):
+    text = MINIMAL + "\n[tolerances]\ntrace = 1e-12\nforce_relative = 1e-7\n[tolerances.yade]\ntrace = 1e-11\n"
+    tolerances = load_case(write(tmp_path, text)).tolerances
+    assert tolerances.of("yade").trace == 1e-11 and tolerances.of("yade").force_relative == 1e-7
+    assert tolerances.of("liggghts").trace == 1e-12 and tolerances.of("scarab").trace == 1e-12
+    error = error_of(tmp_path, text + "tracee = 1.0\n")
+    assert error.key == "tolerances.yade.tracee" and "unknown key" in error.problem
+    assert error_of(tmp_path, text.replace("[tolerances.yade]", "[tolerances.lammps]")).key == "tolerances.lammps"
+
+
 def test_not_toml_and_missing_file(tmp_path):
     assert "not valid TOML" in error_of(tmp_path, "[case\nname=").problem
     with pytest.raises(CaseError, match="cannot read the case file"):
