@@ -2,15 +2,25 @@
 
 Model in YADE: ViscElMat + Ip2_ViscElMat_ViscElMat_ViscElPhys +
 Law2_ScGeom_ViscElPhys_Basic, a linear spring-dashpot clamped at fn >= 0 (so a
-case with `damping_may_pull` is refused). Walls normal to an axis are
-`utils.wall` planes; any other wall is one fixed facet, an equilateral triangle
-in its plane far larger than the scene. Ip2 combines the two materials of a
-contact in series, k = k1 k2 / (k1 + k2) for kn and cn alike (measured, also for
-ball-wall contacts), so the ball material gets twice the per-contact values and
-the wall material the series partner of the ball-wall values. The template
-(`templates/yade_script.py.j2`) documents the time semantics and the ledger.
+case with `damping_may_pull` is refused), with incremental shear springs (ks) and
+Coulomb friction where the case has them (cs = 0; one friction coefficient, so a
+case with static_friction != friction is refused). Walls normal to an axis are
+`utils.wall` planes; any other wall, and with shear springs every wall, is one
+fixed facet, an equilateral triangle in its plane far larger than the scene (a
+facet contact has the native lever R - overlap/2, a `utils.wall` contact R -
+overlap). Ip2 combines the two materials of a contact in series, k = k1 k2 / (k1
++ k2) for kn, cn and ks alike (measured, also for ball-wall contacts), so the ball
+material gets twice the per-contact values and the wall material the series
+partner of the ball-wall values; each contact type gets its friction angle from a
+MatchMaker. On balls rolling or sliding on planes YADE then agrees with the
+native solver to round-off; in a packing YADE's ScGeom::rotate also twists the
+shear force about the normal with the balls' mean spin, which the native solver
+does not (a stated, looser tolerance in such cases). The template
+(`templates/yade_script.py.j2`) documents the time semantics, what differs and
+why, and the ledger.
 """
 
+import math
 import re
 import time
 from pathlib import Path
@@ -21,7 +31,7 @@ from scarab.errors import NotSupportedError, RunError
 from scarab.results import read_result, write_result
 
 from .base import Adapter, Profile, execute, provenance
-from .context import case_context, plane_triangle
+from .context import case_context, exact_argument, plane_triangle
 from .templating import environment
 
 PRECISIONS = {"double": "yade", "longdouble": "yade-longdouble", "float128": "yade-float128"}
@@ -45,21 +55,33 @@ def series_partner(target, own, what):
     return 1.0 / (1.0 / target - 1.0 / own)
 
 
+def friction_angle(mu):
+    """The friction angle (rad) whose tangent, as YADE's Ip2 computes it, is mu exactly."""
+    angle = exact_argument(math.tan, mu, math.atan(mu))
+    return math.atan(mu) if angle is None else angle
+
+
 def template_values(case):
     """The template's variables: the case context, YADE's material values, and a facet
-    for each wall that is not normal to an axis."""
+    for each wall that is not normal to an axis (with shear springs: for every wall, see
+    the module docstring)."""
     values = case_context(case)
+    bb, bw = values["ball_ball"], values["ball_wall"]
+    values["shear"] = shear = bb["kt"] > 0.0 or bw["kt"] > 0.0
     low = (case.positions - case.radii[:, None]).min(axis=0)
     high = (case.positions + case.radii[:, None]).max(axis=0)
     values["facet_inradius"] = inradius = 100.0 * float(np.linalg.norm(high - low))
+    for w in values["walls"]:
+        w["facet"] = shear or w["axis"] is None
     values["facets"] = [
         {"name": w["name"], "vertices": plane_triangle(w["point"], w["normal"], 0.5 * (low + high), inradius)}
-        for w in values["walls"] if w["axis"] is None
+        for w in values["walls"] if w["facet"]
     ]
-    bb, bw = values["ball_ball"], values["ball_wall"]
-    kb, cb = 2.0 * bb["kn"], 2.0 * bb["cn"]
-    values["mat_ball"] = {"kn": kb, "cn": cb}
-    values["mat_wall"] = {"kn": series_partner(bw["kn"], kb, "kn"), "cn": series_partner(bw["cn"], cb, "cn")}
+    kb, cb, sb = 2.0 * bb["kn"], 2.0 * bb["cn"], 2.0 * bb["kt"]
+    values["mat_ball"] = {"kn": kb, "cn": cb, "ks": sb}
+    values["mat_wall"] = {"kn": series_partner(bw["kn"], kb, "kn"), "cn": series_partner(bw["cn"], cb, "cn"),
+                          "ks": series_partner(bw["kt"], sb, "ks")}
+    values["friction_angle"] = {"ball_ball": friction_angle(bb["mu"]), "ball_wall": friction_angle(bw["mu"])}
     return values
 
 
@@ -76,11 +98,12 @@ class YadeAdapter(Adapter):
     def check_supported(self, case):
         if case.bonds is not None:
             raise NotSupportedError("not supported by YADE: bonds are not exported to YADE yet")
-        if any(law.shear_stiffness > 0.0 for law in (case.ball_ball, case.ball_wall)):
-            raise NotSupportedError(
-                "not supported by YADE: shear springs, friction and rotation are not exported to YADE yet "
-                "(only the native solver has them so far)"
-            )
+        for kind, law in (("ball-ball", case.ball_ball), ("ball-wall", case.ball_wall)):
+            if law.shear_stiffness > 0.0 and law.static_limit != law.friction:
+                raise NotSupportedError(
+                    f"not supported by YADE: {kind} static_friction {law.static_limit!r} different from friction "
+                    f"{law.friction!r} (Law2_ScGeom_ViscElPhys_Basic has one friction angle)"
+                )
         damped = case.ball_ball.normal_damping > 0.0 or case.ball_wall.normal_damping > 0.0
         if case.damping_may_pull and damped:
             raise NotSupportedError(

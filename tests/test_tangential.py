@@ -70,10 +70,11 @@ def test_an_inert_shear_spring_changes_nothing():
 
 
 def test_what_the_peers_cannot_run_is_refused_before_running():
-    """YADE is not given shear springs yet; LIGGGHTS has one friction coefficient only."""
-    with pytest.raises(NotSupportedError, match="not supported by YADE: shear springs"):
-        get_adapter("yade").check_supported(load_case(case_path("sliding_ball")))
-    get_adapter("liggghts").check_supported(load_case(case_path("sliding_ball")))
+    """YADE and LIGGGHTS run shear springs with one friction coefficient only."""
+    for code in ("yade", "liggghts"):
+        get_adapter(code).check_supported(load_case(case_path("sliding_ball")))
+    with pytest.raises(NotSupportedError, match="not supported by YADE: ball-wall static_friction"):
+        get_adapter("yade").check_supported(load_case(case_path("incline_static")))
     with pytest.raises(NotSupportedError, match="not supported by LIGGGHTS: static_friction"):
         get_adapter("liggghts").check_supported(load_case(case_path("incline_static")))
 
