@@ -16,6 +16,9 @@ from conftest import CASES, case_path
 CHROMIUM = shutil.which("chromium")
 ALL_CODES = ("scarab", "yade", "liggghts")
 REFERENCE_CASES = sorted(p.stem for p in CASES.glob("*.toml"))
+# the cases a peer cannot express (it says why); every other case runs in every code
+REFUSED = {"yade": {"bonded_pair", "head_on_c14", "head_on_c43", "incline_static"},
+           "liggghts": {"bonded_pair", "incline_static"}}
 
 
 def _quiet(message):
@@ -39,8 +42,10 @@ def test_every_reference_case_passes_across_all_codes(name, tmp_path, paper_comp
         comparison, code = compare(load_case(case_path(name)), ALL_CODES, tmp_path, progress=_quiet)
     failed = [(c.code, c.name, c.measured, c.tolerance, c.detail) for c in comparison.checks if c.status == "fail"]
     assert code == 0 and not failed
-    for run in comparison.runs:  # a peer is missing only for a stated reason (CI installs both)
-        assert run.status == "ran" or run.reason.startswith("not supported by"), (run.code, run.reason)
+    for run in comparison.runs:  # a peer is missing only where expected, for a stated reason (CI installs both)
+        refused = name in REFUSED.get(run.code, ())
+        assert run.status == ("not available" if refused else "ran"), (run.code, run.reason)
+        assert not refused or run.reason.startswith("not supported by"), (run.code, run.reason)
 
 
 def test_paper_report_files_and_junit(paper_comparison):
