@@ -440,7 +440,7 @@ def _random_balls(cloud, last_id):
     radii = rng.uniform(low, high, count) if high > low else np.full(count, high)
     slack = 0.5 * cell - radii
     centres = box[0] + (index + 0.5) * cell + rng.uniform(-1.0, 1.0, (count, 3)) * slack[:, None]
-    masses = density * 4.0 / 3.0 * np.pi * radii ** 3
+    masses = 4.0 * np.pi / 3.0 * radii * radii * radii * density  # LIGGGHTS' order: its densities stay exact
     key = cloud.key("count")
     return [(first_id + k, centres[k].tolist(), velocity, float(radii[k]), float(masses[k]), key, None, [0.0, 0.0, 0.0])
             for k in range(count)]

@@ -17,8 +17,9 @@ CHROMIUM = shutil.which("chromium")
 ALL_CODES = ("scarab", "yade", "liggghts")
 REFERENCE_CASES = sorted(p.stem for p in CASES.glob("*.toml"))
 # the cases a peer cannot express (it says why); every other case runs in every code
-REFUSED = {"yade": {"bonded_pair", "head_on_c14", "head_on_c43", "incline_static"},
-           "liggghts": {"bonded_pair", "incline_static"}}
+BONDED = {"bonded_pair", "bonded_column", "bonded_shear", "bonded_spin"}
+REFUSED = {"yade": BONDED | {"head_on_c14", "head_on_c43", "incline_static", "rolling_resistance"},
+           "liggghts": BONDED | {"incline_static"}}
 
 
 def _quiet(message):
