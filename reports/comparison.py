@@ -13,6 +13,7 @@ from datetime import datetime, timezone
 
 import numpy as np
 
+from scarab.accuracy import contact_forces, energy_error, force_deviation, position_deviation
 from scarab.checks import check_references
 from scarab.solver import Scene
 
@@ -73,14 +74,6 @@ class Comparison:
         return [r for r in self.runs if r.status == "ran"]
 
 
-def _position_deviation(result, reference):
-    return np.linalg.norm(result.positions - reference.positions, axis=1)
-
-
-def _contact_forces(result):
-    return dict(zip(result.contacts.keys(), result.contacts.fn.tolist()))
-
-
 def _check(code, name, tier, measured, tolerance, detail=""):
     if measured is None or (isinstance(measured, float) and math.isnan(measured)):
         return Check(code, name, tier, math.nan, tolerance, SKIP, detail)
@@ -88,19 +81,9 @@ def _check(code, name, tier, measured, tolerance, detail=""):
     return Check(code, name, tier, float(measured), tolerance, status, detail)
 
 
-def _energy_input(energy):
-    return abs(energy["work_gravity"][-1]) + abs(energy["work_loads"][-1]) + abs(energy["kinetic"][0]) + abs(
-        energy["elastic_ball_ball"][0] + energy["elastic_ball_wall"][0])
-
-
 def _force_check(code, name, reference, result, tolerance, per_contact):
     """Contacts matched by pair; fails on any missing or extra contact."""
-    ours, theirs = _contact_forces(reference), _contact_forces(result)
-    missing, extra = sorted(set(ours) - set(theirs), key=str), sorted(set(theirs) - set(ours), key=str)
-    common = [k for k in ours if k in theirs]
-    mean = float(np.mean([ours[k] for k in common])) if common else 1.0
-    scale = {k: (ours[k] if per_contact else mean) for k in common}
-    worst = max((abs(theirs[k] - ours[k]) / scale[k] for k in common if scale[k] > 0), default=0.0)
+    worst, missing, extra = force_deviation(reference, result, per_contact)
     if missing or extra:
         detail = f"{len(missing)} missing, {len(extra)} extra contacts"
         return Check(code, name, "reference", worst, tolerance, FAIL, detail)
@@ -116,7 +99,7 @@ def _code_checks(case, run, reference, native, baseline):
                          ref.deviation, ref.tolerance, PASS if ref.passed else FAIL,
                          f"measured {np.round(ref.measured, 12).tolist()}, reference {ref.expected}"))
     if reference is not None and reference is not result:
-        dev = float(_position_deviation(result, reference).max())
+        dev = float(position_deviation(result, reference).max())
         out.append(_check(code, "positions vs exact equilibrium (max, m)", "reference", dev, tol.position))
         # a dynamic run stops with residual forces ~ tolerance x mean force on every ball, so
         # against the static state force errors are measured on the scale of the mean force
@@ -126,8 +109,7 @@ def _code_checks(case, run, reference, native, baseline):
         out.append(_force_check(code, "contact forces vs scarab (max relative, per contact)",
                                 native, result, tol.force_relative, per_contact=True))
     if result.energy is not None:
-        balance = np.abs(result.energy["balance_error"])
-        measured = float(balance.max() / max(_energy_input(result.energy), 1e-300)) if np.all(np.isfinite(balance)) else None
+        measured = energy_error(result)
         limit = tol.energy_balance_relative if code == "scarab" else tol.peer_energy_balance_relative
         out.append(_check(code, "energy balance error / work put in (max)", "reference", measured,
                           limit, "" if measured is not None else "ledger not kept"))
@@ -148,7 +130,7 @@ def _code_checks(case, run, reference, native, baseline):
         worst_ball = int(result.ids[int(np.argmax(moved))])
         out.append(_check(code, "positions vs baseline (max, m)", "regression", float(moved.max()),
                           tol.regression_position, f"largest move: ball {worst_ball}" if moved.max() > 0 else ""))
-        then, now = stored["contact_forces"], {f"{a}-{b}": f for (a, b), f in _contact_forces(result).items()}
+        then, now = stored["contact_forces"], {f"{a}-{b}": f for (a, b), f in contact_forces(result).items()}
         changed = sorted(set(then) ^ set(now))
         rel = {k: abs(now[k] - then[k]) / max(abs(then[k]), 1e-300) for k in now if k in then}
         worst = max(rel, key=rel.get, default=None)
@@ -169,7 +151,7 @@ def baseline_of(comparison):
         run.code: {
             "version": run.result.info.get("version", ""),
             "positions": run.result.positions.tolist(),
-            "contact_forces": {f"{a}-{b}": f for (a, b), f in _contact_forces(run.result).items()},
+            "contact_forces": {f"{a}-{b}": f for (a, b), f in contact_forces(run.result).items()},
         }
         for run in comparison.ran()
     }
@@ -194,7 +176,7 @@ def build_comparison(case, runs, equilibrium=None, baseline=None):
 
     positions, position_summary = [], []
     if reference is not None:
-        deviations = {r.code: _position_deviation(r.result, reference) for r in ran if r.result is not reference}
+        deviations = {r.code: position_deviation(r.result, reference) for r in ran if r.result is not reference}
         for k, ball in enumerate(case.ids.tolist()):
             positions.append([ball, *reference.positions[k].tolist(), *[float(d[k]) for d in deviations.values()]])
         position_summary = [[code, float(d.max()), float(np.sqrt(np.mean(d * d)))] for code, d in deviations.items()]
@@ -208,8 +190,8 @@ def build_comparison(case, runs, equilibrium=None, baseline=None):
             published.append(row)
     contacts, missing = [], []
     if reference is not None:
-        ours = _contact_forces(reference)
-        theirs = {r.code: _contact_forces(r.result) for r in ran if r.result is not reference}
+        ours = contact_forces(reference)
+        theirs = {r.code: contact_forces(r.result) for r in ran if r.result is not reference}
         for key, f in sorted(ours.items(), key=lambda kv: (kv[0][0], str(kv[0][1]))):
             row = [key[0], key[1], f]
             for forces in theirs.values():
