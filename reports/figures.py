@@ -19,7 +19,7 @@ LEDGER_TERMS = ("kinetic", "kinetic_rotational", "elastic_ball_ball", "elastic_b
                 "balance_error")
 
 
-def _uri(fig):
+def png_uri(fig):
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=90, bbox_inches="tight")
     plt.close(fig)
@@ -43,7 +43,7 @@ def packing(cmp):
             ax.set_title(f"{run.code}: {label}")
             ax.set_xlabel("m")
         fig.colorbar(dots, ax=row, label=f"|x - x_{cmp.reference_name}| (m)")
-    return "Packing coloured by deviation from the " + cmp.reference_name, _uri(fig)
+    return "Packing coloured by deviation from the " + cmp.reference_name, png_uri(fig)
 
 
 def contact_scatter(cmp):
@@ -66,7 +66,7 @@ def contact_scatter(cmp):
     right.set_xlabel(f"fn, {cmp.reference_name} (N)")
     right.set_ylabel("relative deviation")
     left.legend()
-    return "Contact forces against the " + cmp.reference_name, _uri(fig)
+    return "Contact forces against the " + cmp.reference_name, png_uri(fig)
 
 
 def force_chains(cmp):
@@ -90,7 +90,7 @@ def force_chains(cmp):
     ax.autoscale()
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m)")
-    return f"Force chains of the {cmp.reference_name} (elevation; width proportional to fn, max {fn.max():.1f} N)", _uri(fig)
+    return f"Force chains of the {cmp.reference_name} (elevation; width proportional to fn, max {fn.max():.1f} N)", png_uri(fig)
 
 
 def energy(cmp):
@@ -108,7 +108,7 @@ def energy(cmp):
         ax.set_xlabel("t (s)")
     axes[0][0].set_ylabel("J")
     axes[0][-1].legend(fontsize=7)
-    return "Energy ledgers over time", _uri(fig)
+    return "Energy ledgers over time", png_uri(fig)
 
 
 def trajectories(cmp):
@@ -135,7 +135,7 @@ def trajectories(cmp):
     bottom.set_xlabel("t (s)")
     if bottom.lines:
         bottom.legend(fontsize=7)
-    return "Traced balls across codes", _uri(fig)
+    return "Traced balls across codes", png_uri(fig)
 
 
 FIGURES = (packing, contact_scatter, force_chains, energy, trajectories)

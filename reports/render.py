@@ -1,5 +1,6 @@
-"""Renderings of a `Comparison`: one self-contained HTML file (jinja2, autoescaped,
-figures embedded as data URIs), JSON and CSV next to it, and a JUnit XML summary."""
+"""Renderings of a `Comparison` and of a `Sweep`: one self-contained HTML file each (jinja2,
+autoescaped, figures embedded as data URIs), JSON and CSV next to it, and a JUnit XML
+summary of a comparison."""
 
 import csv
 import json
@@ -9,11 +10,19 @@ from pathlib import Path
 
 import jinja2
 
+from scarab.accuracy import METRICS
+
 from .comparison import BUDGET_TERMS
 from .figures import all_figures
+from .sweep import HEADER as SWEEP_HEADER
+from .sweep import all_figures as sweep_figures
+from .sweep import as_dict as sweep_dict
+from .sweep import cheapest_rows, order_cells
+from .sweep import rows as sweep_rows
 
 
-def _number(value, digits=6):
+def number(value, digits=6):
+    """A value for a table cell: floats to `digits` significant digits, NaN and None as "-"."""
     if isinstance(value, str):
         return value
     if value is None or (isinstance(value, float) and math.isnan(value)):
@@ -23,26 +32,55 @@ def _number(value, digits=6):
     return f"{value:.{digits}g}"
 
 
-def _environment():
+def environment():
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("scarab.reports", "templates"),
         autoescape=jinja2.select_autoescape(default=True), undefined=jinja2.StrictUndefined,
     )
-    env.filters["num"] = _number
+    env.filters["num"] = number
     return env
 
 
+def _sweep_context(sweep):
+    """What sweep_section.html.j2 reads (sweep None: no section)."""
+    if sweep is None:
+        return {"sweep": None}
+    return {
+        "sweep": sweep, "sweep_figures": sweep_figures(sweep), "metrics": METRICS, "header": SWEEP_HEADER,
+        "rows": [dict(zip(SWEEP_HEADER, row)) for row in sweep_rows(sweep)],
+        "order_rows": order_cells(sweep), "cheapest_rows": cheapest_rows(sweep),
+    }
+
+
 def render_html(cmp):
-    """The report as one HTML string."""
-    return _environment().get_template("report.html.j2").render(
-        cmp=cmp, figures=all_figures(cmp), budget_terms=BUDGET_TERMS)
+    """The report as one HTML string, with the sweep's section where the comparison has one."""
+    return environment().get_template("report.html.j2").render(
+        cmp=cmp, figures=all_figures(cmp), budget_terms=BUDGET_TERMS, **_sweep_context(cmp.extras.get("sweep")))
 
 
-def _plain(value):
+def render_sweep_html(sweep):
+    """A sweep's own report as one HTML string."""
+    return environment().get_template("sweep.html.j2").render(**_sweep_context(sweep))
+
+
+def write_sweep_report(sweep, report):
+    """The sweep's HTML report at `report`, and beside it the same numbers as <stem>.csv (one
+    row per run) and <stem>.json (everything the report shows)."""
+    report = Path(report)
+    report.parent.mkdir(parents=True, exist_ok=True)
+    report.write_text(render_sweep_html(sweep))
+    write_csv(report.with_suffix(".csv"), SWEEP_HEADER, sweep_rows(sweep))
+    report.with_suffix(".json").write_text(json.dumps(plain(sweep_dict(sweep)), indent=1) + "\n")
+
+
+def plain(value):
+    """A value for JSON: NaN and infinities as None, tuples as lists."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: plain(v) for k, v in value.items()}
     return value
 
 
@@ -53,15 +91,16 @@ def as_dict(cmp):
         "passed": cmp.passed,
         "reference": cmp.reference_name,
         "runs": [{"code": r.code, "status": r.status, "reason": r.reason, "folder": r.folder} for r in cmp.runs],
-        "checks": [{"code": c.code, "name": c.name, "tier": c.tier, "measured": _plain(c.measured),
+        "checks": [{"code": c.code, "name": c.name, "tier": c.tier, "measured": plain(c.measured),
                     "tolerance": c.tolerance, "status": c.status, "detail": c.detail} for c in cmp.checks],
-        "positions": _plain(cmp.positions),
-        "published": _plain(cmp.published),
-        "contacts": _plain(cmp.contacts),
+        "positions": plain(cmp.positions),
+        "published": plain(cmp.published),
+        "contacts": plain(cmp.contacts),
         "missing_contacts": cmp.missing_contacts,
-        "budgets": _plain(cmp.budgets),
-        "costs": _plain(cmp.costs),
+        "budgets": plain(cmp.budgets),
+        "costs": plain(cmp.costs),
         "provenance": cmp.provenance,
+        **({"sweep": plain(sweep_dict(cmp.extras["sweep"]))} if cmp.extras.get("sweep") is not None else {}),
     }
 
 
@@ -79,11 +118,18 @@ def write_tables(cmp, stem):
                      cmp.contacts),
         "budgets": (["code", *BUDGET_TERMS], cmp.budgets),
     }
+    if cmp.extras.get("sweep") is not None:
+        tables["sweep"] = (SWEEP_HEADER, sweep_rows(cmp.extras["sweep"]))
     for name, (header, rows) in tables.items():
-        with open(f"{stem}_{name}.csv", "w", newline="") as handle:
-            writer = csv.writer(handle)
-            writer.writerow(header)
-            writer.writerows([[format(v, ".17g") if isinstance(v, float) else v for v in row] for row in rows])
+        write_csv(f"{stem}_{name}.csv", header, rows)
+
+
+def write_csv(path, header, rows):
+    """A CSV table with floats to 17 significant digits (exact round trip)."""
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        writer.writerows([[format(v, ".17g") if isinstance(v, float) else v for v in row] for row in rows])
 
 
 def write_junit(cmp, path):
@@ -93,7 +139,7 @@ def write_junit(cmp, path):
                        skipped=str(sum(c.status == "skipped" for c in cmp.checks)))
     for c in cmp.checks:
         case = ET.SubElement(suite, "testcase", classname=f"{cmp.case_name}.{c.code}", name=f"[{c.tier}] {c.name}")
-        text = f"measured {_number(c.measured, 10)}, tolerance {_number(c.tolerance, 10)}. {c.detail}".strip()
+        text = f"measured {number(c.measured, 10)}, tolerance {number(c.tolerance, 10)}. {c.detail}".strip()
         if c.status == "fail":
             ET.SubElement(case, "failure", message=text).text = text
         elif c.status == "skipped":

@@ -8,6 +8,7 @@ problem raises `CaseError` naming the file and key. The result is a frozen
 
 import dataclasses
 import hashlib
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -129,6 +130,19 @@ class Tolerances:
 
 
 @dataclass(frozen=True)
+class SweepGrid:
+    """The settings `scarab sweep` runs a case over by default, and `scarab compare` reports:
+    time steps (s), YADE precisions, the headline error (a key of `scarab.accuracy.METRICS`;
+    None: the sweep's default for the case) and the accuracy asked of it (in its unit; None:
+    from the case's tolerances)."""
+
+    dt: tuple
+    precision: tuple = ("double",)
+    metric: str = None
+    accuracy: float = None
+
+
+@dataclass(frozen=True)
 class Reference:
     """A reference value a run is checked against (published, analytical or exact)."""
 
@@ -177,6 +191,7 @@ class Case:
     energy_every: int
     references: tuple = field(default=())
     tolerances: Tolerances = field(default_factory=Tolerances)
+    sweep: SweepGrid = None
 
     @property
     def n_balls(self):
@@ -212,6 +227,33 @@ def load_case(path):
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise CaseError(path, None, f"not valid TOML: {exc}") from None
     return _build(path, hashlib.sha256(text).hexdigest(), Table(path, "", data))
+
+
+def with_time_step(case, dt, trace_interval=None):
+    """`case` integrated with the step dt (s) instead, everything else kept in time: the end
+    time, ramps and relaxation times stay (steps n_steps = round(end_time / dt)), traced balls
+    are sampled every trace_interval s (default: the case's own trace_every * dt) and the
+    ledger and the equilibrium check as often in time as the case asks (to the nearest step).
+    Raises CaseError for a step that leaves no step to run or between relaxation resets."""
+    def error(key, problem):
+        return CaseError(case.path, key, problem)
+
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0.0):
+        raise error("control.dt", f"a time step must be a positive number of seconds, got {dt!r}")
+    dt = float(dt)
+    if case.end_time < dt:
+        raise error("control.dt", f"{dt!r} s is longer than control.end_time = {case.end_time!r} s")
+    if case.relaxation is not None:
+        _check_resets(case.relaxation, dt, case.end_time, lambda key, problem: error(f"relaxation.{key}", problem))
+    interval = case.trace_every * case.dt if trace_interval is None else trace_interval
+    scale = case.dt / dt
+    equilibrium = case.equilibrium
+    if equilibrium is not None:
+        equilibrium = dataclasses.replace(equilibrium, check_every=max(1, round(equilibrium.check_every * scale)))
+    return dataclasses.replace(
+        case, dt=dt, trace_every=max(1, round(interval / dt)), energy_every=max(1, round(case.energy_every * scale)),
+        equilibrium=equilibrium,
+    )
 
 
 def _build(path, sha256, root):
@@ -263,6 +305,7 @@ def _build(path, sha256, root):
 
     references = tuple(_read_reference(t, ids, walls) for t in root.tables("references"))
     tolerances = _read_tolerances(root.table("tolerances"))
+    sweep = _read_sweep(root.table("sweep"))
     root.finish()
 
     case = Case(
@@ -273,7 +316,7 @@ def _build(path, sha256, root):
         gravity=gravity_ramp, loads=loads, dt=dt, end_time=end_time,
         max_initial_overlap=max_overlap, relaxation=relaxation, equilibrium=equilibrium, bonds=None,
         trace_balls=trace_balls, trace_every=trace_every, energy_every=energy_every,
-        references=references, tolerances=tolerances,
+        references=references, tolerances=tolerances, sweep=sweep,
     )
     _check_geometry(case)
     if bonds_table is not None:
@@ -397,17 +440,25 @@ def _read_relaxation(table, dt, end_time):
     start = table.number("average_from", required=True, minimum=0.0)
     resets = table.numbers("reset_at", required=True, minimum=0.0)
     table.finish()
-    previous = start
-    for i, t in enumerate(resets):
+    relaxation = Relaxation(start, tuple(resets))
+    _check_resets(relaxation, dt, end_time, table.error)
+    return relaxation
+
+
+def _check_resets(relaxation, dt, end_time, error):
+    """Each reset at least one step (dt, s) after the previous one and within the end time;
+    error(key, problem) makes the exception."""
+    previous = relaxation.average_from
+    for i, t in enumerate(relaxation.reset_at):
         if t <= previous + dt:
-            raise table.error(
+            raise error(
                 f"reset_at[{i}]",
-                f"{t!r} s must come at least one step after {previous!r} s (average_from or the previous reset)",
+                f"{t!r} s must come at least one step after {previous!r} s "
+                f"(average_from or the previous reset; dt = {dt!r} s)",
             )
         if t > end_time:
-            raise table.error(f"reset_at[{i}]", f"{t!r} s is after control.end_time = {end_time!r} s")
+            raise error(f"reset_at[{i}]", f"{t!r} s is after control.end_time = {end_time!r} s")
         previous = t
-    return Relaxation(start, tuple(resets))
 
 
 def _read_equilibrium(table):
@@ -467,6 +518,26 @@ def _read_tolerances(table):
     }
     table.finish()
     return Tolerances(**values)
+
+
+def _read_sweep(table):
+    if table is None:
+        return None
+    from scarab.adapters.yade import PRECISIONS
+
+    from .accuracy import METRICS
+
+    dt = table.numbers("dt", required=True, positive=True)
+    precision = table.strings("precision", ["double"])
+    for i, name in enumerate(precision):
+        if name not in PRECISIONS:
+            raise table.error(f"precision[{i}]", f"{name!r} is not known; valid: {', '.join(PRECISIONS)}")
+    metric = table.string("metric", None)
+    if metric is not None and metric not in METRICS:
+        raise table.error("metric", f"{metric!r} is not known; valid: {', '.join(METRICS)}")
+    grid = SweepGrid(tuple(dt), tuple(precision), metric, table.number("accuracy", None, positive=True))
+    table.finish()
+    return grid
 
 
 def _read_reference(table, ids, walls):

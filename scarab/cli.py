@@ -2,6 +2,8 @@
 
     scarab run CASE [--code scarab|yade|liggghts] --out DIR
     scarab equilibrium CASE --out DIR
+    scarab compare CASE [--codes LIST]   (every code, the exact equilibrium, a report)
+    scarab sweep CASE --dt LIST [--codes LIST] (error against cost over time steps)
     scarab check CASE            (validate a case file and print its critical step)
 
 Exit codes: 0 success, 1 a run failed, 2 bad input. Errors print as one
@@ -13,7 +15,7 @@ import sys
 from pathlib import Path
 
 from .compare import ComparisonError
-from .errors import CaseError, ScarabError, TimeStepError
+from .errors import CaseError, ScarabError, SweepError, TimeStepError
 
 
 def _progress(step, n_steps, t):
@@ -45,6 +47,37 @@ def _summary(result, out):
     return "\n".join(lines)
 
 
+def _sweep(case, args):
+    """`scarab sweep`: run, write the report and its tables, print the findings."""
+    from .accuracy import METRICS
+    from .reports.render import write_sweep_report
+    from .sweep import parse_list, parse_positive, parse_time_steps, run_sweep
+
+    codes = parse_list(args.codes)
+    steps = parse_time_steps(args.dt) if args.dt is not None else None
+    precisions = parse_list(args.precision) if args.precision is not None else None
+    accuracy = parse_positive(args.accuracy, "--accuracy", "in the unit of the headline error") \
+        if args.accuracy is not None else None
+    out = args.out or Path("runs") / case.name / "sweep"
+    print(f"scarab sweep {case.name}: {', '.join(codes)}")
+    sweep = run_sweep(case, codes, steps, precisions, out, args.metric, accuracy, args.scheduler,
+                      args.unsafe_dt, args.peer_ledger)
+    report = args.report or out / "sweep.html"
+    write_sweep_report(sweep, report)
+    unit = METRICS[sweep.metric][1].replace("-", "(relative)")
+    orders = ", ".join(f"{series} {'-' if o[sweep.metric] is None else format(o[sweep.metric], '.2f')}"
+                       for series, o in sweep.orders.items())
+    print(f"  observed order in dt of the {sweep.metric} error: {orders}")
+    if sweep.accuracy is not None:
+        picks = ", ".join(
+            f"{code} none" if k is None else
+            f"{code} dt = {sweep.points[k].setting.dt:.6g} s ({sweep.points[k].cost:.2f} s)"
+            for code, k in sweep.cheapest.items())
+        print(f"  cheapest with {sweep.metric} error <= {sweep.accuracy:.3g} {unit}: {picks}")
+    print(f"{len(sweep.points)} settings, {len(sweep.failed)} failed; report: {report}")
+    return 1 if sweep.failed else 0
+
+
 def _parser():
     parser = argparse.ArgumentParser(prog="scarab", description="Scarab DEM solver and code-verification harness")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -72,6 +105,23 @@ def _parser():
     cmp.add_argument("--update-baseline", action="store_true", help="store these results as the regression baseline")
     cmp.add_argument("--junit", type=Path, default=None, help="also write each check as a JUnit XML test case")
     cmp.add_argument("--no-ledger", action="store_true", help="peer codes skip their per-step energy sums")
+    cmp.add_argument("--no-sweep", action="store_true", help="skip the case's [sweep] (what accuracy costs)")
+    sweep = commands.add_parser("sweep", help="run a case over a grid of time steps in each code: error against cost")
+    sweep.add_argument("case", type=Path)
+    sweep.add_argument("--codes", default="scarab,yade,liggghts", help="comma-separated codes to run")
+    sweep.add_argument("--dt", default=None, help="comma-separated time steps in s (default: the case's [sweep] dt)")
+    sweep.add_argument("--precision", default=None,
+                       help="comma-separated YADE precisions: double, longdouble, float128 (the other codes run double)")
+    sweep.add_argument("--out", type=Path, default=None, help="folder for the run folders (default runs/<case name>/sweep)")
+    sweep.add_argument("--report", type=Path, default=None, help="HTML report path (default OUT/sweep.html)")
+    sweep.add_argument("--metric", default=None,
+                       help="headline error: position, force, reference, energy or trajectory (default: the case's)")
+    sweep.add_argument("--accuracy", default=None,
+                       help="what the headline error must meet, in its unit (default: from the case's tolerances)")
+    sweep.add_argument("--scheduler", default=None, help="dask.distributed scheduler address to run on (default: local processes)")
+    sweep.add_argument("--unsafe-dt", action="store_true", help="run steps above the estimated critical step too")
+    sweep.add_argument("--peer-ledger", action="store_true",
+                       help="YADE and LIGGGHTS also keep the per-step energy sums (counted in their cost)")
     check = commands.add_parser("check", help="validate a case file")
     check.add_argument("case", type=Path)
     return parser
@@ -96,7 +146,7 @@ def main(argv=None):
             print(f"scarab compare {case.name}: {', '.join(codes)}")
             comparison, code = compare(
                 case, codes, args.out, args.report, args.require, args.update_baseline, args.junit,
-                ledger=not args.no_ledger,
+                ledger=not args.no_ledger, sweep=not args.no_sweep,
             )
             failed = [c for c in comparison.checks if c.status == "fail"]
             for c in failed:
@@ -105,6 +155,8 @@ def main(argv=None):
             report = args.report or (args.out or Path("runs") / case.name) / "report.html"
             print(f"{verdict}: {len(comparison.checks)} checks; report: {report}")
             return code
+        if args.command == "sweep":
+            return _sweep(case, args)
         if args.command == "equilibrium":
             from .equilibrium import solve_equilibrium
             from .results import write_result
@@ -123,7 +175,7 @@ def main(argv=None):
                 sys.stderr.write("\n")
         print(_summary(result, args.out))
         return 0
-    except (CaseError, TimeStepError, ComparisonError) as exc:
+    except (CaseError, TimeStepError, ComparisonError, SweepError) as exc:
         print(f"scarab: error: {exc}", file=sys.stderr)
         return 2
     except ScarabError as exc:

@@ -53,9 +53,11 @@ def availability(code, case):
 
 
 def compare(case, codes=CODES, out=None, report=None, require=False, update_baseline=False,
-            junit=None, ledger=True, progress=print):
+            junit=None, ledger=True, sweep=True, progress=print):
     """Run the comparison, write the run folders, the report and its tables; return
-    (Comparison, exit code)."""
+    (Comparison, exit code). Where the case has a [sweep] table (and `sweep`), the report
+    also shows what accuracy costs: the sweep over its time steps (`scarab.sweep`), run
+    into OUT/sweep/; it informs, it is not part of the verdict."""
     from scarab.equilibrium import has_exact_equilibrium, solve_equilibrium
     from scarab.reports.comparison import CodeRun, baseline_of, build_comparison
     from scarab.reports.render import render_html, write_junit, write_tables
@@ -108,6 +110,11 @@ def compare(case, codes=CODES, out=None, report=None, require=False, update_base
         path.write_text(json.dumps(baseline_of(result), indent=1) + "\n")
         progress(f"  baseline written: {path}")
         result = build_comparison(case, ordered, equilibrium, json.loads(path.read_text()))
+    if sweep and case.sweep is not None:
+        from scarab.sweep import run_sweep
+
+        progress(f"  what accuracy costs: the sweep over dt = {', '.join(f'{dt:.6g}' for dt in case.sweep.dt)} s")
+        result.extras["sweep"] = run_sweep(case, codes, out=out / "sweep", progress=progress)
     report.write_text(render_html(result))
     write_tables(result, report.with_suffix(""))
     if junit is not None:

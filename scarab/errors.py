@@ -24,3 +24,7 @@ class RunError(ScarabError):
 
 class NotSupportedError(ScarabError):
     """A case uses a feature an external code cannot express."""
+
+
+class SweepError(ScarabError):
+    """A sweep could not run: bad settings (time steps, codes, precisions, scheduler)."""

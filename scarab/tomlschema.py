@@ -117,7 +117,7 @@ class Table:
             raise self.error(name, f"must be {count} points [{example}], got {value!r}")
         return [[self.check_number(f"{name}[{i}][{k}]", c) for k, c in enumerate(v)] for i, v in enumerate(value)]
 
-    def numbers(self, name, default=None, required=False, minimum=None):
+    def numbers(self, name, default=None, required=False, minimum=None, positive=False):
         """A list of numbers (a single number is accepted as a list of one)."""
         value = self.raw(name, default, required)
         if value is None:
@@ -126,7 +126,7 @@ class Table:
             value = [value]
         if not isinstance(value, list) or not value:
             raise self.error(name, f"must be a number or a non-empty list of numbers, got {value!r}")
-        return [self.check_number(f"{name}[{i}]", v, minimum) for i, v in enumerate(value)]
+        return [self.check_number(f"{name}[{i}]", v, minimum, positive) for i, v in enumerate(value)]
 
     def integers(self, name, default=None, required=False):
         value = self.raw(name, default, required)
@@ -136,6 +136,17 @@ class Table:
             isinstance(v, int) and not isinstance(v, bool) for v in value
         ):
             raise self.error(name, f"must be a list of integers, got {value!r}")
+        return list(value)
+
+    def strings(self, name, default=None, required=False):
+        """A non-empty list of strings (a single string is accepted as a list of one)."""
+        value = self.raw(name, default, required)
+        if value is None:
+            return None
+        if isinstance(value, str):
+            value = [value]
+        if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
+            raise self.error(name, f"must be a string or a non-empty list of strings, got {value!r}")
         return list(value)
 
     def table(self, name, required=False):
