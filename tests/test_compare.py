@@ -46,8 +46,9 @@ def test_every_reference_case_passes_across_all_codes(name, tmp_path, paper_comp
 def test_paper_report_files_and_junit(paper_comparison):
     comparison, code, out = paper_comparison
     for name in ("report.html", "report.json", "report_checks.csv", "report_positions.csv",
-                 "report_contacts.csv", "report_budgets.csv", "equilibrium/positions.csv",
-                 "scarab/run.json", "yade/script.py", "liggghts/deck"):
+                 "report_contacts.csv", "report_budgets.csv", "report_sweep.csv", "equilibrium/positions.csv",
+                 "scarab/run.json", "yade/script.py", "liggghts/deck", "sweep/reference/trace.csv",
+                 "sweep/yade/dt_8.75e-07/script.py"):
         assert (out / name).exists(), name
     data = json.loads((out / "report.json").read_text())
     assert data["passed"] and len(data["checks"]) == len(comparison.checks)
@@ -84,18 +85,40 @@ def _open_in_chromium(page, tmp_path):
     return dom, _page_network_requests(netlog)
 
 
+def test_paper_report_shows_what_accuracy_costs(paper_comparison):
+    """The paper case's [sweep]: every code at three steps. All follow the same leapfrog, so
+    their path errors agree; the dashpot on v(n-1/2) makes the damped loading first order
+    (about 1.3 over these steps); the equilibrium itself does not depend on the step."""
+    sweep = paper_comparison[0].extras["sweep"]
+    assert sweep.metric == "trajectory" and sweep.accuracy == 5e-10
+    assert all(p.status == "ran" for p in sweep.points), [(p.setting, p.reason) for p in sweep.points]
+    errors = {}
+    for series in ("scarab", "yade", "liggghts"):
+        points = sorted((p for p in sweep.points if p.setting.series == series), key=lambda p: -p.setting.dt)
+        errors[series] = [p.errors["trajectory"] for p in points]
+        assert errors[series] == sorted(errors[series], reverse=True)  # smaller step, smaller error
+        assert max(p.errors["position"] for p in points) < 1e-12  # the equilibrium stop, not dt, sets it
+        assert 1.0 < sweep.orders[series]["trajectory"] < 1.6
+    assert errors["yade"] == pytest.approx(errors["scarab"], rel=1e-4)
+    assert errors["liggghts"] == pytest.approx(errors["scarab"], rel=1e-4)
+    native = sweep.points[sweep.cheapest["scarab"]]
+    assert native.errors["trajectory"] <= 5e-10 < errors["scarab"][0]  # the case's own step is not enough
+
+
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/install installs it)")
 def test_report_in_a_real_browser(paper_comparison, tmp_path):
     from scarab.reports.figures import all_figures
+    from scarab.reports.sweep import all_figures as sweep_figures
 
     comparison, _, out = paper_comparison
     dom, requests = _open_in_chromium(out / "report.html", tmp_path)
     assert "PASS: all" in dom and 'id="verdict"' in dom
-    for table in ("checks", "costs", "published-table", "position-table", "contact-table", "budget-table"):
+    for table in ("checks", "costs", "published-table", "position-table", "contact-table", "budget-table",
+                  "sweep-cheapest", "sweep-orders", "sweep-table"):
         assert f'id="{table}"' in dom, table
     figures = all_figures(comparison)
-    assert len(figures) == 5
-    assert dom.count('<img src="data:image/png;base64,') == len(figures)
+    assert len(figures) == 5 and len(sweep_figures(comparison.extras["sweep"])) == 2
+    assert dom.count('<img src="data:image/png;base64,') == len(figures) + 2
     assert requests == []
 
 
