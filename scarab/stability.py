@@ -70,14 +70,12 @@ def state_problem(case, positions, velocities, fractions, contact_name, limits):
 def energy_problem(energy, limits):
     """Text if the ledger's balance error exceeds its limit, else None; NaN ledgers
     (a peer run without its ledger) are not judged."""
-    from .energy import STORED
+    from .accuracy import energy_input
 
     balance = np.asarray(energy["balance_error"], dtype=float)
     if balance.size == 0 or not np.all(np.isfinite(balance)):
         return None
-    start = sum(float(energy[name][0]) for name in ("kinetic", "elastic_ball_ball", "elastic_ball_wall", *STORED)
-                if name in energy and np.isfinite(energy[name][0]))
-    given = abs(float(energy["work_gravity"][-1])) + abs(float(energy["work_loads"][-1])) + abs(start)
+    given = energy_input(energy)
     over = np.flatnonzero(np.abs(balance) > limits.energy_error * max(given, 1e-300))
     if over.size == 0:
         return None
