@@ -15,7 +15,10 @@ wall's normal for a wall). Glued at the start, it holds, on b (minus on a):
 
 A bond breaks for good, and its elastic energy is booked as released, in the step its
 tension k_n s exceeds its tensile strength or its shear force k_s |xi| its shear
-strength; the pair then meets only through its ordinary contact. Elastic energy:
+strength; the pair then meets only through its ordinary contact. Its force at that
+step is not applied, so the leapfrog's kick misses half of its last work: the stepper
+books the released energy as U + F . dx / 2 (dx the bodies' last displacement), which
+keeps the balance second order through breaks. Elastic energy:
 1/2 (k_n s^2 + k_s |xi|^2 + k_b |theta_b|^2 + k_tw theta_t^2).
 """
 
@@ -69,6 +72,8 @@ class BondForces:
     breaking: np.ndarray         # which bonds broke in this step, (k,) bool
     tension: np.ndarray          # k_n s per bond, N
     shear_force: np.ndarray      # k_s |xi| per bond, N
+    breaking_forces: np.ndarray = None   # what the breaking bonds' springs exerted here, (3, n), N
+    breaking_moments: np.ndarray = None  # and their moments, (3, n), N m
 
 
 def _geometry(links, x):
@@ -137,31 +142,37 @@ def bond_forces(bonds, links, state, radii, x, v, w, dt, advance):
         intact &= ~breaking
     stored = 0.5 * (bonds.normal_stiffness * stretch * stretch + bonds.shear_stiffness * row_dot(shear, shear)
                     + bonds.bending_stiffness * row_dot(bending, bending) + bonds.twisting_stiffness * twist * twist)
-    on_b = -(tension * intact) * u  # on the second body
-    damping = None
-    if bonds.normal_damping > 0.0:
-        dashpot = -(bonds.normal_damping * row_dot(relative, u) * intact) * u
-        on_b += dashpot
-        mp = links.n_pairs
-        damping = sum_per_body(links, -dashpot[:, :mp], dashpot, n)
-    moments = None
-    if turning:
-        tangential = -bonds.shear_stiffness * intact * shear
-        moment_b = -(bonds.bending_stiffness * bending + bonds.twisting_stiffness * twist * u) * intact
+    mp = links.n_pairs
+
+    def action(selected, dashpot=None):
+        """(forces, moments or None) on the balls of the elastic springs of the selected
+        bonds, plus `dashpot` forces ((3, k) on the second bodies)."""
+        on_b = -(tension * selected) * u
+        if dashpot is not None:
+            on_b = on_b + dashpot
+        if not turning:
+            return sum_per_body(links, -on_b[:, :mp], on_b, n), None
+        tangential = -bonds.shear_stiffness * selected * shear
+        moment_b = -(bonds.bending_stiffness * bending + bonds.twisting_stiffness * twist * u) * selected
         turning_force = cross(u, tangential)
-        mp = links.n_pairs
         summed = sum_per_body(
             links,
             np.concatenate([-(on_b + tangential)[:, :mp], -lever_a * turning_force[:, :mp] - moment_b[:, :mp]]),
             np.concatenate([on_b + tangential, -lever_b * turning_force + moment_b]),
             n,
         )
-        forces, moments = summed[:3], summed[3:]
-    else:
-        forces = sum_per_body(links, -on_b[:, : links.n_pairs], on_b, n)
+        return summed[:3], summed[3:]
+
+    damping = dashpot = None
+    if bonds.normal_damping > 0.0:
+        dashpot = -(bonds.normal_damping * row_dot(relative, u) * intact) * u
+        damping = sum_per_body(links, -dashpot[:, :mp], dashpot, n)
+    forces, moments = action(intact, dashpot)
+    lost = action(breaking) if breaking.any() else (None, None)
     new_state = BondState(shear * intact, bending * intact, twist * intact, intact)
     return BondForces(
         state=new_state, forces=forces, moments=moments, damping_forces=damping,
         energy=float(np.dot(stored, intact)), released=float(np.dot(stored, breaking)),
         breaking=breaking, tension=tension, shear_force=shear_force,
+        breaking_forces=lost[0], breaking_moments=lost[1],
     )

@@ -42,7 +42,7 @@ class NumpyStepper:
         self.contacts = scene.contacts_at(self.x)
         self.rebuilds = 0
         self.work_gravity = self.work_loads = self.dissipated = 0.0
-        self.dissipative = self.rolling_moments = None
+        self.dissipative = self.rolling_moments = self.last_motion = None
         if scene.rotation:
             self.dt_over_inertia = case.dt / case.inertias
         if scene.shear:
@@ -125,6 +125,11 @@ class NumpyStepper:
         self.bond_state, self.bond_energy = bond.state, bond.energy
         if bond.breaking.any():
             self.bond_released += bond.released
+            if self.last_motion is not None:  # the half of the last work the kick will miss
+                dx, turn = self.last_motion
+                self.bond_released += 0.5 * float(np.vdot(bond.breaking_forces, dx))
+                if bond.breaking_moments is not None:
+                    self.bond_released += 0.5 * float(np.vdot(bond.breaking_moments, turn))
             self.bond_broken_at[bond.breaking] = t
             self.bond_load_at_break[bond.breaking] = np.stack([bond.tension, bond.shear_force], 1)[bond.breaking]
 
@@ -147,6 +152,7 @@ class NumpyStepper:
             self.wh += self.moments * self.dt_over_inertia
             turn = self.wh * self.case.dt
         self.x += dx
+        self.last_motion = (dx, turn)
         self.refresh_contacts()
         previous, previous_rolling = self.dissipative, self.rolling_moments
         self._evaluate(self.vh, self.wh if self.scene.rotation else None, t, advance=True)

@@ -27,6 +27,7 @@ from .case import with_time_step
 from .compare import CODES, availability
 from .convergence import cheapest, observed_order, pareto_front
 from .errors import CaseError, ScarabError, SweepError, TimeStepError
+from .stability import InstabilityError
 from .executors import executor
 
 REFINEMENT = 4  # the reference trajectory's step is the finest step of the grid over this
@@ -52,8 +53,8 @@ class Setting:
 @dataclass
 class Point:
     """A setting's outcome. status: "ran", "refused" (the step guard or the case's times
-    refuse the step), "failed" (the run raised an error), "not available", or "pending"
-    while it runs."""
+    refuse the step), "unstable" (the run lost stability: scarab.stability), "failed"
+    (the run raised another error), "not available", or "pending" while it runs."""
 
     setting: Setting
     status: str
@@ -289,6 +290,11 @@ def _execute(case, points, jobs, reference_job, out, scheduler, unsafe_dt, peer_
             label = "reference" if k is None else f"{points[k].setting.series} dt = {points[k].setting.dt:.6g} s"
             try:
                 result = future.result()
+            except InstabilityError as exc:  # an answer about this step, not a failure
+                progress(f"  [{done}/{total}] {label}: UNSTABLE ({exc})")
+                if k is not None:
+                    points[k].status, points[k].reason = "unstable", str(exc)
+                continue
             except ScarabError as exc:
                 progress(f"  [{done}/{total}] {label}: FAILED ({exc})")
                 if k is not None:

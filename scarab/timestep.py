@@ -14,10 +14,10 @@ M^-1/2 K M^-1/2 (3 degrees of freedom per ball, found with SciPy's sparse eigens
 
 (a shear spring also turns the balls, which the factor 1 + m R^2 / I folds into the
 translation; bonds add their springs the same way, a rotational one k_r as k_r m / I).
-Each mode is damped in proportion to its stiffness, so its damping rate is
-g = (c / k) w^2 / 2 with the largest ratio c / k of the scene's dashpots. Contacts that form
-later are covered by one more bound: a single contact between a ball and the lightest
-ball or a wall, w^2 = k (1/m_i + 1/m_j). On the paper's case the estimate (5.10e-6 s) is
+Each mode's damping rate is half its Rayleigh quotient in the damping matrix C (built
+like K from the dashpots), g = v^T M^-1/2 C M^-1/2 v / 2, and the smallest damped limit over
+the highest modes counts. Contacts that form later are covered by one more bound: a single
+contact between a ball and the lightest ball or a wall, w^2 = k (1/m_i + 1/m_j). On the paper's case the estimate (5.10e-6 s) is
 within 1 % of the step at which it measurably goes unstable (between 5.15e-6 and
 5.21e-6 s, tests/test_time_step.py).
 """
@@ -40,23 +40,25 @@ def oscillator_limit(omega, gamma):
     return 2.0 / omega * (np.sqrt(1.0 + zeta * zeta) - zeta)
 
 
-def _springs(case):
-    """(normal, tangential) stiffness (N/m) of ball pairs and of ball-wall contacts, the
-    tangential ones with their turning factor, and the largest damping-to-stiffness
-    ratio (s) of the scene."""
+MODES = 8  # highest modes whose damped limits are compared (sparse solver)
+
+
+def _coefficients(case):
+    """Per contact kind (ball pair, ball-wall): (normal, tangential) stiffness (N/m) and
+    damping (N s/m) coefficients, the tangential ones with the turning factor
+    1 + m R^2 / I that folds the rotation they cause into the translation."""
     coupling = 1.0 + float(np.max(case.masses * case.radii * case.radii / case.inertias))
-    laws = (case.ball_ball, case.ball_wall)
-    normal = [law.normal_stiffness for law in laws]
-    tangential = [coupling * law.shear_stiffness for law in laws]
-    ratios = [law.normal_damping / law.normal_stiffness for law in laws]
-    ratios += [law.tangential_damping / t for law, t in zip(laws, tangential) if t > 0.0]
-    bonds = case.bonds
-    if bonds is not None:  # a bond acts beside the contact of its pair
-        rotational = float(np.max(case.masses / case.inertias)) * (bonds.bending_stiffness + bonds.twisting_stiffness)
-        normal = [k + bonds.normal_stiffness + rotational for k in normal]
-        tangential = [t + coupling * bonds.shear_stiffness + rotational for t in tangential]
-        ratios.append(bonds.normal_damping / bonds.normal_stiffness)
-    return normal, tangential, max(ratios)
+    kinds = []
+    for law in (case.ball_ball, case.ball_wall):
+        k = [law.normal_stiffness, coupling * law.shear_stiffness]
+        c = [law.normal_damping, coupling * law.tangential_damping]
+        bonds = case.bonds
+        if bonds is not None:  # a bond acts beside the contact of its pair
+            rotational = float(np.max(case.masses / case.inertias)) * (bonds.bending_stiffness + bonds.twisting_stiffness)
+            k = [k[0] + bonds.normal_stiffness + rotational, k[1] + coupling * bonds.shear_stiffness + rotational]
+            c = [c[0] + bonds.normal_damping, c[1]]
+        kinds.append((k, c))
+    return kinds
 
 
 def _network(case):
@@ -80,52 +82,72 @@ def _network(case):
     return i, j, e, np.concatenate(balls + [np.zeros(0, dtype=int)]), np.concatenate(normals + [np.zeros((0, 3))])
 
 
-def network_frequency(case):
-    """Highest angular frequency (rad/s) of the contact network at the start, 0 if none."""
-    (kn_b, kn_w), (kt_b, kt_w), _ = _springs(case)
-    i, j, e, wall_ball, wall_normal = _network(case)
-    n = case.n_balls
-    blocks_pair = kn_b * e[:, :, None] * e[:, None, :] + kt_b * (np.eye(3) - e[:, :, None] * e[:, None, :])
-    wn = wall_normal
-    blocks_wall = kn_w * wn[:, :, None] * wn[:, None, :] + kt_w * (np.eye(3) - wn[:, :, None] * wn[:, None, :])
-    if len(i) + len(wall_ball) == 0:
-        return 0.0
+def _assemble(case, network, which):
+    """Mass-normalised M^-1/2 A M^-1/2 of the stiffness (which = 0) or damping (1) matrix of
+    the network, as COO (rows, cols, values) over 3 degrees of freedom per ball."""
+    i, j, e, wall_ball, wall_normal = network
+    (pair, wall) = [coefficients[which] for coefficients in _coefficients(case)]
+
+    def blocks(normal, u):
+        projector = u[:, :, None] * u[:, None, :]
+        return normal[0] * projector + normal[1] * (np.eye(3) - projector)
+
+    pair_blocks, wall_blocks = blocks(pair, e), blocks(wall, wall_normal)
     rows, cols, values = [], [], []
     p, q = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
-    for a, b, blocks, sign in ((i, i, blocks_pair, 1.0), (j, j, blocks_pair, 1.0), (i, j, blocks_pair, -1.0),
-                               (j, i, blocks_pair, -1.0), (wall_ball, wall_ball, blocks_wall, 1.0)):
+    for a, b, block, sign in ((i, i, pair_blocks, 1.0), (j, j, pair_blocks, 1.0), (i, j, pair_blocks, -1.0),
+                              (j, i, pair_blocks, -1.0), (wall_ball, wall_ball, wall_blocks, 1.0)):
         rows.append((3 * a[:, None, None] + p).ravel())
         cols.append((3 * b[:, None, None] + q).ravel())
-        values.append(sign * blocks.ravel())
+        values.append(sign * block.ravel())
     rows, cols, values = np.concatenate(rows), np.concatenate(cols), np.concatenate(values)
     scale = np.repeat(1.0 / np.sqrt(case.masses), 3)
-    values = values * scale[rows] * scale[cols]  # M^-1/2 K M^-1/2
-    if 3 * n <= DENSE_SIZE:
-        matrix = np.zeros((3 * n, 3 * n))
-        np.add.at(matrix, (rows, cols), values)
-        largest = float(np.linalg.eigvalsh(matrix)[-1])
+    return rows, cols, values * scale[rows] * scale[cols]
+
+
+def network_limit(case):
+    """The smallest damped leapfrog limit (s) over the highest modes of the contact network
+    at the start (inf without contacts): each mode's damping rate is half its Rayleigh
+    quotient in the damping matrix, g = v^T C v / 2 (v the mass-normalised mode)."""
+    network = _network(case)
+    if len(network[0]) + len(network[3]) == 0:
+        return math.inf
+    size = 3 * case.n_balls
+    stiffness, damping = _assemble(case, network, 0), _assemble(case, network, 1)
+    if size <= DENSE_SIZE:
+        matrices = []
+        for rows, cols, values in (stiffness, damping):
+            matrix = np.zeros((size, size))
+            np.add.at(matrix, (rows, cols), values)
+            matrices.append(matrix)
+        squares, modes = np.linalg.eigh(matrices[0])
+        damping_matrix = matrices[1]
     else:  # SciPy only for big scenes: importing it costs more than a small run
         import scipy.sparse
         import scipy.sparse.linalg
 
-        matrix = scipy.sparse.csr_matrix((values, (rows, cols)), shape=(3 * n, 3 * n))
-        largest = float(scipy.sparse.linalg.eigsh(matrix, k=1, which="LA", return_eigenvectors=False, tol=1e-8)[0])
-    return math.sqrt(max(largest, 0.0))
+        k_matrix, damping_matrix = (scipy.sparse.csr_matrix((v, (r, c)), shape=(size, size))
+                                    for r, c, v in (stiffness, damping))
+        squares, modes = scipy.sparse.linalg.eigsh(k_matrix, k=min(MODES, size - 2), which="LA", tol=1e-8)
+    vibrating = squares > 0.0
+    omega = np.sqrt(squares[vibrating])
+    gamma = 0.5 * np.einsum("ik,ik->k", modes[:, vibrating], damping_matrix @ modes[:, vibrating])
+    return float(np.min(oscillator_limit(omega, np.maximum(gamma, 0.0))))
 
 
 def critical_time_step(case):
-    """Estimated critical step (s) of the case: the contact network's highest mode and a
-    single new contact with the stiffest partner, damped as the scene's dashpots are."""
-    (kn_b, kn_w), (kt_b, kt_w), ratio = _springs(case)
+    """Estimated critical step (s) of the case: the contact network's highest modes and a
+    single new contact between a ball and the lightest ball or a wall, each damped as its
+    dashpots damp it."""
+    limits = [network_limit(case)]
     m = case.masses
-    omega = network_frequency(case)
-    if case.n_balls > 1:  # a ball meeting the lightest ball
-        omega = max(omega, math.sqrt((kn_b + kt_b) * float(np.max(1.0 / m + 1.0 / m.min()))))
-    if case.walls:
-        omega = max(omega, math.sqrt((kn_w + kt_w) / float(m.min())))
-    if omega == 0.0:
-        return math.inf
-    return float(oscillator_limit(omega, 0.5 * ratio * omega * omega))
+    (pair_k, pair_c), (wall_k, wall_c) = _coefficients(case)
+    for k, c, inverse_mass in ((pair_k, pair_c, float(np.max(1.0 / m + 1.0 / m.min()))),
+                               (wall_k, wall_c, float(1.0 / m.min()))):
+        if (inverse_mass and case.n_balls > 1) if k is pair_k else case.walls:
+            omega = math.sqrt((k[0] + k[1]) * inverse_mass)
+            limits.append(float(oscillator_limit(omega, 0.5 * (c[0] + c[1]) * inverse_mass)))
+    return min(limits)
 
 
 def check_time_step(case, dt=None):

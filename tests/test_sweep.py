@@ -156,12 +156,13 @@ def test_cli_refuses_a_step_above_the_critical_one_and_writes_the_report(tmp_pat
     html = (out / "sweep.html").read_text()
     for part in ('id="sweep-cheapest"', 'id="sweep-orders"', 'id="sweep-table"', "data:image/png;base64,"):
         assert part in html
-    # on purpose, the unstable step runs, and its error shows it
+    # on purpose, the unstable step runs, and is found unstable: an answer, not a failure
     assert main(["sweep", path, "--codes", "scarab", "--dt", "3e-4,1e-7", "--out", str(tmp_path / "unsafe"),
                  "--unsafe-dt"]) == 0
     with open(tmp_path / "unsafe" / "sweep.csv", newline="") as handle:
         table = list(csv.DictReader(handle))
-    assert [row["status"] for row in table] == ["ran", "ran"]
+    assert [row["status"] for row in table] == ["unstable", "ran"]
+    assert "became unstable" in table[0]["notes"]
 
 
 @pytest.mark.parametrize("args, message", [
