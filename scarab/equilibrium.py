@@ -71,12 +71,18 @@ def _hessian(x, contacts, case):
     )
 
 
-def solve_equilibrium(case, force_tolerance=1e-7, max_iterations=100):
+def solve_equilibrium(case, force_tolerance=None, max_iterations=100):
     """Static equilibrium of `case` under full loads and gravity; returns a RunResult.
 
-    Stops when the largest residual force on a ball is below force_tolerance (N).
+    Stops when the largest residual force on a ball is below force_tolerance (N), by
+    default 1e-7 N or, where stiff springs make round-off larger, 16 round-off units of
+    the stiffest spring's force at the scene's size (k eps |x|).
     """
     started = time.perf_counter()
+    if force_tolerance is None:
+        stiffest = max(case.ball_ball.normal_stiffness, case.ball_wall.normal_stiffness if case.walls else 0.0)
+        size = float(np.abs(case.positions).max() + case.radii.max())
+        force_tolerance = max(1e-7, 16.0 * np.finfo(float).eps * stiffest * size)
     scene = Scene.of(case)
     if scene.rotation or case.bonds is not None:
         raise ScarabError(

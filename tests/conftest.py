@@ -28,3 +28,8 @@ def paper_run(paper_case):
 @pytest.fixture(scope="session")
 def paper_equilibrium(paper_case):
     return solve_equilibrium(paper_case)
+
+
+def pytest_addoption(parser):
+    parser.addoption("--full", action="store_true",
+                     help="also run the large hard cases, and the long ones in the peer codes")

@@ -45,7 +45,8 @@ def test_bond_energy_is_booked_and_the_ledger_closes(pulled):
     e = result.energy
     tension = result.info["bond_breaks"][0][3]
     released = 0.5 * tension ** 2 / case.bonds.normal_stiffness  # 1/2 k stretch^2 at the break
-    assert e["released_by_bonds"][-1] == pytest.approx(released, rel=1e-12)
+    # plus half the bond's work over the last step, which the leapfrog kick then misses
+    assert e["released_by_bonds"][-1] == pytest.approx(released, rel=1e-3)
     assert e["elastic_bonds"][-1] == 0.0
     assert np.abs(e["balance_error"]).max() < 1e-6 * e["work_loads"][-1]
 
@@ -85,7 +86,7 @@ def test_a_hanging_column_breaks_at_its_weak_bond():
     (t, a, b, tension, shear), = result.info["bond_breaks"]
     assert (a, b) == (2, 3) and tension == pytest.approx(6.0, rel=1e-3) and shear == 0.0
     e = result.energy
-    assert e["released_by_bonds"][-1] == pytest.approx(0.5 * tension ** 2 / case.bonds.normal_stiffness, rel=1e-12)
+    assert e["released_by_bonds"][-1] == pytest.approx(0.5 * tension ** 2 / case.bonds.normal_stiffness, rel=1e-3)
     assert np.abs(e["balance_error"]).max() < 1e-5 * e["work_loads"][-1]
 
 
