@@ -57,3 +57,84 @@ def test_random_free_scenes_keep_their_invariants(case):
     e = result.energy
     assert np.abs(e["balance_error"]).max() < 1e-3 * (e["kinetic"][0] + e.get("kinetic_rotational", [0.0])[0]
                                                        + e["elastic_ball_ball"][0])
+
+
+PACKING = """
+[case]
+name = "random_packing"
+
+[[balls.random]]
+count = {count}
+box = [[0.0, 0.0, 0.0], [0.06, 0.06, 0.08]]
+radius = [0.004, 0.006]
+density = 2500.0
+seed = {seed}
+
+[[walls]]
+name = "floor"
+points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+[[walls]]
+name = "x0"
+points = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+[[walls]]
+name = "x1"
+points = [[0.06, 0.0, 0.0], [0.06, 0.0, 1.0], [0.06, 1.0, 0.0]]
+[[walls]]
+name = "y0"
+points = [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]
+[[walls]]
+name = "y1"
+points = [[0.0, 0.06, 0.0], [1.0, 0.06, 0.0], [0.0, 0.06, 1.0]]
+
+[contact.ball_ball]
+normal_stiffness = 1e5
+normal_damping = {damping}
+{shear}
+
+[gravity]
+acceleration = [0.0, 0.0, -9.80665]
+
+[[loads]]
+balls = [1, 2]
+force = {load}
+ramp_time = 0.05
+
+[control]
+dt = {dt}
+end_time = 0.06
+"""
+
+
+def _packing(tmp_path, dt_fraction, **values):
+    from scarab.timestep import critical_time_step
+
+    path = tmp_path / "packing.toml"
+    shear = values.pop("shear")
+    values["shear"] = f"shear_stiffness = {shear!r}\nfriction = 0.5" if shear else ""
+    path.write_text(PACKING.format(dt=1e-6, **values))
+    case = load_case(path)
+    return dataclasses.replace(case, dt=dt_fraction * critical_time_step(case))
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(count=st.integers(5, 40), seed=st.integers(0, 2**31), damping=st.sampled_from([0.0, 2.0]),
+       shear=st.sampled_from([0.0, 5e4]), load=st.sampled_from(["[0.0, 0.0, -0.05]", "[0.03, -0.02, 0.0]"]))
+def test_random_packings_under_loads_keep_their_balls_and_close_their_ledger(tmp_path, count, seed, damping,
+                                                                             shear, load):
+    """Random loose packings poured into a box under gravity and ramped loads, at a quarter
+    of the estimated critical step: no NaN, every ball kept once and inside the box, and
+    the ledger closed within its O(dt^2) bound. (Its order itself is measured where the
+    motion is not chaotic: tests/test_energy_balance.py, test_tangential.py, test_bonds.py.)"""
+    from scarab.accuracy import energy_input
+
+    case = _packing(tmp_path, 0.25, count=count, seed=seed, damping=damping, shear=shear, load=load)
+    result = run(case)
+    assert np.array_equal(result.ids, case.ids) and len(set(result.ids.tolist())) == count
+    assert np.all(np.isfinite(result.positions)) and np.all(np.isfinite(result.velocities))
+    assert np.all(result.positions[:, 2] > 0.0)
+    assert np.all((result.positions[:, :2] > 0.0) & (result.positions[:, :2] < 0.06))
+    # leapfrog's energy wobbles by about (w dt)^2 / 8 of what a contact stores, and w dt is
+    # about 2 dt / dt_critical: the bound (dt / dt_critical)^2 / 2 of the energy given
+    error = np.abs(result.energy["balance_error"]).max() / energy_input(result.energy)
+    assert error < 0.5 * 0.25 ** 2
