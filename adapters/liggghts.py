@@ -277,7 +277,9 @@ def read_dump_blocks(path):
         raise ValueError(f"{Path(path).name} is not a LAMMPS dump")
     steps, counts = [int(v) for v in parts[1::4]], [int(v) for v in parts[2::4]]
     ncol = len(parts[3].split())
-    values = np.fromstring(" ".join(parts[4::4]), dtype=float, sep=" ")
+    text = " ".join(parts[4::4])
+    # (np.fromstring reads a string of blanks alone as [-1.0]: empty dumps must stay empty)
+    values = np.fromstring(text, dtype=float, sep=" ") if text.strip() else np.zeros(0)
     if values.size != sum(counts) * ncol:
         raise ValueError(f"{Path(path).name} has {values.size} numbers, expected {sum(counts) * ncol} (truncated?)")
     values = values.reshape(-1, ncol)

@@ -316,6 +316,7 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
         "equilibrium_reached": bool(reached),
         "unbalanced_ratio": ratio if np.isfinite(ratio) else None,
         "neighbour_rebuilds": stepper.rebuilds,
+        "neighbour_s": stepper.neighbour_s,
         **stepper.bond_report(),
         "kernel": stepper.name,
         "active_effects": list(scene.effects),

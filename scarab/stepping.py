@@ -11,6 +11,7 @@ scenes; tests hold the two to round-off agreement.
 
 import ctypes
 import importlib.util
+import time
 
 import numpy as np
 
@@ -34,6 +35,7 @@ class NumpyStepper:
     friction_loss = 0.0  # J, friction dissipation since t = 0 (scenes with shear springs)
     shear_energy = 0.0   # J, energy in the shear springs now
     rolling_loss = 0.0   # J, work taken out by rolling resistance since t = 0
+    neighbour_s = 0.0    # s, wall time spent rebuilding contact lists
 
     def __init__(self, case, scene):
         self.case, self.scene = case, scene
@@ -82,6 +84,9 @@ class NumpyStepper:
         }
 
     def refresh_contacts(self):
+        """A new contact list where some ball moved more than half the skin; its cost
+        (search and bookkeeping) is summed in `neighbour_s`."""
+        started = time.perf_counter()
         fresh = self.scene.refresh(self.contacts, self.x)
         if fresh is not self.contacts:
             self.rebuilds += 1
@@ -89,6 +94,7 @@ class NumpyStepper:
                 self.history = carry(self.contacts, self.history, fresh)
                 self.sliding = carry(self.contacts, self.sliding, fresh)
         self.contacts = fresh
+        self.neighbour_s += time.perf_counter() - started
 
     def _evaluate(self, v, w, t, advance):
         """Forces (and moments) at x for the velocities v and spins w the contacts see."""
@@ -303,7 +309,9 @@ class CompiledStepper(NumpyStepper):
         before = self.contacts
         super().refresh_contacts()
         if self.contacts is not before:
+            started = time.perf_counter()
             self._bind_contacts()
+            self.neighbour_s += time.perf_counter() - started
 
     @property
     def state(self):

@@ -39,3 +39,19 @@ def test_deck_holds_only_rendered_numbers_and_wall_ids(paper_case):
         # wall names appear only in comments; commands use the ids w1..wN
         assert not any(f" {name} " in f" {line} " for name in names), line
     assert "shell" not in deck and "shell" not in data
+
+
+def test_a_run_whose_balls_never_touch_reads_back_with_no_contacts(tmp_path):
+    """Every contact dump block is empty (found: numpy read such a file as one number)."""
+    import dataclasses
+
+    import numpy as np
+
+    from scarab.adapters import run_case
+
+    case = load_case(case_path("head_on_undamped"))
+    case = dataclasses.replace(case, end_time=2e-5)  # the balls close 1e-4 m at 1 m/s: no contact yet
+    result = run_case(case, "liggghts", tmp_path)
+    assert len(result.contacts.fn) == 0
+    expected = case.positions + case.velocities * 2e-5
+    assert np.abs(result.positions - expected).max() < 1e-15

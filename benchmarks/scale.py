@@ -1,0 +1,153 @@
+"""Performance at scale: a loosely poured packing settling under gravity in a walled box
+(radii 4-6 mm, frictional or frictionless contacts), run natively and in LIGGGHTS through
+the adapter in the same run, at 1e3 and 1e4 balls (1e5 with --large).
+
+The packing is first poured from a seeded loose cloud and settled natively (not timed)
+to a mean coordination of about 4-5; then both codes run the same number of steps from
+that state. Prints, per size and contact model, particle-steps per second, time per step,
+peak memory of the process and the native / LIGGGHTS ratios, the native run's share of
+neighbour search and contact bookkeeping, and the slope of log(time per step) against
+log(balls). Figures, not a test.
+
+    python benchmarks/scale.py [--steps 2000] [--large] [--sizes 1000,10000]
+"""
+
+import argparse
+import json
+import math
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+CASE = """# written by benchmarks/scale.py: {count} balls poured into a box
+[case]
+name = "scale_{count}"
+
+{balls}
+
+[[walls]]
+name = "floor"
+points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+[[walls]]
+name = "x0"
+points = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+[[walls]]
+name = "x1"
+points = [[{side!r}, 0.0, 0.0], [{side!r}, 0.0, 1.0], [{side!r}, 1.0, 0.0]]
+[[walls]]
+name = "y0"
+points = [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]
+[[walls]]
+name = "y1"
+points = [[0.0, {side!r}, 0.0], [1.0, {side!r}, 0.0], [0.0, {side!r}, 1.0]]
+
+[contact.ball_ball]
+normal_stiffness = 1e5
+normal_damping = 4.0
+{tangential}
+
+[gravity]
+acceleration = [0.0, 0.0, -9.80665]
+
+[control]
+dt = 2e-5
+end_time = {end_time!r}
+max_initial_overlap = 1e-3
+
+[output]
+energy_every = 100
+"""
+CELL = 2.2 * 0.006  # the generator's lattice spacing, m
+
+
+SETTLE_TIME = 0.4  # s of pouring and settling before the timed steps
+
+
+def case_text(count, steps, friction, balls=None):
+    """The case of `count` balls in a box about twice as tall as wide, for `steps` steps:
+    the loose cloud, or the given [[balls.list]] text."""
+    per_layer = math.ceil((count / 2.0) ** (2.0 / 3.0))  # cells per layer of a 1:1:2 box
+    cells = math.isqrt(per_layer) + 1
+    side = CELL * cells
+    height = CELL * (math.ceil(count / (cells - 1) ** 2) + 1)
+    cloud = (f"[[balls.random]]\ncount = {count}\nbox = [[0.0, 0.0, 0.0], [{side!r}, {side!r}, {height!r}]]\n"
+             "radius = [0.004, 0.006]\ndensity = 2500.0\nseed = 7\n")
+    tangential = "shear_stiffness = 5e4\nfriction = 0.5" if friction else ""
+    return CASE.format(count=count, side=side, balls=balls or cloud, tangential=tangential, end_time=steps * 2e-5)
+
+
+def settled(count, friction, folder):
+    """[[balls.list]] text of the packing poured and settled for SETTLE_TIME, and its mean
+    coordination (contacts per ball, walls included)."""
+    from scarab.case import load_case
+    from scarab.solver import run
+
+    path = Path(folder) / f"pour_{count}_{int(friction)}.toml"
+    path.write_text(case_text(count, round(SETTLE_TIME / 2e-5), friction))
+    case = load_case(path)
+    result = run(case)
+    rows = [f"[[balls.list]]\nid = {i}\nposition = [{x!r}, {y!r}, {z!r}]\nradius = {r!r}\nmass = {m!r}\n"
+            for i, (x, y, z), r, m in zip(case.ids.tolist(), result.positions.tolist(), case.radii.tolist(),
+                                          case.masses.tolist())]
+    pairs = np.sum([not str(b).isalpha() for b in result.contacts.b]) if len(result.contacts.b) else 0
+    walls = len(result.contacts.b) - pairs
+    return "".join(rows), (2.0 * pairs + walls) / count
+
+
+def measured(command, folder):
+    """Run `command` under GNU time; (run.json of the run, peak resident memory in MB)."""
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    log = Path(folder) / "time.log"
+    subprocess.run(["/usr/bin/time", "-v", "-o", str(log), *command], check=True, capture_output=True)
+    peak_kb = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", log.read_text()).group(1))
+    return json.loads((Path(folder) / "run.json").read_text()), peak_kb / 1024.0
+
+
+def run_code(code, path, folder):
+    command = [sys.executable, "-m", "scarab.cli", "run", str(path), "--code", code, "--out", str(folder)]
+    return measured(command + ([] if code == "scarab" else ["--no-ledger"]), folder)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=2000, help="steps per run")
+    parser.add_argument("--sizes", default="1000,10000", help="ball counts, comma-separated")
+    parser.add_argument("--large", action="store_true", help="add 100000 balls")
+    args = parser.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")] + ([100000] if args.large else [])
+    print(f"poured packing, {args.steps} steps of 2e-5 s from a loose cloud (LIGGGHTS without its ledger):")
+    print(f"{'balls':>7} {'model':>12} {'code':>9} {'M p-steps/s':>12} {'us/step':>10} {'peak MB':>8} "
+          f"{'rebuilds':>8} {'search %':>8}")
+    slopes = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for friction in (False, True):
+            model = "friction" if friction else "normal only"
+            for count in sizes:
+                balls, coordination = settled(count, friction, tmp)
+                path = Path(tmp) / f"scale_{count}_{int(friction)}.toml"
+                path.write_text(case_text(count, args.steps, friction, balls))
+                print(f"{count:7d} {model:>12} settled for {SETTLE_TIME} s: mean coordination {coordination:.2f}")
+                row = {}
+                for code in ("scarab", "liggghts"):
+                    info, peak = run_code(code, path, Path(tmp) / f"{code}_{count}_{int(friction)}")
+                    per_step = info["loop_s"] / info["steps"]
+                    row[code] = (count / per_step, per_step, peak)
+                    search = info.get("neighbour_s", math.nan) / info["loop_s"] * 100.0
+                    print(f"{count:7d} {model:>12} {code:>9} {count / per_step / 1e6:12.2f} {1e6 * per_step:10.1f} "
+                          f"{peak:8.0f} {info.get('neighbour_rebuilds', ''):>8} {search:8.1f}")
+                    slopes.setdefault((model, code), []).append((count, per_step))
+                (nt, _, nm), (lt, _, lm) = row["scarab"], row["liggghts"]
+                print(f"{'':7} {'':>12} {'ratio':>9} {nt / lt:12.2f} {'':>10} {nm / lm:8.2f}   (native / LIGGGHTS)")
+    for (model, code), points in slopes.items():
+        if len(points) > 1:
+            (n0, t0), (n1, t1) = points[0], points[-1]
+            print(f"slope d log(time per step) / d log(balls), {model}, {code}: "
+                  f"{math.log(t1 / t0) / math.log(n1 / n0):.2f}")
+
+
+if __name__ == "__main__":
+    main()
