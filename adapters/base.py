@@ -93,9 +93,11 @@ class Adapter:
     def check_supported(self, case):
         """Raise NotSupportedError for a case feature the code cannot express."""
 
-    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True):
+    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True,
+            procs=1):
         """Run `case` into `folder`. Without `ledger` a peer code skips the per-step energy
-        sums that slow it down; ledger terms that need them are NaN."""
+        sums that slow it down; ledger terms that need them are NaN. `procs`: parallel
+        workers (native: kernel threads; LIGGGHTS: MPI processes; YADE: threads)."""
         raise NotImplementedError
 
 
@@ -105,13 +107,13 @@ class NativeAdapter(Adapter):
     name = "scarab"
 
     def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True,
-            kernel="auto"):
+            procs=1, kernel="auto"):
         from scarab.solver import run
 
         if precision not in (None, "double"):
             raise NotSupportedError(f"not supported by scarab: precision {precision!r} (it computes in double)")
         try:
-            result = run(case, progress=progress, unsafe_dt=unsafe_dt, kernel=kernel)
+            result = run(case, progress=progress, unsafe_dt=unsafe_dt, kernel=kernel, threads=procs)
         except InstabilityError as exc:  # keep what was computed up to the step it was found
             write_result(exc.partial, folder)
             raise InstabilityError(f"{exc}; results up to that step are in {folder}", exc.partial) from None

@@ -48,8 +48,9 @@ digits is relatively 1e-12 exact. Final contacts and the post-reset states use 1
 """
 
 import math
-from collections import defaultdict
+import os
 import re
+from collections import defaultdict
 import shutil
 import time
 from pathlib import Path
@@ -233,15 +234,25 @@ def log_errors(folder):
     return [line.rstrip() for line in path.read_text(errors="replace").splitlines() if line.startswith("ERROR")]
 
 
-def run_deck(executable, folder, timeout, deck="deck"):
-    """Run `liggghts -in deck` in folder through base.execute; a non-zero exit or any ^ERROR
-    line in the log is a RunError that quotes the ERROR lines and names the log."""
+def run_deck(executable, folder, timeout, deck="deck", procs=1):
+    """Run `liggghts -in deck` in folder through base.execute, on `procs` MPI processes
+    (`mpirun`) if more than one; a non-zero exit or any ^ERROR line in the log is a
+    RunError that quotes the ERROR lines and names the log."""
     folder = Path(folder)
     (folder / LOG).unlink(missing_ok=True)
     # screen output goes to stdout.log: with -screen none, reading a mesh segfaults (3.8.0)
     argv = [executable, "-in", deck, "-log", LOG]
+    env = None
+    if procs > 1:
+        mpirun = shutil.which("mpirun")
+        if mpirun is None:
+            raise RunError("mpirun is not installed (not found on PATH): LIGGGHTS cannot run on "
+                           f"{procs} processes; install openmpi-bin or use procs = 1")
+        argv = [mpirun, "--oversubscribe", "-np", str(procs), *argv]
+        # OpenMPI refuses to start as root unless told (CI containers run as root)
+        env = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
     try:
-        seconds = execute(argv, folder, timeout, label="LIGGGHTS")
+        seconds = execute(argv, folder, timeout, env=env, label="LIGGGHTS")
     except RunError as exc:
         errors = log_errors(folder)
         if errors:
@@ -387,7 +398,8 @@ class LiggghtsAdapter(Adapter):
         if case.n_balls < 1:
             raise NotSupportedError("not supported by LIGGGHTS: a case without balls")
 
-    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True):
+    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True,
+            procs=1):
         from scarab.timestep import time_step_limit
 
         dt_limit = time_step_limit(case, unsafe_dt)
@@ -409,7 +421,7 @@ class LiggghtsAdapter(Adapter):
         if executable is None:
             raise RunError(f"{EXECUTABLE} is not installed (not found on PATH)")
         started = time.perf_counter()
-        run_deck(executable, folder, timeout)
+        run_deck(executable, folder, timeout, procs=procs)
         wall = time.perf_counter() - started
         version = log_version(folder)
         (folder / "version.txt").write_text(version + "\n")
@@ -426,6 +438,7 @@ class LiggghtsAdapter(Adapter):
         result.info.update(provenance("liggghts", version, executable, folder, case, dt_limit, wall))
         result.info.update({
             "precision": "double",
+            "procs": procs,
             "simulated_time": result.info["steps"] * case.dt,
             "loop_s": sum(float(s) for s in re.findall(r"^Loop time of (\S+)", log, re.M)),
             "equilibrium_reached": re.search(r"^SCARAB_EQUILIBRIUM step \d+", log, re.M) is not None,

@@ -122,7 +122,8 @@ class YadeAdapter(Adapter):
             )
         template_values(case)  # walls, series combination
 
-    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True):
+    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True,
+            procs=1):
         from scarab.timestep import time_step_limit
 
         dt_limit = time_step_limit(case, unsafe_dt)
@@ -141,7 +142,7 @@ class YadeAdapter(Adapter):
         (folder / "version.txt").write_text(version + "\n")
         started = time.perf_counter()
         options = [] if ledger else ["--no-energy"]  # no per-step contact loop: work terms NaN
-        execute([executable, "-j1", "-n", "-x", "script.py", str(raw), *options], folder, timeout, label="YADE")
+        execute([executable, f"-j{int(procs)}", "-n", "-x", "script.py", str(raw), *options], folder, timeout, label="YADE")
         wall = time.perf_counter() - started
         summary = self._summary(folder)
         missing = [name for name in OUTPUTS if not (raw / name).exists()]
@@ -155,6 +156,7 @@ class YadeAdapter(Adapter):
         result.info = provenance("yade", version, executable, folder, case, dt_limit, wall)
         result.info.update({
             "precision": precision,
+            "procs": procs,
             "steps": steps,
             "simulated_time": t_end,
             "loop_s": loop_s,

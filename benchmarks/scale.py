@@ -107,8 +107,9 @@ def measured(command, folder):
     return json.loads((Path(folder) / "run.json").read_text()), peak_kb / 1024.0
 
 
-def run_code(code, path, folder):
-    command = [sys.executable, "-m", "scarab.cli", "run", str(path), "--code", code, "--out", str(folder)]
+def run_code(code, path, folder, procs=1):
+    command = [sys.executable, "-m", "scarab.cli", "run", str(path), "--code", code, "--out", str(folder),
+               "--procs", str(procs)]
     return measured(command + ([] if code == "scarab" else ["--no-ledger"]), folder)
 
 
@@ -120,7 +121,7 @@ def main():
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")] + ([100000] if args.large else [])
     print(f"poured packing, {args.steps} steps of 2e-5 s from a loose cloud (LIGGGHTS without its ledger):")
-    print(f"{'balls':>7} {'model':>12} {'code':>9} {'M p-steps/s':>12} {'us/step':>10} {'peak MB':>8} "
+    print(f"{'balls':>7} {'model':>12} {'code x cores':>11} {'M p-steps/s':>12} {'us/step':>10} {'peak MB':>8} "
           f"{'rebuilds':>8} {'search %':>8}")
     slopes = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -132,16 +133,20 @@ def main():
                 path.write_text(case_text(count, args.steps, friction, balls))
                 print(f"{count:7d} {model:>12} settled for {SETTLE_TIME} s: mean coordination {coordination:.2f}")
                 row = {}
-                for code in ("scarab", "liggghts"):
-                    info, peak = run_code(code, path, Path(tmp) / f"{code}_{count}_{int(friction)}")
+                for code, procs in (("scarab", 1), ("scarab", 2), ("liggghts", 1), ("liggghts", 2)):
+                    label = f"{code}x{procs}"
+                    info, peak = run_code(code, path, Path(tmp) / f"{label}_{count}_{int(friction)}", procs)
                     per_step = info["loop_s"] / info["steps"]
-                    row[code] = (count / per_step, per_step, peak)
+                    row[label] = (count / per_step, per_step, peak)
                     search = info.get("neighbour_s", math.nan) / info["loop_s"] * 100.0
-                    print(f"{count:7d} {model:>12} {code:>9} {count / per_step / 1e6:12.2f} {1e6 * per_step:10.1f} "
+                    print(f"{count:7d} {model:>12} {label:>11} {count / per_step / 1e6:12.2f} {1e6 * per_step:10.1f} "
                           f"{peak:8.0f} {info.get('neighbour_rebuilds', ''):>8} {search:8.1f}")
-                    slopes.setdefault((model, code), []).append((count, per_step))
-                (nt, _, nm), (lt, _, lm) = row["scarab"], row["liggghts"]
-                print(f"{'':7} {'':>12} {'ratio':>9} {nt / lt:12.2f} {'':>10} {nm / lm:8.2f}   (native / LIGGGHTS)")
+                    slopes.setdefault((model, label), []).append((count, per_step))
+                (nt, _, nm), (lt, _, lm) = row["scarabx1"], row["liggghtsx1"]
+                print(f"{'':7} {'':>12} {'ratio':>11} {nt / lt:12.2f} {'':>10} {nm / lm:8.2f}   (native / LIGGGHTS, 1 core)")
+                for code in ("scarab", "liggghts"):
+                    print(f"{'':7} {'':>12} {'':>11} speed-up on 2 cores, {code}: "
+                          f"{row[code + 'x2'][0] / row[code + 'x1'][0]:.2f}")
     for (model, code), points in slopes.items():
         if len(points) > 1:
             (n0, t0), (n1, t1) = points[0], points[-1]

@@ -5,11 +5,21 @@
  * contacts = ball pairs first (m_pairs), then ball-wall contacts (m_walls).
  * Loaded through ctypes (scarab/stepping.py); the Python module below is empty and
  * only makes this file an ordinary extension that setuptools builds and installs.
+ *
+ * Threads (OpenMP, `threads` > 1 and at least PARALLEL_MIN contacts): the contacts are
+ * split in fixed chunks; each thread sums its forces into a buffer of its own, and the
+ * buffers are added in thread order, so a run is reproducible for a given thread count
+ * (other counts differ from it by round-off in the order of the sums).
  */
 #include <Python.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+#define PARALLEL_MIN 4096
 
 typedef struct {
     int64_t n, m_pairs, m_walls, n_groups;
@@ -34,7 +44,16 @@ typedef struct {
     unsigned char *sliding;                                 /* (m) */
     double *shear_stiffness, *friction, *static_friction;   /* per contact */
     double shear_energy, friction_loss;
+    int64_t threads;                                        /* OpenMP threads for the contacts */
+    double *thread_buffer;                                  /* (threads - 1, 9 n): their sums */
 } Scene;
+
+/* Where one thread adds its contacts' forces, dashpot forces and moments ((3, n) each),
+ * and its sums of shear energy and friction loss. */
+typedef struct {
+    double *forces, *damp, *moments;
+    double shear_energy, friction_loss;
+} Sink;
 
 static double ramp(double t, double ramp_time)
 {
@@ -43,7 +62,7 @@ static double ramp(double t, double ramp_time)
     return f < 1.0 ? f : 1.0;
 }
 
-static void shear_spring(Scene *s, int64_t k, double ov, double *u, int64_t a, int64_t b, int64_t advance)
+static void shear_spring(Scene *s, Sink *o, int64_t k, double ov, double *u, int64_t a, int64_t b, int64_t advance)
 {
     /* incremental shear spring with Coulomb slip of contact k (a < 0: a wall) */
     const int64_t n = s->n, m = s->m_pairs + s->m_walls;
@@ -80,25 +99,25 @@ static void shear_spring(Scene *s, int64_t k, double ov, double *u, int64_t a, i
     int slipping = size > threshold;
     double scale = slipping ? limit / (size > 0.0 ? size : 1.0) : 1.0;
     double xi_size = sqrt(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]);
-    s->friction_loss += 0.5 * (before + limit) * xi_size * (1.0 - scale);
+    o->friction_loss += 0.5 * (before + limit) * xi_size * (1.0 - scale);
     s->sliding[k] = (unsigned char)slipping;
     double kept2 = 0.0;
     for (int c = 0; c < 3; c++) {
         xi[c] *= scale; f[c] *= scale; kept2 += xi[c] * xi[c];
         s->history[c * m + k] = xi[c];
         s->shear[c * m + k] = f[c];
-        s->forces[c * n + b] += f[c];
-        if (a >= 0) s->forces[c * n + a] -= f[c];
+        o->forces[c * n + b] += f[c];
+        if (a >= 0) o->forces[c * n + a] -= f[c];
     }
-    s->shear_energy += 0.5 * kt * kept2;
+    o->shear_energy += 0.5 * kt * kept2;
     double turn[3] = {u[1] * f[2] - u[2] * f[1], u[2] * f[0] - u[0] * f[2], u[0] * f[1] - u[1] * f[0]};
     for (int c = 0; c < 3; c++) {
-        s->moments[c * n + b] -= lb * turn[c];
-        if (a >= 0) s->moments[c * n + a] -= la * turn[c];
+        o->moments[c * n + b] -= lb * turn[c];
+        if (a >= 0) o->moments[c * n + a] -= la * turn[c];
     }
 }
 
-static void contact(Scene *s, int64_t k, double ov, double approach, double *e, int64_t a, int64_t b)
+static void contact(Scene *s, Sink *o, int64_t k, double ov, double approach, double *e, int64_t a, int64_t b)
 {
     /* normal force of contact k; pushes b along e (+), a against it (a < 0: a wall) */
     const int64_t n = s->n;
@@ -113,32 +132,24 @@ static void contact(Scene *s, int64_t k, double ov, double approach, double *e, 
     s->overlap[k] = ov;
     for (int c = 0; c < 3; c++) {
         double f = total * e[c];
-        s->forces[c * n + b] += f;
-        if (a >= 0) s->forces[c * n + a] -= f;
+        o->forces[c * n + b] += f;
+        if (a >= 0) o->forces[c * n + a] -= f;
         if (s->damped) {
             double d = (total - el) * e[c];
-            s->damp[c * n + b] += d;
-            if (a >= 0) s->damp[c * n + a] -= d;
+            o->damp[c * n + b] += d;
+            if (a >= 0) o->damp[c * n + a] -= d;
         }
     }
 }
 
-/* Forces at the current x, dashpots on vh, external forces at time t. With
- * accumulate, adds the trapezoidal work of the step t_prev -> t over dx. */
-void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
+/* Normal forces and shear springs of contacts first <= k < last, into the sink out
+ * (its sums kept in a local copy meanwhile: threads must not share a cache line). */
+static void contacts_range(Scene *s, Sink *out, int64_t first, int64_t last, int64_t accumulate)
 {
     const int64_t n = s->n, mp = s->m_pairs, mw = s->m_walls, m = mp + mw;
     const double *x = s->x, *v = s->vh;
-    if (s->damped) {
-        memcpy(s->damp_prev, s->damp, 3 * n * sizeof(double));
-        memset(s->damp, 0, 3 * n * sizeof(double));
-    }
-    memset(s->forces, 0, 3 * n * sizeof(double));
-    if (s->rotation) {
-        memset(s->moments, 0, 3 * n * sizeof(double));
-        s->shear_energy = 0.0;
-    }
-    for (int64_t k = 0; k < mp; k++) {
+    Sink local = *out, *o = &local;
+    for (int64_t k = first; k < last && k < mp; k++) {
         int64_t i = s->pi[k], j = s->pj[k];
         double l[3], e[3], dist2 = 0.0;
         for (int c = 0; c < 3; c++) { l[c] = x[c * n + j] - x[c * n + i]; dist2 += l[c] * l[c]; }
@@ -148,11 +159,11 @@ void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
             s->dir[c * m + k] = e[c];
             approach -= (v[c * n + j] - v[c * n + i]) * e[c];
         }
-        contact(s, k, s->rsum[k] - dist, approach, e, i, j);
-        if (s->rotation) shear_spring(s, k, s->rsum[k] - dist, e, i, j, accumulate);
+        contact(s, o, k, s->rsum[k] - dist, approach, e, i, j);
+        if (s->rotation) shear_spring(s, o, k, s->rsum[k] - dist, e, i, j, accumulate);
     }
-    for (int64_t w = 0; w < mw; w++) {
-        int64_t k = mp + w, i = s->wb[w];
+    for (int64_t k = first > mp ? first : mp; k < last; k++) {
+        int64_t w = k - mp, i = s->wb[w];
         double e[3], along = 0.0, approach = 0.0;
         for (int c = 0; c < 3; c++) {
             e[c] = s->wn[c * mw + w];
@@ -160,9 +171,69 @@ void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
             along += x[c * n + i] * e[c];
             approach -= v[c * n + i] * e[c];
         }
-        contact(s, k, s->wrad[w] + s->woff[w] - along, approach, e, -1, i);
-        if (s->rotation) shear_spring(s, k, s->wrad[w] + s->woff[w] - along, e, -1, i, accumulate);
+        contact(s, o, k, s->wrad[w] + s->woff[w] - along, approach, e, -1, i);
+        if (s->rotation) shear_spring(s, o, k, s->wrad[w] + s->woff[w] - along, e, -1, i, accumulate);
     }
+    *out = local;
+}
+
+/* All contacts: in this thread, or split over s->threads threads with a buffer each. */
+static void contacts_all(Scene *s, int64_t accumulate)
+{
+    const int64_t n = s->n, m = s->m_pairs + s->m_walls;
+    Sink main = {s->forces, s->damp, s->moments, 0.0, 0.0};
+    int64_t threads = s->threads;
+#ifndef _OPENMP
+    threads = 1;
+#endif
+    if (threads <= 1 || m < PARALLEL_MIN) {
+        contacts_range(s, &main, 0, m, accumulate);
+    } else {
+        double *buffer = s->thread_buffer;
+        memset(buffer, 0, (size_t)(threads - 1) * 9 * n * sizeof(double));
+        Sink sinks[threads];
+        sinks[0] = main;
+        for (int64_t t = 1; t < threads; t++) {
+            double *base = buffer + (t - 1) * 9 * n;
+            sinks[t] = (Sink){base, base + 3 * n, base + 6 * n, 0.0, 0.0};
+        }
+        int64_t chunk = (m + threads - 1) / threads;
+#pragma omp parallel for num_threads(threads) schedule(static, 1)
+        for (int64_t t = 0; t < threads; t++)
+            contacts_range(s, &sinks[t], t * chunk, (t + 1) * chunk < m ? (t + 1) * chunk : m, accumulate);
+        for (int64_t t = 1; t < threads; t++) {
+            const double *base = buffer + (t - 1) * 9 * n;
+#pragma omp parallel for num_threads(threads) schedule(static)
+            for (int64_t q = 0; q < 3 * n; q++) {
+                s->forces[q] += base[q];
+                if (s->damped) s->damp[q] += base[3 * n + q];
+                if (s->rotation) s->moments[q] += base[6 * n + q];
+            }
+            main.shear_energy += sinks[t].shear_energy;
+            main.friction_loss += sinks[t].friction_loss;
+        }
+        main.shear_energy += sinks[0].shear_energy;
+        main.friction_loss += sinks[0].friction_loss;
+    }
+    s->shear_energy += main.shear_energy;
+    s->friction_loss += main.friction_loss;
+}
+
+/* Forces at the current x, dashpots on vh, external forces at time t. With
+ * accumulate, adds the trapezoidal work of the step t_prev -> t over dx. */
+void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
+{
+    const int64_t n = s->n;
+    if (s->damped) {
+        memcpy(s->damp_prev, s->damp, 3 * n * sizeof(double));
+        memset(s->damp, 0, 3 * n * sizeof(double));
+    }
+    memset(s->forces, 0, 3 * n * sizeof(double));
+    if (s->rotation) {
+        memset(s->moments, 0, 3 * n * sizeof(double));
+        s->shear_energy = 0.0;
+    }
+    contacts_all(s, accumulate);
     double fg = ramp(t, s->gravity_ramp);
     if (s->has_gravity)
         for (int c = 0; c < 3; c++)
@@ -202,6 +273,7 @@ int64_t scarab_step(Scene *s, double t_prev, double t)
 {
     const int64_t n = s->n;
     double worst = 0.0;
+#pragma omp parallel for num_threads(s->threads) reduction(max : worst) if (s->threads > 1 && n >= PARALLEL_MIN)
     for (int64_t i = 0; i < n; i++) {
         double moved2 = 0.0;
         for (int c = 0; c < 3; c++) {

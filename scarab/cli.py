@@ -78,6 +78,16 @@ def _sweep(case, args):
     return 1 if sweep.failed else 0
 
 
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not at least 1")
+    return value
+
+
 def _parser():
     parser = argparse.ArgumentParser(prog="scarab", description="Scarab DEM solver and code-verification harness")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -91,6 +101,8 @@ def _parser():
     run.add_argument("--no-ledger", action="store_true",
                      help="YADE and LIGGGHTS: skip the per-step energy sums (much faster; the energy "
                           "file then has NaN for dissipation and balance); the native ledger is always kept")
+    run.add_argument("--procs", type=_positive_int, default=1,
+                     help="parallel workers: native kernel threads, LIGGGHTS MPI processes (mpirun), YADE threads")
     run.add_argument("--kernel", default="auto", choices=["auto", "numpy", "compiled"],
                      help="native solver only: the compiled step (auto: where built) or the NumPy reference")
     eq = commands.add_parser("equilibrium", help="exact static equilibrium under the final loads")
@@ -169,7 +181,7 @@ def main(argv=None):
             native = {"kernel": args.kernel} if args.code == "scarab" else {}
             result = run_case(
                 case, args.code, args.out, progress=_progress, unsafe_dt=args.unsafe_dt,
-                timeout=args.timeout, precision=args.precision, ledger=not args.no_ledger, **native,
+                timeout=args.timeout, precision=args.precision, ledger=not args.no_ledger, procs=args.procs, **native,
             )
             if sys.stderr.isatty():
                 sys.stderr.write("\n")

@@ -219,18 +219,19 @@ def contacts_in_touch(case, contacts, state, shear=None):
     )
 
 
-def run(case, progress=None, unsafe_dt=False, kernel="auto"):
+def run(case, progress=None, unsafe_dt=False, kernel="auto", threads=1):
     """Integrate `case` to its end time or to equilibrium; return a RunResult.
 
     progress(step, n_steps, t) is called about twice a second of wall time.
     unsafe_dt skips the critical time step guard (for stability studies).
-    kernel: "numpy" (the reference), "compiled" or "auto" (compiled where built).
+    kernel: "numpy" (the reference), "compiled" or "auto" (compiled where built);
+    threads: OpenMP threads of the compiled kernel.
     """
     started = time.perf_counter()
     dt_limit = time_step_limit(case, unsafe_dt)
     scene = Scene.of(case)
     dt, n_steps = case.dt, case.n_steps
-    stepper = stepper_for(case, scene, kernel)
+    stepper = stepper_for(case, scene, kernel, threads)
     stepper.start(np.array(case.velocities.T, order="C"), 0.0, np.array(case.angular_velocities.T, order="C"))
     extra_columns = (ROTATION_COLUMNS if scene.rotation else []) + (["dissipated_rolling"] if scene.rolling else [])
     extra_columns += BOND_COLUMNS if case.bonds else []
@@ -319,6 +320,7 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto"):
         "neighbour_s": stepper.neighbour_s,
         **stepper.bond_report(),
         "kernel": stepper.name,
+        "threads": threads if stepper.name == "compiled" else 1,
         "active_effects": list(scene.effects),
         "n_balls": case.n_balls,
         **({"unstable": unstable} if unstable else {}),

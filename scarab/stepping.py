@@ -11,6 +11,7 @@ scenes; tests hold the two to round-off agreement.
 
 import ctypes
 import importlib.util
+import os
 import time
 
 import numpy as np
@@ -202,6 +203,8 @@ def _add(a, b):
 
 
 def _library():
+    # idle OpenMP threads sleep rather than spin: between kernel calls Python works alone
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     spec = importlib.util.find_spec("scarab._kernel")
     if spec is None or spec.origin is None:
         return None
@@ -240,6 +243,7 @@ class _Scene(ctypes.Structure):
         ("history", _P), ("shear", _P), ("sliding", ctypes.POINTER(ctypes.c_ubyte)),
         ("shear_stiffness", _P), ("friction", _P), ("static_friction", _P),
         ("shear_energy", ctypes.c_double), ("friction_loss", ctypes.c_double),
+        ("threads", ctypes.c_int64), ("thread_buffer", _P),
     ]
 
 
@@ -252,7 +256,7 @@ class CompiledStepper(NumpyStepper):
 
     name = "compiled"
 
-    def __init__(self, case, scene):
+    def __init__(self, case, scene, threads=1):
         if LIBRARY is None:
             raise RuntimeError("the compiled kernel scarab._kernel is not built")
         super().__init__(case, scene)
@@ -272,6 +276,9 @@ class CompiledStepper(NumpyStepper):
         s.gravity_ramp, s.has_gravity = scene.gravity.ramp_time, int(scene.weights_full is not None)
         s.load_full, s.load_ramp = _ptr(self.load_full), _ptr(self.load_ramp)
         s.quarter_skin_sq = 0.25 * scene.skin * scene.skin
+        s.threads = threads
+        self.thread_buffer = np.zeros(max(threads - 1, 1) * 9 * n)  # each extra thread's sums
+        s.thread_buffer = _ptr(self.thread_buffer)
         if scene.rotation:
             s.rotation = 1
             self.wh, self.moments = np.zeros((3, n)), np.zeros((3, n))
@@ -354,9 +361,10 @@ def compiled_supports(case, scene):
     return ", ".join(missing) or None
 
 
-def stepper_for(case, scene, kernel="auto"):
+def stepper_for(case, scene, kernel="auto", threads=1):
     """A stepper: "numpy", "compiled", or "auto" (compiled where it is built and has every
-    effect of the scene; bonds, rolling resistance and tangential dashpots are NumPy only)."""
+    effect of the scene; bonds, rolling resistance and tangential dashpots are NumPy only).
+    `threads`: OpenMP threads of the compiled kernel (scenes of 4096 contacts or more)."""
     if kernel not in ("numpy", "compiled", "auto"):
         raise ValueError(f"unknown kernel {kernel!r}: use numpy, compiled or auto")
     lacking = compiled_supports(case, scene)
@@ -364,4 +372,6 @@ def stepper_for(case, scene, kernel="auto"):
         kernel = "compiled" if LIBRARY is not None and lacking is None else "numpy"
     if kernel == "compiled" and lacking is not None:
         raise ValueError(f"the compiled kernel has no {lacking} yet: use kernel numpy")
-    return (CompiledStepper if kernel == "compiled" else NumpyStepper)(case, scene)
+    if threads < 1:
+        raise ValueError(f"threads must be at least 1, got {threads}")
+    return CompiledStepper(case, scene, threads) if kernel == "compiled" else NumpyStepper(case, scene)

@@ -1,0 +1,77 @@
+"""Parallel runs agree with serial ones: the native kernel's threads, LIGGGHTS on two MPI
+processes (mpirun) and YADE on two threads, each against its own serial run."""
+
+import numpy as np
+import pytest
+
+from scarab.adapters import run_case
+from scarab.case import load_case
+
+from conftest import case_path
+
+
+def _two_ways(case, code, tmp_path, **options):
+    serial = run_case(case, code, tmp_path / "one", procs=1, **options)
+    parallel = run_case(case, code, tmp_path / "two", procs=2, **options)
+    assert parallel.info.get("procs", parallel.info.get("threads")) == 2
+    return serial, parallel
+
+
+@pytest.mark.parametrize("code", ["liggghts", "yade"])
+def test_two_processes_agree_with_one_on_the_paper_case(code, tmp_path):
+    """Splitting the work changes the order of the force sums only: positions to round-off
+    amplified over the run (1e-12 m), contact forces to 1e-9."""
+    case = load_case(case_path("paper_50_balls"))
+    serial, parallel = _two_ways(case, code, tmp_path, ledger=False)
+    assert parallel.info["equilibrium_reached"] and serial.info["equilibrium_reached"]
+    assert np.abs(parallel.positions - serial.positions).max() < 1e-12
+    one = dict(zip(serial.contacts.keys(), serial.contacts.fn))
+    two = dict(zip(parallel.contacts.keys(), parallel.contacts.fn))  # (MPI may list them in another order)
+    assert one.keys() == two.keys()
+    assert max(abs(two[k] - one[k]) for k in one) < 1e-9 * max(one.values())
+
+
+GRID = """
+[case]
+name = "threads"
+[[balls.grid]]
+x = [{xs}]
+y = [{xs}]
+z = [{zs}]
+radius = 0.01
+mass = 0.02
+[[walls]]
+name = "floor"
+points = [[0.0, 0.0, -0.01], [1.0, 0.0, -0.01], [0.0, 1.0, -0.01]]
+[contact.ball_ball]
+normal_stiffness = 1e6
+normal_damping = 2.0
+shear_stiffness = 5e5
+friction = 0.5
+[gravity]
+acceleration = [0.0, 0.0, -9.80665]
+[[loads]]
+balls = [1]
+force = [5.0, 3.0, 0.0]
+[control]
+dt = 2e-5
+end_time = 0.004
+"""
+
+
+def test_kernel_threads_agree_with_one_thread(tmp_path):
+    """A 16 x 16 x 8 block of touching frictional balls (2048 balls, over 5000 contacts: the
+    kernel splits them between the threads) pushed at a corner: two threads follow one to
+    round-off."""
+    axis = ", ".join(repr(0.02 * k) for k in range(16))
+    path = tmp_path / "grid.toml"
+    path.write_text(GRID.format(xs=axis, zs=", ".join(repr(0.02 * k) for k in range(8))))
+    case = load_case(path)
+    serial, parallel = _two_ways(case, "scarab", tmp_path)
+    assert parallel.info["kernel"] == "compiled" and parallel.info["threads"] == 2
+    from scarab.neighbours import close_pairs
+
+    assert len(close_pairs(case.positions, 0.0201)) > 4096  # candidate contacts: the threaded size
+    scale = np.abs(serial.positions - case.positions).max()
+    assert scale > 1e-6  # it moved
+    assert np.abs(parallel.positions - serial.positions).max() < 1e-12 * scale / 1e-6
