@@ -190,7 +190,6 @@ static void contacts_all(Scene *s, int64_t accumulate)
         contacts_range(s, &main, 0, m, accumulate);
     } else {
         double *buffer = s->thread_buffer;
-        memset(buffer, 0, (size_t)(threads - 1) * 9 * n * sizeof(double));
         Sink sinks[threads];
         sinks[0] = main;
         for (int64_t t = 1; t < threads; t++) {
@@ -198,17 +197,25 @@ static void contacts_all(Scene *s, int64_t accumulate)
             sinks[t] = (Sink){base, base + 3 * n, base + 6 * n, 0.0, 0.0};
         }
         int64_t chunk = (m + threads - 1) / threads;
-#pragma omp parallel for num_threads(threads) schedule(static, 1)
-        for (int64_t t = 0; t < threads; t++)
+        /* one parallel region a call (waking threads costs more than a light step's work):
+         * each thread clears its buffer and sums its chunk; then all add the buffers */
+#pragma omp parallel num_threads(threads)
+        {
+            int64_t t = omp_get_thread_num();
+            if (t > 0) memset(buffer + (t - 1) * 9 * n, 0, 9 * n * sizeof(double));
             contacts_range(s, &sinks[t], t * chunk, (t + 1) * chunk < m ? (t + 1) * chunk : m, accumulate);
-        for (int64_t t = 1; t < threads; t++) {
-            const double *base = buffer + (t - 1) * 9 * n;
-#pragma omp parallel for num_threads(threads) schedule(static)
+#pragma omp barrier
+#pragma omp for schedule(static)
             for (int64_t q = 0; q < 3 * n; q++) {
-                s->forces[q] += base[q];
-                if (s->damped) s->damp[q] += base[3 * n + q];
-                if (s->rotation) s->moments[q] += base[6 * n + q];
+                for (int64_t u = 1; u < threads; u++) {
+                    const double *base = buffer + (u - 1) * 9 * n;
+                    s->forces[q] += base[q];
+                    if (s->damped) s->damp[q] += base[3 * n + q];
+                    if (s->rotation) s->moments[q] += base[6 * n + q];
+                }
             }
+        }
+        for (int64_t t = 1; t < threads; t++) {
             main.shear_energy += sinks[t].shear_energy;
             main.friction_loss += sinks[t].friction_loss;
         }
@@ -273,7 +280,6 @@ int64_t scarab_step(Scene *s, double t_prev, double t)
 {
     const int64_t n = s->n;
     double worst = 0.0;
-#pragma omp parallel for num_threads(s->threads) reduction(max : worst) if (s->threads > 1 && n >= PARALLEL_MIN)
     for (int64_t i = 0; i < n; i++) {
         double moved2 = 0.0;
         for (int c = 0; c < 3; c++) {
