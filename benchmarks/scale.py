@@ -64,16 +64,25 @@ energy_every = 100
 CELL = 2.2 * 0.006  # the generator's lattice spacing, m
 
 
-SETTLE_TIME = 0.4  # s of pouring and settling before the timed steps
+SETTLE_MIN = 0.4  # s of pouring and settling before the timed steps, at least
+
+
+def box(count):
+    """(side, height) of the box, m: about twice as tall as wide, the cloud filling it."""
+    per_layer = math.ceil((count / 2.0) ** (2.0 / 3.0))  # cells per layer of a 1:1:2 box
+    cells = math.isqrt(per_layer) + 1
+    return CELL * cells, CELL * (math.ceil(count / (cells - 1) ** 2) + 1)
+
+
+def settle_time(count):
+    """Pouring and settling time (s): the fall from the top of the box and 0.2 s more."""
+    return max(SETTLE_MIN, math.sqrt(2.0 * box(count)[1] / 9.80665) + 0.2)
 
 
 def case_text(count, steps, friction, balls=None):
-    """The case of `count` balls in a box about twice as tall as wide, for `steps` steps:
-    the loose cloud, or the given [[balls.list]] text."""
-    per_layer = math.ceil((count / 2.0) ** (2.0 / 3.0))  # cells per layer of a 1:1:2 box
-    cells = math.isqrt(per_layer) + 1
-    side = CELL * cells
-    height = CELL * (math.ceil(count / (cells - 1) ** 2) + 1)
+    """The case of `count` balls in the box, for `steps` steps: the loose cloud, or the
+    given [[balls.list]] text."""
+    side, height = box(count)
     cloud = (f"[[balls.random]]\ncount = {count}\nbox = [[0.0, 0.0, 0.0], [{side!r}, {side!r}, {height!r}]]\n"
              "radius = [0.004, 0.006]\ndensity = 2500.0\nseed = 7\n")
     tangential = "shear_stiffness = 5e4\nfriction = 0.5" if friction else ""
@@ -81,15 +90,20 @@ def case_text(count, steps, friction, balls=None):
 
 
 def settled(count, friction, folder):
-    """[[balls.list]] text of the packing poured and settled for SETTLE_TIME, and its mean
-    coordination (contacts per ball, walls included)."""
+    """[[balls.list]] text of the packing poured and settled for settle_time(count), and its
+    mean coordination (contacts per ball, walls included)."""
     from scarab.case import load_case
     from scarab.solver import run
 
     path = Path(folder) / f"pour_{count}_{int(friction)}.toml"
-    path.write_text(case_text(count, round(SETTLE_TIME / 2e-5), friction))
+    path.write_text(case_text(count, round(settle_time(count) / 2e-5), friction))
     case = load_case(path)
-    result = run(case)
+
+    def progress(step, steps, t):
+        sys.stderr.write(f"\r  settling {count} balls: step {step}/{steps} ({100 * step // steps} %)")
+
+    result = run(case, progress=progress)
+    sys.stderr.write("\n")
     rows = [f"[[balls.list]]\nid = {i}\nposition = [{x!r}, {y!r}, {z!r}]\nradius = {r!r}\nmass = {m!r}\n"
             for i, (x, y, z), r, m in zip(case.ids.tolist(), result.positions.tolist(), case.radii.tolist(),
                                           case.masses.tolist())]
@@ -131,7 +145,8 @@ def main():
                 balls, coordination = settled(count, friction, tmp)
                 path = Path(tmp) / f"scale_{count}_{int(friction)}.toml"
                 path.write_text(case_text(count, args.steps, friction, balls))
-                print(f"{count:7d} {model:>12} settled for {SETTLE_TIME} s: mean coordination {coordination:.2f}")
+                print(f"{count:7d} {model:>12} settled for {settle_time(count):.2f} s: "
+                      f"mean coordination {coordination:.2f}", flush=True)
                 row = {}
                 for code, procs in (("scarab", 1), ("scarab", 2), ("liggghts", 1), ("liggghts", 2)):
                     label = f"{code}x{procs}"
@@ -140,7 +155,7 @@ def main():
                     row[label] = (count / per_step, per_step, peak)
                     search = info.get("neighbour_s", math.nan) / info["loop_s"] * 100.0
                     print(f"{count:7d} {model:>12} {label:>11} {count / per_step / 1e6:12.2f} {1e6 * per_step:10.1f} "
-                          f"{peak:8.0f} {info.get('neighbour_rebuilds', ''):>8} {search:8.1f}")
+                          f"{peak:8.0f} {info.get('neighbour_rebuilds', ''):>8} {search:8.1f}", flush=True)
                     slopes.setdefault((model, label), []).append((count, per_step))
                 (nt, _, nm), (lt, _, lm) = row["scarabx1"], row["liggghtsx1"]
                 print(f"{'':7} {'':>12} {'ratio':>11} {nt / lt:12.2f} {'':>10} {nm / lm:8.2f}   (native / LIGGGHTS, 1 core)")
