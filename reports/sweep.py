@@ -10,7 +10,7 @@ from .figures import png_uri  # first: it selects matplotlib's file-only backend
 
 import matplotlib.pyplot as plt  # noqa: E402  (isort: skip)
 
-HEADER = ["code", "precision", "dt_s", "status", "steps", "wall_clock_s",
+HEADER = ["code", "precision", "damping_Ns_per_m", "dt_s", "status", "steps", "wall_clock_s",
           *[column for column, _, _ in METRICS.values()], "pareto", "meets_accuracy", "notes"]
 
 
@@ -22,7 +22,8 @@ def _meets(sweep, point):
 def rows(sweep):
     """One row of HEADER per point (NaN where a value is missing)."""
     return [
-        [p.setting.code, p.setting.precision, p.setting.dt, p.status, p.steps if p.steps is not None else "",
+        [p.setting.code, p.setting.precision, "" if p.setting.damping is None else p.setting.damping, p.setting.dt,
+         p.status, p.steps if p.steps is not None else "",
          p.cost, *[float(p.errors[name]) for name in METRICS], bool(front), _meets(sweep, p),
          "; ".join(([p.reason] if p.reason else []) + p.notes)]
         for p, front in zip(sweep.points, sweep.front)
@@ -46,7 +47,8 @@ def as_dict(sweep):
         "trace_interval_s": sweep.trace_interval,
         "points": [dict(zip(HEADER, row)) | {"folder": p.folder} for row, p in zip(rows(sweep), sweep.points)],
         "observed_order": sweep.orders,
-        "cheapest": {code: None if p is None else {"precision": p.setting.precision, "dt_s": p.setting.dt,
+        "cheapest": {code: None if p is None else {"precision": p.setting.precision, "damping": p.setting.damping,
+                                                   "dt_s": p.setting.dt,
                                                    "wall_clock_s": p.cost, "error": p.errors[sweep.metric]}
                      for code, p in cheapest_rows(sweep)},
         "provenance": sweep.provenance,

@@ -168,7 +168,7 @@ class Tolerances:
 @dataclass(frozen=True)
 class SweepGrid:
     """The settings `scarab sweep` runs a case over by default, and `scarab compare` reports:
-    time steps (s), YADE precisions, the headline error (a key of `scarab.accuracy.METRICS`;
+    time steps (s), YADE precisions, normal dashpot variants, the headline error (a key of `scarab.accuracy.METRICS`;
     None: the sweep's default for the case) and the accuracy asked of it (in its unit; None:
     from the case's tolerances)."""
 
@@ -176,6 +176,7 @@ class SweepGrid:
     precision: tuple = ("double",)
     metric: str = None
     accuracy: float = None
+    damping: tuple = (None,)  # normal dashpots c_n (N s/m) to run each step with; None: the case's
 
 
 @dataclass(frozen=True)
@@ -293,6 +294,15 @@ def _merged(base, override):
         both_tables = isinstance(value, dict) and isinstance(merged.get(key), dict)
         merged[key] = _merged(merged[key], value) if both_tables else value
     return merged
+
+
+def with_damping(case, damping):
+    """`case` with the normal dashpot c_n = damping (N s/m) on every contact law; None: as it is."""
+    if damping is None:
+        return case
+    laws = {name: dataclasses.replace(getattr(case, name), normal_damping=float(damping))
+            for name in ("ball_ball", "ball_wall")}
+    return dataclasses.replace(case, **laws)
 
 
 def with_time_step(case, dt, trace_interval=None):
@@ -708,7 +718,9 @@ def _read_sweep(table):
     metric = table.string("metric", None)
     if metric is not None and metric not in METRICS:
         raise table.error("metric", f"{metric!r} is not known; valid: {', '.join(METRICS)}")
-    grid = SweepGrid(tuple(dt), tuple(precision), metric, table.number("accuracy", None, positive=True))
+    damping = table.numbers("damping", None, minimum=0.0)
+    grid = SweepGrid(tuple(dt), tuple(precision), metric, table.number("accuracy", None, positive=True),
+                     tuple(damping) if damping else (None,))
     table.finish()
     return grid
 

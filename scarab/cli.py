@@ -51,17 +51,18 @@ def _sweep(case, args):
     """`scarab sweep`: run, write the report and its tables, print the findings."""
     from .accuracy import METRICS
     from .reports.render import write_sweep_report
-    from .sweep import parse_list, parse_positive, parse_time_steps, run_sweep
+    from .sweep import parse_dampings, parse_list, parse_positive, parse_time_steps, run_sweep
 
     codes = parse_list(args.codes)
     steps = parse_time_steps(args.dt) if args.dt is not None else None
     precisions = parse_list(args.precision) if args.precision is not None else None
+    dampings = parse_dampings(args.damping) if args.damping is not None else None
     accuracy = parse_positive(args.accuracy, "--accuracy", "in the unit of the headline error") \
         if args.accuracy is not None else None
     out = args.out or Path("runs") / case.name / "sweep"
     print(f"scarab sweep {case.name}: {', '.join(codes)}")
     sweep = run_sweep(case, codes, steps, precisions, out, args.metric, accuracy, args.scheduler,
-                      args.unsafe_dt, args.peer_ledger)
+                      args.unsafe_dt, args.peer_ledger, dampings=dampings)
     report = args.report or out / "sweep.html"
     write_sweep_report(sweep, report)
     unit = METRICS[sweep.metric][1].replace("-", "(relative)")
@@ -122,6 +123,9 @@ def _parser():
     sweep.add_argument("case", type=Path)
     sweep.add_argument("--codes", default="scarab,yade,liggghts", help="comma-separated codes to run")
     sweep.add_argument("--dt", default=None, help="comma-separated time steps in s (default: the case's [sweep] dt)")
+    sweep.add_argument("--damping", default=None,
+                       help="comma-separated normal dashpots c_n (N s/m) to run every step with, "
+                            "besides none: the case's own")
     sweep.add_argument("--precision", default=None,
                        help="comma-separated YADE precisions: double, longdouble, float128 (the other codes run double)")
     sweep.add_argument("--out", type=Path, default=None, help="folder for the run folders (default runs/<case name>/sweep)")

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from .accuracy import METRICS, analytical_trajectories, round_off_floor, run_errors
 from .adapters.yade import PRECISIONS
-from .case import with_time_step
+from .case import with_damping, with_time_step
 from .compare import CODES, availability
 from .convergence import cheapest, observed_order, pareto_front
 from .errors import CaseError, ScarabError, SweepError, TimeStepError
@@ -35,16 +35,20 @@ REFINEMENT = 4  # the reference trajectory's step is the finest step of the grid
 
 @dataclass(frozen=True)
 class Setting:
-    """One point of the grid: a code, its floating-point precision and a time step (s)."""
+    """One point of the grid: a code, its floating-point precision, a time step (s) and the
+    normal dashpot c_n (N s/m; None: the case's own)."""
 
     code: str
     precision: str
     dt: float
+    damping: float = None
 
     @property
     def series(self):
-        """The curve this setting is on: the code, and its precision unless double."""
-        return self.code if self.precision == "double" else f"{self.code} {self.precision}"
+        """The curve this setting is on: the code, its precision unless double, its dashpot
+        if it is a variant."""
+        name = self.code if self.precision == "double" else f"{self.code} {self.precision}"
+        return name if self.damping is None else f"{name} c={self.damping:g}"
 
     def folder(self, out):
         return Path(out) / self.series.replace(" ", "_") / f"dt_{self.dt:.6g}"
@@ -109,14 +113,30 @@ def parse_positive(text, option, what):
     return value
 
 
+def parse_dampings(text, option="--damping"):
+    """Normal dashpot variants (N s/m, >= 0) from a comma-separated list; SweepError else."""
+    values = []
+    for item in text.split(","):
+        item = item.strip()
+        try:
+            value = float(item)
+        except ValueError:
+            raise SweepError(f"{option}: {item!r} is not a number (dashpots in N s/m, comma separated)") from None
+        if not (math.isfinite(value) and value >= 0.0):
+            raise SweepError(f"{option}: {item} is not a finite number >= 0 (a dashpot in N s/m)")
+        values.append(value)
+    return tuple(dict.fromkeys(values))
+
+
 def parse_time_steps(text, option="--dt"):
     """Time steps (s) from a comma-separated list, finest last; SweepError for anything else."""
     steps = [parse_positive(item, option, "time steps in s, comma separated") for item in text.split(",")]
     return tuple(sorted(set(steps), reverse=True))
 
 
-def plan(codes, time_steps, precisions):
-    """The grid: every code at every step, YADE also in each precision asked."""
+def plan(codes, time_steps, precisions, dampings=(None,)):
+    """The grid: every code at every step and dashpot variant, YADE also in each precision
+    asked."""
     unknown = [code for code in codes if code not in CODES]
     if unknown or not codes:
         raise SweepError(f"unknown code(s) {unknown}; available: {', '.join(CODES)}")
@@ -126,8 +146,9 @@ def plan(codes, time_steps, precisions):
     if any(p != "double" for p in precisions) and "yade" not in codes:
         raise SweepError(f"precisions {', '.join(precisions)}: only YADE computes in other than double; "
                          "add yade to the codes")
-    return [Setting(code, precision, dt) for code in codes
-            for precision in (precisions if code == "yade" else ("double",)) for dt in time_steps]
+    return [Setting(code, precision, dt, damping) for code in codes
+            for precision in (precisions if code == "yade" else ("double",))
+            for damping in dampings for dt in time_steps]
 
 
 def _exact(value):
@@ -217,7 +238,7 @@ def _resolve(case, metric, accuracy):
 
 
 def run_sweep(case, codes=CODES, time_steps=None, precisions=None, out=None, metric=None, accuracy=None,
-              scheduler=None, unsafe_dt=False, peer_ledger=False, progress=print):
+              scheduler=None, unsafe_dt=False, peer_ledger=False, progress=print, dampings=None):
     """Run the grid and measure it; returns a Sweep. Arguments left None come from the
     case's [sweep] table, else defaults. The peer codes run without their per-step energy
     sums unless peer_ledger (their cost is then the program's own; their energy error NaN)."""
@@ -227,14 +248,18 @@ def run_sweep(case, codes=CODES, time_steps=None, precisions=None, out=None, met
         raise SweepError(f"{case.path}: no time steps to sweep: give --dt LIST or a [sweep] table with dt")
     time_steps = tuple(sorted(set(time_steps), reverse=True))
     precisions = tuple(precisions or (grid.precision if grid else ("double",)))
+    dampings = tuple(dampings or (grid.damping if grid else (None,)))
     metric, accuracy, accuracy_source = _resolve(case, metric, accuracy)
-    settings = plan(codes, time_steps, precisions)
+    settings = plan(codes, time_steps, precisions, dampings)
     out = Path(out if out is not None else Path("runs") / case.name / "sweep")
 
-    refusals = {dt: _refusal(case, dt, guarded=not unsafe_dt) for dt in time_steps}
+    # a dashpot variant has its own critical step
+    refusals = {(dt, c): _refusal(with_damping(case, c), dt, guarded=not unsafe_dt)
+                for dt in time_steps for c in dampings}
     reference_dt = float(_exact(time_steps[-1]) / REFINEMENT)
     reference_name, needs_reference = _trajectory_reference(case, reference_dt)
-    sampled = [dt for dt in time_steps if refusals[dt] is None] + ([reference_dt] if needs_reference else [])
+    sampled = sorted({dt for (dt, _), refused in refusals.items() if refused is None})
+    sampled += [reference_dt] if needs_reference else []
     interval = common_trace_interval(case, sampled or time_steps)
     if case.trace_balls and interval > case.end_time:
         progress(f"  the steps have no common multiple within the end time ({interval:.4g} s): trajectories "
@@ -249,11 +274,12 @@ def run_sweep(case, codes=CODES, time_steps=None, precisions=None, out=None, met
         folder = str(setting.folder(out))
         if reasons[setting.code] is not None:
             points.append(Point(setting, "not available", reasons[setting.code], folder=folder))
-        elif refusals[setting.dt] is not None:
-            progress(f"  {setting.series} dt = {setting.dt:.6g} s: refused ({refusals[setting.dt]})")
-            points.append(Point(setting, "refused", refusals[setting.dt], folder=folder))
+        elif refusals[setting.dt, setting.damping] is not None:
+            refused = refusals[setting.dt, setting.damping]
+            progress(f"  {setting.series} dt = {setting.dt:.6g} s: refused ({refused})")
+            points.append(Point(setting, "refused", refused, folder=folder))
         else:
-            jobs.append((len(points), with_time_step(case, setting.dt, interval)))
+            jobs.append((len(points), with_time_step(with_damping(case, setting.damping), setting.dt, interval)))
             points.append(Point(setting, "pending", folder=folder))
     reference_job = with_time_step(case, reference_dt, interval) if needs_reference else None
 

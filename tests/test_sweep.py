@@ -83,6 +83,26 @@ def test_a_dashpot_on_the_half_step_velocity_is_first_order(tmp_path):
     assert sweep.orders["scarab"]["energy"] == pytest.approx(2.0, abs=0.05)
 
 
+def test_damping_variants_are_series_of_their_own(tmp_path):
+    """A sweep over dashpots: each c_n is a curve with its own order, and what it buys is
+    physics, not discretisation - the restitution the case's reference states is met only
+    by the case's own dashpot; an undamped variant bounces back elastically."""
+    case = load_case(case_path("head_on_c14"))
+    sweep = run_sweep(case, ("scarab",), (2e-7, 1e-7), out=tmp_path, progress=_quiet, dampings=(14.0, 0.0))
+    assert sweep.series() == ["scarab c=14", "scarab c=0"]
+    by_series = {p.setting.series: p for p in sweep.points if p.setting.dt == 1e-7}
+    assert all(p.status == "ran" for p in sweep.points)
+    assert by_series["scarab c=14"].errors["reference"] < 1.0  # within the restitution reference's tolerance
+    assert by_series["scarab c=0"].errors["reference"] > 10.0  # e = 1: far outside it
+    assert sweep.orders["scarab c=0"]["energy"] == pytest.approx(2.0, abs=0.1)
+    from scarab.reports.render import write_sweep_report
+
+    write_sweep_report(sweep, tmp_path / "sweep.html")
+    with open(tmp_path / "sweep.csv", newline="") as handle:
+        table = list(csv.DictReader(handle))
+    assert sorted(float(row["damping_Ns_per_m"]) for row in table) == [0.0, 0.0, 14.0, 14.0]
+
+
 def test_free_flight_is_exact_at_every_step(tmp_path):
     """Leapfrog started half a step back follows the parabola: the error is round-off at
     any step, so there is no order to observe."""
@@ -174,6 +194,7 @@ def test_cli_refuses_a_step_above_the_critical_one_and_writes_the_report(tmp_pat
     (["--dt", "1e-7", "--codes", "scarab", "--precision", "longdouble"], "only YADE computes"),
     (["--dt", "1e-7", "--metric", "speed"], "unknown metric 'speed'"),
     (["--dt", "1e-7", "--accuracy", "-1"], "--accuracy: -1 is not a positive"),
+    (["--dt", "1e-7", "--damping", "5,-1"], "--damping: -1 is not a finite number >= 0"),
     ([], "no time steps to sweep"),
 ])
 def test_cli_errors_are_one_line_with_exit_code_2(args, message, tmp_path, capsys):
