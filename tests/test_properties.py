@@ -1,4 +1,5 @@
-"""Property-based tests (hypothesis): random small scenes keep the invariants of the physics."""
+"""Property-based tests (hypothesis): random small scenes keep the invariants of the physics.
+Derandomized, so CI gates on the same examples every run."""
 
 import dataclasses
 
@@ -42,7 +43,7 @@ def free_scenes(draw):
     )
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(free_scenes())
 def test_random_free_scenes_keep_their_invariants(case):
     result = run(case, unsafe_dt=True)
@@ -116,7 +117,7 @@ def _packing(tmp_path, dt_fraction, **values):
     return dataclasses.replace(case, dt=dt_fraction * critical_time_step(case))
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+@settings(max_examples=20, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow,
                                                                   HealthCheck.function_scoped_fixture])
 @given(count=st.integers(5, 40), seed=st.integers(0, 2**31), damping=st.sampled_from([0.0, 2.0]),
        shear=st.sampled_from([0.0, 5e4]), load=st.sampled_from(["[0.0, 0.0, -0.05]", "[0.03, -0.02, 0.0]"]))
