@@ -298,6 +298,74 @@ int64_t scarab_step(Scene *s, double t_prev, double t)
     return 0;
 }
 
+/* Index pairs (i < j) of the n points x (row-major (n, 3), m) closer than cutoff (m), by a
+ * cell list of cells at least cutoff wide (each point meets the 27 cells around its own,
+ * each pair once). Writes up to capacity pairs into out ((capacity, 2)) and returns how
+ * many there are: more than capacity means the caller must call again with more room.
+ * cells: scratch of n + number of cells + 1 int64 (see scarab/compiled.py). */
+int64_t scarab_pairs(const double *x, int64_t n, double cutoff, int64_t *out, int64_t capacity,
+                     int64_t *cells, int64_t n_cells_max)
+{
+    double lo[3], hi[3], size = cutoff;
+    for (int c = 0; c < 3; c++) { lo[c] = x[c]; hi[c] = x[c]; }
+    for (int64_t i = 1; i < n; i++)
+        for (int c = 0; c < 3; c++) {
+            double v = x[3 * i + c];
+            if (v < lo[c]) lo[c] = v;
+            if (v > hi[c]) hi[c] = v;
+        }
+    int64_t dim[3], total;
+    for (;;) {  /* cells no smaller than cutoff, and no more of them than the scratch holds */
+        total = 1;
+        for (int c = 0; c < 3; c++) { dim[c] = (int64_t)((hi[c] - lo[c]) / size) + 1; total *= dim[c]; }
+        if (total <= n_cells_max) break;
+        size *= 1.25;
+    }
+    int64_t *start = cells + n, *order = cells;  /* start: (total + 1) offsets; order: points by cell */
+    memset(start, 0, (size_t)(total + 1) * sizeof(int64_t));
+    #define CELL_OF(i) ((((int64_t)((x[3 * (i) + 2] - lo[2]) / size)) * dim[1] + \
+                        (int64_t)((x[3 * (i) + 1] - lo[1]) / size)) * dim[0] + (int64_t)((x[3 * (i)] - lo[0]) / size))
+    for (int64_t i = 0; i < n; i++) start[CELL_OF(i) + 1]++;
+    for (int64_t k = 0; k < total; k++) start[k + 1] += start[k];
+    for (int64_t i = 0; i < n; i++) {
+        int64_t k = CELL_OF(i);
+        order[start[k]++] = i;
+    }
+    for (int64_t k = total; k > 0; k--) start[k] = start[k - 1];
+    start[0] = 0;
+    double cut2 = cutoff * cutoff;
+    int64_t found = 0;
+    for (int64_t cz = 0; cz < dim[2]; cz++)
+    for (int64_t cy = 0; cy < dim[1]; cy++)
+    for (int64_t cx = 0; cx < dim[0]; cx++) {
+        int64_t here = (cz * dim[1] + cy) * dim[0] + cx;
+        for (int64_t dz = -1; dz <= 1; dz++)
+        for (int64_t dy = -1; dy <= 1; dy++)
+        for (int64_t dx = -1; dx <= 1; dx++) {
+            int64_t nz = cz + dz, ny = cy + dy, nx = cx + dx;
+            if (nz < 0 || ny < 0 || nx < 0 || nz >= dim[2] || ny >= dim[1] || nx >= dim[0]) continue;
+            int64_t there = (nz * dim[1] + ny) * dim[0] + nx;
+            if (there < here) continue;  /* each pair of cells once */
+            for (int64_t a = start[here]; a < start[here + 1]; a++) {
+                int64_t i = order[a];
+                for (int64_t b = there == here ? a + 1 : start[there]; b < start[there + 1]; b++) {
+                    int64_t j = order[b];
+                    double d0 = x[3 * j] - x[3 * i], d1 = x[3 * j + 1] - x[3 * i + 1], d2 = x[3 * j + 2] - x[3 * i + 2];
+                    if (d0 * d0 + d1 * d1 + d2 * d2 < cut2) {
+                        if (found < capacity) {
+                            out[2 * found] = i < j ? i : j;
+                            out[2 * found + 1] = i < j ? j : i;
+                        }
+                        found++;
+                    }
+                }
+            }
+        }
+    }
+    #undef CELL_OF
+    return found;
+}
+
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernel", "Compiled Scarab step (used via ctypes).", -1, NULL};
 
 PyMODINIT_FUNC PyInit__kernel(void) { return PyModule_Create(&module); }

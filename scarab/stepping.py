@@ -10,13 +10,12 @@ scenes; tests hold the two to round-off agreement.
 """
 
 import ctypes
-import importlib.util
-import os
 import time
 
 import numpy as np
 
 from .bonds import bond_forces, glue
+from .compiled import LIBRARY
 from .forces import ContactState, normal_contacts
 from .rolling import rolling_torques
 from .tangential import carry, shear_springs
@@ -202,21 +201,6 @@ def _add(a, b):
     return b if a is None else a if b is None else a + b
 
 
-def _library():
-    # idle OpenMP threads sleep rather than spin: between kernel calls Python works alone
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-    spec = importlib.util.find_spec("scarab._kernel")
-    if spec is None or spec.origin is None:
-        return None
-    lib = ctypes.CDLL(spec.origin)
-    lib.scarab_step.restype = ctypes.c_int64
-    lib.scarab_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
-    lib.scarab_forces.restype = None
-    lib.scarab_forces.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int64]
-    return lib
-
-
-LIBRARY = _library()
 
 _P = ctypes.POINTER(ctypes.c_double)
 _I = ctypes.POINTER(ctypes.c_int64)

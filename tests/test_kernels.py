@@ -52,3 +52,19 @@ def test_dense_and_tree_neighbour_search_find_the_same_pairs(monkeypatch):
     distances = np.linalg.norm(points[:, None] - points[None], axis=2)
     expected = np.argwhere(np.triu(distances < 0.1, 1))
     assert np.array_equal(dense, tree) and np.array_equal(dense, expected)
+
+
+@pytest.mark.parametrize("n, cutoff", [(1000, 0.08), (5000, 0.02), (600, 0.9)])
+def test_the_cell_list_finds_exactly_the_k_d_tree_pairs(n, cutoff):
+    """The compiled cell list against SciPy's cKDTree on random points: the same pairs. The
+    last case has far more pairs than the first guess of room (6 a point): it runs again."""
+    from scipy.spatial import cKDTree
+
+    from scarab.compiled import cell_list_pairs
+
+    points = np.random.default_rng(n).uniform(0.0, 1.0, (n, 3))
+    ours = cell_list_pairs(points, cutoff)
+    theirs = cKDTree(points).query_pairs(cutoff, output_type="ndarray")
+    assert len(ours) == len(theirs)
+    assert set(map(tuple, ours.tolist())) == set(map(tuple, theirs.tolist()))
+    assert np.all(ours[:, 0] < ours[:, 1])

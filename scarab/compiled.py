@@ -1,0 +1,46 @@
+"""The compiled kernel (scarab/_kernel.c) loaded through ctypes, or None where it is not
+built: the leapfrog step (used by scarab.stepping) and the cell-list pair search (used by
+scarab.neighbours)."""
+
+import ctypes
+import importlib.util
+import os
+
+import numpy as np
+
+
+def _library():
+    # idle OpenMP threads sleep rather than spin: between kernel calls Python works alone
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    spec = importlib.util.find_spec("scarab._kernel")
+    if spec is None or spec.origin is None:
+        return None
+    lib = ctypes.CDLL(spec.origin)
+    lib.scarab_step.restype = ctypes.c_int64
+    lib.scarab_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+    lib.scarab_forces.restype = None
+    lib.scarab_forces.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int64]
+    lib.scarab_pairs.restype = ctypes.c_int64
+    lib.scarab_pairs.argtypes = [ctypes.c_void_p, ctypes.c_int64, ctypes.c_double, ctypes.c_void_p, ctypes.c_int64,
+                                 ctypes.c_void_p, ctypes.c_int64]
+    return lib
+
+
+LIBRARY = _library()
+
+
+def cell_list_pairs(points, cutoff):
+    """Index pairs (i < j) of points ((n, 3), m) closer than cutoff (m), unsorted, from the
+    compiled cell list. The output has a fixed capacity (6 pairs a point to start with);
+    when the kernel reports more pairs than fit, it runs once more with room for all."""
+    points = np.ascontiguousarray(points, dtype=float)
+    n = len(points)
+    cells = np.empty(n + 4 * n + 64 + 1, dtype=np.int64)  # scratch: point order, cell offsets
+    capacity = 6 * n + 16
+    while True:
+        out = np.empty((capacity, 2), dtype=np.int64)
+        found = LIBRARY.scarab_pairs(points.ctypes.data, n, float(cutoff), out.ctypes.data, capacity,
+                                     cells.ctypes.data, 4 * n + 64)
+        if found <= capacity:
+            return out[:found]
+        capacity = found
