@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from .compare import ComparisonError
-from .errors import CaseError, ScarabError, SweepError, TimeStepError
+from .errors import CaseError, ScarabError, SweepError, TimeStepError, UsageError
 
 
 def _progress(step, n_steps, t):
@@ -191,7 +191,7 @@ def main(argv=None):
                 sys.stderr.write("\n")
         print(_summary(result, args.out))
         return 0
-    except (CaseError, TimeStepError, ComparisonError, SweepError) as exc:
+    except (CaseError, TimeStepError, ComparisonError, SweepError, UsageError) as exc:
         print(f"scarab: error: {exc}", file=sys.stderr)
         return 2
     except ScarabError as exc:

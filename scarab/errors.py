@@ -28,3 +28,7 @@ class NotSupportedError(ScarabError):
 
 class SweepError(ScarabError):
     """A sweep could not run: bad settings (time steps, codes, precisions, scheduler)."""
+
+
+class UsageError(ScarabError):
+    """An option the run cannot honour (exit code 2, like bad input)."""

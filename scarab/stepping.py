@@ -16,6 +16,7 @@ import numpy as np
 
 from .bonds import bond_forces, glue
 from .compiled import LIBRARY
+from .errors import UsageError
 from .forces import ContactState, normal_contacts
 from .rolling import rolling_torques
 from .tangential import carry, shear_springs
@@ -350,12 +351,17 @@ def stepper_for(case, scene, kernel="auto", threads=1):
     effect of the scene; bonds, rolling resistance and tangential dashpots are NumPy only).
     `threads`: OpenMP threads of the compiled kernel (scenes of 4096 contacts or more)."""
     if kernel not in ("numpy", "compiled", "auto"):
-        raise ValueError(f"unknown kernel {kernel!r}: use numpy, compiled or auto")
+        raise UsageError(f"unknown kernel {kernel!r}: use numpy, compiled or auto")
     lacking = compiled_supports(case, scene)
     if kernel == "auto":
         kernel = "compiled" if LIBRARY is not None and lacking is None else "numpy"
     if kernel == "compiled" and lacking is not None:
-        raise ValueError(f"the compiled kernel has no {lacking} yet: use kernel numpy")
+        raise UsageError(f"the compiled kernel has no {lacking} yet: use --kernel numpy (or auto)")
+    if kernel == "compiled" and LIBRARY is None:
+        raise UsageError("the compiled kernel scarab._kernel is not built: use --kernel numpy (or auto)")
     if threads < 1:
-        raise ValueError(f"threads must be at least 1, got {threads}")
+        raise UsageError(f"threads must be at least 1, got {threads}")
+    if threads > 1 and kernel == "numpy":
+        raise UsageError(f"the NumPy kernel runs on one thread: --procs {threads} needs the compiled kernel, "
+                         f"which this case {'cannot use: it has ' + lacking if lacking else 'can use (--kernel auto)'}")
     return CompiledStepper(case, scene, threads) if kernel == "compiled" else NumpyStepper(case, scene)

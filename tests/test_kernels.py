@@ -68,3 +68,14 @@ def test_the_cell_list_finds_exactly_the_k_d_tree_pairs(n, cutoff):
     assert len(ours) == len(theirs)
     assert set(map(tuple, ours.tolist())) == set(map(tuple, theirs.tolist()))
     assert np.all(ours[:, 0] < ours[:, 1])
+
+
+def test_kernel_options_it_cannot_honour_are_one_line_errors(tmp_path, capsys):
+    from scarab.cli import main
+
+    bonded = str(case_path("bonded_pair"))
+    assert main(["run", bonded, "--kernel", "compiled", "--out", str(tmp_path)]) == 2
+    assert "the compiled kernel has no bonds yet" in capsys.readouterr().err
+    assert main(["run", bonded, "--procs", "2", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "the NumPy kernel runs on one thread" in err and "Traceback" not in err
