@@ -107,7 +107,7 @@ def settled(count, friction, folder):
     rows = [f"[[balls.list]]\nid = {i}\nposition = [{x!r}, {y!r}, {z!r}]\nradius = {r!r}\nmass = {m!r}\n"
             for i, (x, y, z), r, m in zip(case.ids.tolist(), result.positions.tolist(), case.radii.tolist(),
                                           case.masses.tolist())]
-    pairs = np.sum([not str(b).isalpha() for b in result.contacts.b]) if len(result.contacts.b) else 0
+    pairs = sum(str(b).isdigit() for b in result.contacts.b)  # b: a ball id, or a wall name (a letter first)
     walls = len(result.contacts.b) - pairs
     return "".join(rows), (2.0 * pairs + walls) / count
 
