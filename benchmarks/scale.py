@@ -21,8 +21,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 CASE = """# written by benchmarks/scale.py: {count} balls poured into a box
 [case]
 name = "scale_{count}"
