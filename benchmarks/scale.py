@@ -100,8 +100,9 @@ def settled(count, friction, folder):
     def progress(step, steps, t):
         sys.stderr.write(f"\r  settling {count} balls: step {step}/{steps} ({100 * step // steps} %)")
 
-    result = run(case, progress=progress)
-    sys.stderr.write("\n")
+    result = run(case, progress=progress if sys.stderr.isatty() else None)
+    if sys.stderr.isatty():
+        sys.stderr.write("\n")
     rows = [f"[[balls.list]]\nid = {i}\nposition = [{x!r}, {y!r}, {z!r}]\nradius = {r!r}\nmass = {m!r}\n"
             for i, (x, y, z), r, m in zip(case.ids.tolist(), result.positions.tolist(), case.radii.tolist(),
                                           case.masses.tolist())]
