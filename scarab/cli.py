@@ -118,6 +118,8 @@ def _parser():
     cmp.add_argument("--update-baseline", action="store_true", help="store these results as the regression baseline")
     cmp.add_argument("--junit", type=Path, default=None, help="also write each check as a JUnit XML test case")
     cmp.add_argument("--no-ledger", action="store_true", help="peer codes skip their per-step energy sums")
+    cmp.add_argument("--scheduler", default=None,
+                     help="dask.distributed scheduler address to run the codes on (default: local processes)")
     cmp.add_argument("--no-sweep", action="store_true", help="skip the case's [sweep] (what accuracy costs)")
     sweep = commands.add_parser("sweep", help="run a case over a grid of time steps in each code: error against cost")
     sweep.add_argument("case", type=Path)
@@ -162,7 +164,7 @@ def main(argv=None):
             print(f"scarab compare {case.name}: {', '.join(codes)}")
             comparison, code = compare(
                 case, codes, args.out, args.report, args.require, args.update_baseline, args.junit,
-                ledger=not args.no_ledger, sweep=not args.no_sweep,
+                ledger=not args.no_ledger, sweep=not args.no_sweep, scheduler=args.scheduler,
             )
             failed = [c for c in comparison.checks if c.status == "fail"]
             for c in failed:

@@ -11,10 +11,11 @@ import json
 import os
 import shutil
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 
 from .errors import NotSupportedError, ScarabError
+from .executors import executor
 
 CODES = ("scarab", "yade", "liggghts")
 EXECUTABLES = {"yade": "yade", "liggghts": "liggghts"}
@@ -53,11 +54,12 @@ def availability(code, case):
 
 
 def compare(case, codes=CODES, out=None, report=None, require=False, update_baseline=False,
-            junit=None, ledger=True, sweep=True, progress=print):
+            junit=None, ledger=True, sweep=True, progress=print, scheduler=None):
     """Run the comparison, write the run folders, the report and its tables; return
     (Comparison, exit code). Where the case has a [sweep] table (and `sweep`), the report
     also shows what accuracy costs: the sweep over its time steps (`scarab.sweep`), run
-    into OUT/sweep/; it informs, it is not part of the verdict."""
+    into OUT/sweep/; it informs, it is not part of the verdict. The codes run in local
+    processes, or on the dask.distributed cluster at `scheduler` (an address)."""
     from scarab.equilibrium import has_exact_equilibrium, solve_equilibrium
     from scarab.reports.comparison import CodeRun, baseline_of, build_comparison
     from scarab.reports.render import render_html, write_junit, write_tables
@@ -81,7 +83,7 @@ def compare(case, codes=CODES, out=None, report=None, require=False, update_base
             runs[code] = CodeRun(code, "not available", reason)
     todo = [code for code in codes if code not in runs]
     started = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=max(1, min(len(todo), os.cpu_count() or 1))) as pool:
+    with executor(scheduler, workers=max(1, min(len(todo), os.cpu_count() or 1))) as pool:
         futures = {pool.submit(_run_one, str(case.path), code, str(out / code), ledger): code for code in todo}
         equilibrium = None
         # frictional and bonded statics depend on the loading path: the exact solver is no
@@ -114,7 +116,7 @@ def compare(case, codes=CODES, out=None, report=None, require=False, update_base
         from scarab.sweep import run_sweep
 
         progress(f"  what accuracy costs: the sweep over dt = {', '.join(f'{dt:.6g}' for dt in case.sweep.dt)} s")
-        result.extras["sweep"] = run_sweep(case, codes, out=out / "sweep", progress=progress)
+        result.extras["sweep"] = run_sweep(case, codes, out=out / "sweep", progress=progress, scheduler=scheduler)
     report.write_text(render_html(result))
     write_tables(result, report.with_suffix(""))
     if junit is not None:

@@ -178,3 +178,18 @@ def test_codes_not_installed_are_shown_and_can_be_required(tmp_path, monkeypatch
     assert "yade is not installed" in report and "liggghts is not installed" in report
     assert main(["compare", str(path), "--out", str(tmp_path / "out2"), "--require"]) == 2
     assert "yade is required but not available" in capsys.readouterr().err
+
+
+def test_a_comparison_on_a_dask_cluster_gives_the_local_verdict(tmp_path):
+    """compare's codes go through the same pluggable executor as sweeps: on a local dask
+    cluster every code runs and every check comes out as it does in local processes."""
+    from distributed import LocalCluster
+
+    case = load_case(case_path("resting_ball"))
+    local, code = compare(case, ALL_CODES, tmp_path / "local", progress=_quiet)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        remote, remote_code = compare(case, ALL_CODES, tmp_path / "dask", progress=_quiet,
+                                      scheduler=cluster.scheduler_address)
+    assert code == remote_code == 0
+    assert [(c.code, c.name, c.status) for c in remote.checks] == [(c.code, c.name, c.status) for c in local.checks]
+    assert [r.status for r in remote.runs] == ["ran"] * len(ALL_CODES)
