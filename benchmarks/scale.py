@@ -21,28 +21,15 @@ import sys
 import tempfile
 from pathlib import Path
 
+from scarab.scenes import open_box_walls
+
 CASE = """# written by benchmarks/scale.py: {count} balls poured into a box
 [case]
 name = "scale_{count}"
 
 {balls}
 
-[[walls]]
-name = "floor"
-points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
-[[walls]]
-name = "x0"
-points = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-[[walls]]
-name = "x1"
-points = [[{side!r}, 0.0, 0.0], [{side!r}, 0.0, 1.0], [{side!r}, 1.0, 0.0]]
-[[walls]]
-name = "y0"
-points = [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]
-[[walls]]
-name = "y1"
-points = [[0.0, {side!r}, 0.0], [1.0, {side!r}, 0.0], [0.0, {side!r}, 1.0]]
-
+{walls}
 [contact.ball_ball]
 normal_stiffness = 1e5
 normal_damping = 4.0
@@ -84,7 +71,8 @@ def case_text(count, steps, friction, balls=None):
     cloud = (f"[[balls.random]]\ncount = {count}\nbox = [[0.0, 0.0, 0.0], [{side!r}, {side!r}, {height!r}]]\n"
              "radius = [0.004, 0.006]\ndensity = 2500.0\nseed = 7\n")
     tangential = "shear_stiffness = 5e4\nfriction = 0.5" if friction else ""
-    return CASE.format(count=count, side=side, balls=balls or cloud, tangential=tangential, end_time=steps * 2e-5)
+    return CASE.format(count=count, walls=open_box_walls(side), balls=balls or cloud, tangential=tangential,
+                       end_time=steps * 2e-5)
 
 
 def settled(count, friction, folder):

@@ -8,6 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from scarab.case import load_case
+from scarab.scenes import open_box_walls
 from scarab.solver import run
 from scarab.stability import StabilityLimits
 
@@ -71,22 +72,7 @@ radius = [0.004, 0.006]
 density = 2500.0
 seed = {seed}
 
-[[walls]]
-name = "floor"
-points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
-[[walls]]
-name = "x0"
-points = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-[[walls]]
-name = "x1"
-points = [[0.06, 0.0, 0.0], [0.06, 0.0, 1.0], [0.06, 1.0, 0.0]]
-[[walls]]
-name = "y0"
-points = [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]
-[[walls]]
-name = "y1"
-points = [[0.0, 0.06, 0.0], [1.0, 0.06, 0.0], [0.0, 0.06, 1.0]]
-
+{walls}
 [contact.ball_ball]
 normal_stiffness = 1e5
 normal_damping = {damping}
@@ -112,7 +98,7 @@ def _packing(tmp_path, dt_fraction, **values):
     path = tmp_path / "packing.toml"
     shear = values.pop("shear")
     values["shear"] = f"shear_stiffness = {shear!r}\nfriction = 0.5" if shear else ""
-    path.write_text(PACKING.format(dt=1e-6, **values))
+    path.write_text(PACKING.format(dt=1e-6, walls=open_box_walls(0.06), **values))
     case = load_case(path)
     return dataclasses.replace(case, dt=dt_fraction * critical_time_step(case))
 
