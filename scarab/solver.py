@@ -150,12 +150,11 @@ class Trace:
         self.rows = []
 
     def record(self, t, x, v, forces):
-        if len(self.index):
-            block = np.empty((len(self.index), 11))
-            block[:, 0], block[:, 1] = t, self.ids
-            block[:, 2:5], block[:, 5:8] = x[:, self.index].T, v[:, self.index].T
-            block[:, 8:11] = forces[:, self.index].T
-            self.rows.append(block)
+        block = np.empty((len(self.index), 11))
+        block[:, 0], block[:, 1] = t, self.ids
+        block[:, 2:5], block[:, 5:8] = x[:, self.index].T, v[:, self.index].T
+        block[:, 8:11] = forces[:, self.index].T
+        self.rows.append(block)
 
     def table(self):
         return np.concatenate(self.rows) if self.rows else np.zeros((0, 11))
@@ -245,7 +244,8 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto", threads=1):
             kinetic = kinetic_energy(scene.masses, stepper.whole_step_velocity())
             ledger.record(t, kinetic, *stepper.state.elastic_energy(), *stepper.totals(), stepper.extra_ledger())
             recorded["energy"] = n
-        if (n % case.trace_every == 0 or final) and recorded["trace"] < n:
+        # (a case without traced balls skips the whole-step velocities they would need)
+        if (n % case.trace_every == 0 or final) and recorded["trace"] < n and len(trace.index):
             trace.record(t, stepper.x, stepper.whole_step_velocity(), stepper.forces)
             recorded["trace"] = n
 
