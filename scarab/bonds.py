@@ -28,7 +28,7 @@ import numpy as np
 
 from .forces import row_dot, sum_per_body
 from .neighbours import summing_index
-from .tangential import cross, levers, point_velocity
+from .tangential import levers, point_velocity, sum_with_moments
 
 
 @dataclass(frozen=True)
@@ -154,14 +154,8 @@ def bond_forces(bonds, links, state, radii, x, v, w, dt, advance):
             return sum_per_body(links, -on_b[:, :mp], on_b, n), None
         tangential = -bonds.shear_stiffness * selected * shear
         moment_b = -(bonds.bending_stiffness * bending + bonds.twisting_stiffness * twist * u) * selected
-        turning_force = cross(u, tangential)
-        summed = sum_per_body(
-            links,
-            np.concatenate([-(on_b + tangential)[:, :mp], -lever_a * turning_force[:, :mp] - moment_b[:, :mp]]),
-            np.concatenate([on_b + tangential, -lever_b * turning_force + moment_b]),
-            n,
-        )
-        return summed[:3], summed[3:]
+        # the normal part adds no moment: it acts along u, through the centres
+        return sum_with_moments(links, on_b + tangential, u, lever_a, lever_b, n, couple=moment_b)
 
     damping = dashpot = None
     if bonds.normal_damping > 0.0:

@@ -76,17 +76,16 @@ def point_velocity(velocities, spins, links, u, lever_a, lever_b):
     return relative
 
 
-def sum_with_moments(links, force, u, lever_a, lever_b, n):
-    """(forces, moments) on balls ((3, n) each) of tangential forces `force` ((3, m), N, on
-    each link's second body, minus that on the first) acting at the contact points."""
+def sum_with_moments(links, force, u, lever_a, lever_b, n, couple=None):
+    """(forces, moments) on balls ((3, n) each) of forces `force` ((3, m), N, on each link's
+    second body, minus that on the first) acting at the contact points, and of pure
+    moments `couple` ((3, m), N m, on the second body, minus on the first; None: none)."""
     mp = links.n_pairs
     turning = cross(u, force)
-    summed = sum_per_body(
-        links,
-        np.concatenate([-force[:, :mp], -lever_a * turning[:, :mp]]),
-        np.concatenate([force, -lever_b * turning]),
-        n,
-    )
+    on_a, on_b = -lever_a * turning[:, :mp], -lever_b * turning
+    if couple is not None:
+        on_a, on_b = on_a - couple[:, :mp], on_b + couple
+    summed = sum_per_body(links, np.concatenate([-force[:, :mp], on_a]), np.concatenate([force, on_b]), n)
     return summed[:3], summed[3:]
 
 
