@@ -71,7 +71,6 @@ static void shear_spring(Scene *s, Sink *o, int64_t k, double ov, double *u, int
     double xi[3], old2 = 0.0;
     for (int c = 0; c < 3; c++) { xi[c] = s->history[c * m + k]; old2 += xi[c] * xi[c]; }
     double kt = s->shear_stiffness[k];
-    double before = kt * sqrt(old2);
     if (advance) {
         double wb[3] = {w[b], w[n + b], w[2 * n + b]};
         double rb[3] = {-u[0] * lb, -u[1] * lb, -u[2] * lb};
@@ -97,9 +96,12 @@ static void shear_spring(Scene *s, Sink *o, int64_t k, double ov, double *u, int
     double limit = s->friction[k] * fn;
     double threshold = s->sliding[k] ? limit : s->static_friction[k] * fn;
     int slipping = size > threshold;
-    double scale = slipping ? limit / (size > 0.0 ? size : 1.0) : 1.0;
-    double xi_size = sqrt(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]);
-    o->friction_loss += 0.5 * (before + limit) * xi_size * (1.0 - scale);
+    double scale = 1.0;
+    if (slipping) {  /* the slip |xi_trial - xi| at the mean of the force before and after */
+        scale = limit / (size > 0.0 ? size : 1.0);
+        double xi_size = sqrt(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]);
+        o->friction_loss += 0.5 * (kt * sqrt(old2) + limit) * xi_size * (1.0 - scale);
+    }
     s->sliding[k] = (unsigned char)slipping;
     double kept2 = 0.0;
     for (int c = 0; c < 3; c++) {
@@ -142,6 +144,20 @@ static void contact(Scene *s, Sink *o, int64_t k, double ov, double approach, do
     }
 }
 
+/* Contact k is open (no overlap): no force, and its shear spring is gone. Exactly what
+ * the full arithmetic gives there (zero forces and moments), at a fraction of the cost. */
+static void open_contact(Scene *s, int64_t k, double ov)
+{
+    const int64_t m = s->m_pairs + s->m_walls;
+    s->fn[k] = 0.0;
+    s->elastic[k] = 0.0;
+    s->overlap[k] = ov;
+    if (s->rotation) {
+        for (int c = 0; c < 3; c++) s->history[c * m + k] = s->shear[c * m + k] = 0.0;
+        s->sliding[k] = 0;
+    }
+}
+
 /* Normal forces and shear springs of contacts first <= k < last, into the sink out
  * (its sums kept in a local copy meanwhile: threads must not share a cache line). */
 static void contacts_range(Scene *s, Sink *out, int64_t first, int64_t last, int64_t accumulate)
@@ -153,14 +169,18 @@ static void contacts_range(Scene *s, Sink *out, int64_t first, int64_t last, int
         int64_t i = s->pi[k], j = s->pj[k];
         double l[3], e[3], dist2 = 0.0;
         for (int c = 0; c < 3; c++) { l[c] = x[c * n + j] - x[c * n + i]; dist2 += l[c] * l[c]; }
-        double dist = sqrt(dist2), approach = 0.0;
+        double dist = sqrt(dist2), approach = 0.0, ov = s->rsum[k] - dist;
         for (int c = 0; c < 3; c++) {
             e[c] = l[c] / dist;
             s->dir[c * m + k] = e[c];
-            approach -= (v[c * n + j] - v[c * n + i]) * e[c];
         }
-        contact(s, o, k, s->rsum[k] - dist, approach, e, i, j);
-        if (s->rotation) shear_spring(s, o, k, s->rsum[k] - dist, e, i, j, accumulate);
+        if (!(ov > 0.0)) {
+            open_contact(s, k, ov);
+            continue;
+        }
+        for (int c = 0; c < 3; c++) approach -= (v[c * n + j] - v[c * n + i]) * e[c];
+        contact(s, o, k, ov, approach, e, i, j);
+        if (s->rotation) shear_spring(s, o, k, ov, e, i, j, accumulate);
     }
     for (int64_t k = first > mp ? first : mp; k < last; k++) {
         int64_t w = k - mp, i = s->wb[w];
@@ -169,10 +189,15 @@ static void contacts_range(Scene *s, Sink *out, int64_t first, int64_t last, int
             e[c] = s->wn[c * mw + w];
             s->dir[c * m + k] = e[c];
             along += x[c * n + i] * e[c];
-            approach -= v[c * n + i] * e[c];
         }
-        contact(s, o, k, s->wrad[w] + s->woff[w] - along, approach, e, -1, i);
-        if (s->rotation) shear_spring(s, o, k, s->wrad[w] + s->woff[w] - along, e, -1, i, accumulate);
+        double ov = s->wrad[w] + s->woff[w] - along;
+        if (!(ov > 0.0)) {
+            open_contact(s, k, ov);
+            continue;
+        }
+        for (int c = 0; c < 3; c++) approach -= v[c * n + i] * e[c];
+        contact(s, o, k, ov, approach, e, -1, i);
+        if (s->rotation) shear_spring(s, o, k, ov, e, -1, i, accumulate);
     }
     *out = local;
 }
