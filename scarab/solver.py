@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from . import __version__
 from .energy import BOND_COLUMNS, ROTATION_COLUMNS, STORED, Ledger, kinetic_energy
@@ -224,8 +225,14 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto", threads=1):
     progress(step, n_steps, t) is called about twice a second of wall time.
     unsafe_dt skips the critical time step guard (for stability studies).
     kernel: "numpy" (the reference), "compiled" or "auto" (compiled where built);
-    threads: OpenMP threads of the compiled kernel.
+    threads: OpenMP threads of the compiled kernel, and the most NumPy's BLAS may use
+    (its idle threads would otherwise spin on the other cores between calls).
     """
+    with threadpool_limits(limits=threads, user_api="blas"):
+        return _run(case, progress, unsafe_dt, kernel, threads)
+
+
+def _run(case, progress, unsafe_dt, kernel, threads):
     started = time.perf_counter()
     dt_limit = time_step_limit(case, unsafe_dt)
     scene = Scene.of(case)
