@@ -62,7 +62,7 @@ class ContactList:
     static_friction: np.ndarray  # static coefficient per contact (a sticking link's limit)
     tangential_damping: np.ndarray  # c_t per contact, N s/m
     rolling_friction: np.ndarray    # mu_r per contact
-    keys: np.ndarray         # a number naming each contact, to carry its history across rebuilds
+    keys: np.ndarray         # a number naming each contact, ascending, to carry its history across rebuilds
     sum_index: np.ndarray    # bincount bins (see summing_index)
     built_at: np.ndarray     # ball positions when built, (3, n)
 

@@ -92,8 +92,7 @@ class NumpyStepper:
         if fresh is not self.contacts:
             self.rebuilds += 1
             if self.scene.shear:
-                self.history = carry(self.contacts, self.history, fresh)
-                self.sliding = carry(self.contacts, self.sliding, fresh)
+                self.history, self.sliding = carry(self.contacts, fresh, self.history, self.sliding)
         self.contacts = fresh
         self.neighbour_s += time.perf_counter() - started
 

@@ -44,13 +44,20 @@ class ShearState:
     slip_loss: float         # energy removed by slip in this update, J
 
 
-def carry(old_contacts, old_values, new_contacts):
-    """Per-contact values (last axis over contacts) of the contacts present in both lists,
-    zeros (or False) for new ones."""
-    values = np.zeros(old_values.shape[:-1] + (len(new_contacts.keys),), dtype=old_values.dtype)
-    _, old, new = np.intersect1d(old_contacts.keys, new_contacts.keys, return_indices=True)
-    values[..., new] = old_values[..., old]
-    return values
+def carry(old_contacts, new_contacts, *old_values):
+    """Per-contact values (arrays whose last axis runs over the contacts of old_contacts)
+    moved to new_contacts: those of the contacts present in both lists, zeros (or False)
+    for new ones. Both lists' keys are ascending (neighbours.build), so one binary search
+    finds each new contact in the old list."""
+    old_keys, new_keys = old_contacts.keys, new_contacts.keys
+    at = np.minimum(np.searchsorted(old_keys, new_keys), max(len(old_keys) - 1, 0))
+    kept = np.flatnonzero(old_keys[at] == new_keys) if len(old_keys) else np.zeros(0, dtype=np.int64)
+    moved = []
+    for values in old_values:
+        fresh = np.zeros(values.shape[:-1] + (len(new_keys),), dtype=values.dtype)
+        fresh[..., kept] = values[..., at[kept]]
+        moved.append(fresh)
+    return moved
 
 
 def cross(a, b):
