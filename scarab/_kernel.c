@@ -14,6 +14,7 @@
 #include <Python.h>
 #include <math.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 #ifdef _OPENMP
 #include <omp.h>
@@ -323,42 +324,59 @@ int64_t scarab_step(Scene *s, double t_prev, double t)
     return 0;
 }
 
-/* Index pairs (i < j) of the n points x (row-major (n, 3), m) closer than cutoff (m), by a
- * cell list of cells at least cutoff wide (each point meets the 27 cells around its own,
- * each pair once). Writes up to capacity pairs into out ((capacity, 2)) and returns how
- * many there are: more than capacity means the caller must call again with more room.
- * cells: scratch of n + number of cells + 1 int64 (see scarab/compiled.py). */
-int64_t scarab_pairs(const double *x, int64_t n, double cutoff, int64_t *out, int64_t capacity,
+/* Index pairs (i < j) of the n points x (row-major (n, 3), m) with
+ * |x_j - x_i| < reach_i + reach_j + pad (m), sorted by i then j, by a cell list of cells at
+ * least 2 max(reach) + pad wide: each pair of neighbouring cells is searched once, then
+ * the pairs are counting-sorted by i (and by j within each i). Writes up to capacity
+ * pairs into out ((capacity, 2)) and returns how many there are: more than capacity means
+ * the caller must call again with more room (-1: out of memory).
+ * cells: scratch of 2 n + n_cells_max + 2 int64 (see scarab/compiled.py). */
+int64_t scarab_pairs(const double *x, const double *reach, double pad, int64_t n, int64_t *out, int64_t capacity,
                      int64_t *cells, int64_t n_cells_max)
 {
-    double lo[3], hi[3], size = cutoff;
+    double lo[3], hi[3], widest = 0.0;
     for (int c = 0; c < 3; c++) { lo[c] = x[c]; hi[c] = x[c]; }
-    for (int64_t i = 1; i < n; i++)
+    for (int64_t i = 0; i < n; i++) {
         for (int c = 0; c < 3; c++) {
             double v = x[3 * i + c];
             if (v < lo[c]) lo[c] = v;
             if (v > hi[c]) hi[c] = v;
         }
+        if (reach[i] > widest) widest = reach[i];
+    }
+    double size = 2.0 * widest + pad;
     int64_t dim[3], total;
-    for (;;) {  /* cells no smaller than cutoff, and no more of them than the scratch holds */
+    for (;;) {  /* cells no smaller than the widest reach, and no more of them than the scratch holds */
         total = 1;
         for (int c = 0; c < 3; c++) { dim[c] = (int64_t)((hi[c] - lo[c]) / size) + 1; total *= dim[c]; }
         if (total <= n_cells_max) break;
         size *= 1.25;
     }
-    int64_t *start = cells + n, *order = cells;  /* start: (total + 1) offsets; order: points by cell */
+    /* points by cell (order), the first of each cell (start), and per point how many pairs it leads (lead) */
+    int64_t *order = cells, *start = cells + n, *lead = cells + n + total + 1;
     memset(start, 0, (size_t)(total + 1) * sizeof(int64_t));
-    #define CELL_OF(i) ((((int64_t)((x[3 * (i) + 2] - lo[2]) / size)) * dim[1] + \
-                        (int64_t)((x[3 * (i) + 1] - lo[1]) / size)) * dim[0] + (int64_t)((x[3 * (i)] - lo[0]) / size))
-    for (int64_t i = 0; i < n; i++) start[CELL_OF(i) + 1]++;
-    for (int64_t k = 0; k < total; k++) start[k + 1] += start[k];
-    for (int64_t i = 0; i < n; i++) {
-        int64_t k = CELL_OF(i);
-        order[start[k]++] = i;
+    memset(lead, 0, (size_t)(n + 1) * sizeof(int64_t));
+    int64_t *home = malloc((size_t)n * sizeof(int64_t));
+    double *sorted = malloc((size_t)(4 * n) * sizeof(double));  /* x and reach in cell order: read in sequence */
+    int64_t *found_pairs = malloc((size_t)(2 * capacity + 2) * sizeof(int64_t));
+    if (home == NULL || sorted == NULL || found_pairs == NULL) {
+        free(home); free(sorted); free(found_pairs);
+        return -1;
     }
+    for (int64_t i = 0; i < n; i++) {
+        int64_t q[3];
+        for (int c = 0; c < 3; c++) q[c] = (int64_t)((x[3 * i + c] - lo[c]) / size);
+        home[i] = (q[2] * dim[1] + q[1]) * dim[0] + q[0];
+        start[home[i] + 1]++;
+    }
+    for (int64_t k = 0; k < total; k++) start[k + 1] += start[k];
+    for (int64_t i = 0; i < n; i++) order[start[home[i]]++] = i;
     for (int64_t k = total; k > 0; k--) start[k] = start[k - 1];
     start[0] = 0;
-    double cut2 = cutoff * cutoff;
+    for (int64_t b = 0; b < n; b++) {
+        for (int c = 0; c < 3; c++) sorted[4 * b + c] = x[3 * order[b] + c];
+        sorted[4 * b + 3] = reach[order[b]];
+    }
     int64_t found = 0;
     for (int64_t cz = 0; cz < dim[2]; cz++)
     for (int64_t cy = 0; cy < dim[1]; cy++)
@@ -372,14 +390,16 @@ int64_t scarab_pairs(const double *x, int64_t n, double cutoff, int64_t *out, in
             int64_t there = (nz * dim[1] + ny) * dim[0] + nx;
             if (there < here) continue;  /* each pair of cells once */
             for (int64_t a = start[here]; a < start[here + 1]; a++) {
-                int64_t i = order[a];
+                const double *p = sorted + 4 * a;
                 for (int64_t b = there == here ? a + 1 : start[there]; b < start[there + 1]; b++) {
-                    int64_t j = order[b];
-                    double d0 = x[3 * j] - x[3 * i], d1 = x[3 * j + 1] - x[3 * i + 1], d2 = x[3 * j + 2] - x[3 * i + 2];
-                    if (d0 * d0 + d1 * d1 + d2 * d2 < cut2) {
+                    const double *q = sorted + 4 * b;
+                    double d0 = q[0] - p[0], d1 = q[1] - p[1], d2 = q[2] - p[2], within = p[3] + q[3] + pad;
+                    if (d0 * d0 + d1 * d1 + d2 * d2 < within * within) {
                         if (found < capacity) {
-                            out[2 * found] = i < j ? i : j;
-                            out[2 * found + 1] = i < j ? j : i;
+                            int64_t i = order[a], j = order[b];
+                            found_pairs[2 * found] = i < j ? i : j;
+                            found_pairs[2 * found + 1] = i < j ? j : i;
+                            lead[found_pairs[2 * found]]++;
                         }
                         found++;
                     }
@@ -387,7 +407,24 @@ int64_t scarab_pairs(const double *x, int64_t n, double cutoff, int64_t *out, in
             }
         }
     }
-    #undef CELL_OF
+    if (found <= capacity) {
+        int64_t offset = 0;  /* lead -> where each point's run of pairs begins */
+        for (int64_t i = 0; i < n; i++) { int64_t count = lead[i]; lead[i] = offset; offset += count; }
+        for (int64_t k = 0; k < found; k++) {
+            int64_t i = found_pairs[2 * k], at = lead[i]++;
+            out[2 * at] = i;
+            out[2 * at + 1] = found_pairs[2 * k + 1];
+        }
+        for (int64_t k = 1; k < found; k++) {  /* short runs: insertion sort by j within each i */
+            int64_t i = out[2 * k], j = out[2 * k + 1], at = k;
+            while (at > 0 && out[2 * at - 2] == i && out[2 * at - 1] > j) {
+                out[2 * at + 1] = out[2 * at - 1];
+                at--;
+            }
+            out[2 * at + 1] = j;
+        }
+    }
+    free(home); free(sorted); free(found_pairs);
     return found;
 }
 

@@ -21,26 +21,30 @@ def _library():
     lib.scarab_forces.restype = None
     lib.scarab_forces.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int64]
     lib.scarab_pairs.restype = ctypes.c_int64
-    lib.scarab_pairs.argtypes = [ctypes.c_void_p, ctypes.c_int64, ctypes.c_double, ctypes.c_void_p, ctypes.c_int64,
-                                 ctypes.c_void_p, ctypes.c_int64]
+    lib.scarab_pairs.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_int64, ctypes.c_void_p,
+                                 ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64]
     return lib
 
 
 LIBRARY = _library()
 
 
-def cell_list_pairs(points, cutoff):
-    """Index pairs (i < j) of points ((n, 3), m) closer than cutoff (m), unsorted, from the
-    compiled cell list. The output has a fixed capacity (6 pairs a point to start with);
-    when the kernel reports more pairs than fit, it runs once more with room for all."""
+def cell_list_pairs(points, reach, pad):
+    """Index pairs (i < j) of points ((n, 3), m) with |x_j - x_i| < reach_i + reach_j + pad
+    (reach: (n,), m; pad: m), sorted by i then j, from the compiled cell list. The output
+    has a fixed capacity (6 pairs a point to start with); when the kernel reports more
+    pairs than fit, it runs once more with room for all."""
     points = np.ascontiguousarray(points, dtype=float)
+    reach = np.ascontiguousarray(reach, dtype=float)
     n = len(points)
-    cells = np.empty(n + 4 * n + 64 + 1, dtype=np.int64)  # scratch: point order, cell offsets
+    cells = np.empty(2 * n + 4 * n + 64 + 2, dtype=np.int64)  # scratch: point order, cell offsets, pairs per point
     capacity = 6 * n + 16
     while True:
         out = np.empty((capacity, 2), dtype=np.int64)
-        found = LIBRARY.scarab_pairs(points.ctypes.data, n, float(cutoff), out.ctypes.data, capacity,
+        found = LIBRARY.scarab_pairs(points.ctypes.data, reach.ctypes.data, float(pad), n, out.ctypes.data, capacity,
                                      cells.ctypes.data, 4 * n + 64)
+        if found < 0:
+            raise MemoryError(f"the cell list of {n} points could not allocate its working arrays")
         if found <= capacity:
             return out[:found]
         capacity = found

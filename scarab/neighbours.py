@@ -25,21 +25,24 @@ from .compiled import LIBRARY, cell_list_pairs
 DENSE_LIMIT = 400  # balls: up to here close_pairs checks all n (n - 1) / 2 pairs directly
 
 
-def close_pairs(positions, cutoff):
-    """Index pairs (i < j) of points ((n, 3), m) closer than `cutoff` (m), shape (k, 2),
-    sorted by i then j."""
+def close_pairs(positions, cutoff, reach=None):
+    """Index pairs (i < j) of points ((n, 3), m) closer than `cutoff` (m), or, given
+    `reach` ((n,), m), with |x_j - x_i| < reach_i + reach_j + cutoff; shape (k, 2), sorted
+    by i then j."""
     n = len(positions)
+    reach = np.zeros(n) if reach is None else reach
     if n > DENSE_LIMIT and LIBRARY is not None:
-        pairs = cell_list_pairs(positions, cutoff)
-    elif n > DENSE_LIMIT:
+        return cell_list_pairs(positions, reach, cutoff)
+    widest = 2.0 * float(reach.max(initial=0.0)) + cutoff
+    if n > DENSE_LIMIT:
         from scipy.spatial import cKDTree
 
-        pairs = cKDTree(positions).query_pairs(cutoff, output_type="ndarray")
+        pairs = cKDTree(positions).query_pairs(widest, output_type="ndarray")
     else:
         i, j = np.triu_indices(n, 1)
-        d = positions[j] - positions[i]
-        near = np.einsum("ij,ij->i", d, d) < cutoff * cutoff
-        pairs = np.stack([i[near], j[near]], axis=1)
+        pairs = np.stack([i, j], axis=1)
+    d = positions[pairs[:, 1]] - positions[pairs[:, 0]]
+    pairs = pairs[np.sqrt(np.einsum("ij,ij->i", d, d)) < reach[pairs[:, 0]] + reach[pairs[:, 1]] + cutoff]
     return pairs[np.argsort(pairs[:, 0] * n + pairs[:, 1])]  # one int64 key: twice as fast as lexsort
 
 
@@ -89,12 +92,9 @@ def build(positions, radii, wall_points, wall_normals, skin, ball_ball, ball_wal
     built_at = positions.copy()
     positions = positions.T
     n = len(positions)
-    pairs = close_pairs(positions, 2.0 * radii.max() + skin)
+    pairs = close_pairs(positions, skin, reach=radii)
     i, j = pairs[:, 0], pairs[:, 1]
     radius_sum = radii[i] + radii[j]
-    gap = np.linalg.norm(positions[j] - positions[i], axis=1) - radius_sum
-    keep = gap < skin
-    i, j, radius_sum = i[keep], j[keep], radius_sum[keep]
 
     offsets = np.einsum("wk,wk->w", wall_points, wall_normals)
     gaps = positions @ wall_normals.T - offsets[None, :] - radii[:, None]  # (n, walls)

@@ -44,30 +44,35 @@ def test_compiled_kernel_follows_neighbour_rebuilds():
     assert np.array_equal(ref.trace[:, :8], fast.trace[:, :8])
 
 
-def test_dense_and_tree_neighbour_search_find_the_same_pairs(monkeypatch):
-    points = np.random.default_rng(7).random((300, 3))
-    dense = neighbours.close_pairs(points, 0.1)
-    monkeypatch.setattr(neighbours, "DENSE_LIMIT", 10)
-    tree = neighbours.close_pairs(points, 0.1)
+def test_dense_tree_and_cell_list_searches_find_the_same_sorted_pairs(monkeypatch):
+    """Pairs with |x_j - x_i| < reach_i + reach_j + cutoff (balls of varied radii within a
+    skin) by the three searches, against all pairs checked directly, in the same order."""
+    rng = np.random.default_rng(7)
+    points, reach = rng.random((300, 3)), rng.uniform(0.01, 0.05, 300)
     distances = np.linalg.norm(points[:, None] - points[None], axis=2)
-    expected = np.argwhere(np.triu(distances < 0.1, 1))
-    assert np.array_equal(dense, tree) and np.array_equal(dense, expected)
+    expected = np.argwhere(np.triu(distances < reach[:, None] + reach[None, :] + 0.02, 1))
+    dense = neighbours.close_pairs(points, 0.02, reach)
+    monkeypatch.setattr(neighbours, "DENSE_LIMIT", 10)
+    cells = neighbours.close_pairs(points, 0.02, reach)
+    monkeypatch.setattr(neighbours, "LIBRARY", None)
+    tree = neighbours.close_pairs(points, 0.02, reach)
+    for found in (dense, cells, tree):
+        assert np.array_equal(found, expected)
 
 
 @pytest.mark.parametrize("n, cutoff", [(1000, 0.08), (5000, 0.02), (600, 0.9)])
 def test_the_cell_list_finds_exactly_the_k_d_tree_pairs(n, cutoff):
-    """The compiled cell list against SciPy's cKDTree on random points: the same pairs. The
-    last case has far more pairs than the first guess of room (6 a point): it runs again."""
+    """The compiled cell list against SciPy's cKDTree on random points: the same pairs,
+    sorted by i then j. The last case has far more pairs than the first guess of room (6 a
+    point): it runs again."""
     from scipy.spatial import cKDTree
 
     from scarab.compiled import cell_list_pairs
 
     points = np.random.default_rng(n).uniform(0.0, 1.0, (n, 3))
-    ours = cell_list_pairs(points, cutoff)
+    ours = cell_list_pairs(points, np.zeros(n), cutoff)
     theirs = cKDTree(points).query_pairs(cutoff, output_type="ndarray")
-    assert len(ours) == len(theirs)
-    assert set(map(tuple, ours.tolist())) == set(map(tuple, theirs.tolist()))
-    assert np.all(ours[:, 0] < ours[:, 1])
+    assert np.array_equal(ours, theirs[np.lexsort((theirs[:, 1], theirs[:, 0]))])
 
 
 def test_kernel_options_it_cannot_honour_are_one_line_errors(tmp_path, capsys):
