@@ -17,6 +17,7 @@ balls i of all pairs, then j of all pairs, then the balls of the wall contacts.
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -66,12 +67,17 @@ class ContactList:
     tangential_damping: np.ndarray  # c_t per contact, N s/m
     rolling_friction: np.ndarray    # mu_r per contact
     keys: np.ndarray         # a number naming each contact, ascending, to carry its history across rebuilds
-    sum_index: np.ndarray    # bincount bins (see summing_index)
     built_at: np.ndarray     # ball positions when built, (3, n)
 
     @property
     def n_pairs(self):
         return len(self.i)
+
+    @cached_property
+    def sum_index(self):
+        """bincount bins (see summing_index), made on first use: the NumPy kernel sums with
+        them, the compiled one does not."""
+        return summing_index(self.i, self.j, self.wall_ball, self.built_at.shape[1])
 
     def needs_rebuild(self, positions, skin):
         moved = positions - self.built_at
@@ -116,6 +122,5 @@ def build(positions, radii, wall_points, wall_normals, skin, ball_ball, ball_wal
         tangential_damping=per_contact("tangential_damping"),
         rolling_friction=per_contact("rolling_friction"),
         keys=np.concatenate([i * n + j, n * n + wall_ball * len(wall_normals) + wall]),
-        sum_index=summing_index(i, j, wall_ball, n),
         built_at=built_at,
     )
