@@ -9,10 +9,11 @@ peak memory of the process and the native / LIGGGHTS ratios, the native run's sh
 neighbour search and contact bookkeeping, and the slope of log(time per step) against
 log(balls). Figures, not a test.
 
-    python benchmarks/scale.py [--steps 2000] [--large] [--sizes 1000,10000]
+    python benchmarks/scale.py [--steps 2000] [--large] [--sizes 1000,10000] [--keep DIR]
 """
 
 import argparse
+import hashlib
 import json
 import math
 import re
@@ -75,14 +76,22 @@ def case_text(count, steps, friction, balls=None):
                        end_time=steps * 2e-5)
 
 
-def settled(count, friction, folder):
+def settled(count, friction, folder, keep=None):
     """[[balls.list]] text of the packing poured and settled for settle_time(count), and its
-    mean coordination (contacts per ball, walls included)."""
+    mean coordination (contacts per ball, walls included). With `keep` (a folder), the
+    packing is stored there under the hash of its pouring case and reused by later runs."""
     from scarab.case import load_case
     from scarab.solver import run
 
+    pour = case_text(count, round(settle_time(count) / 2e-5), friction)
+    stored = None
+    if keep is not None:
+        stored = Path(keep) / f"settled_{count}_{int(friction)}_{hashlib.sha256(pour.encode()).hexdigest()[:12]}.toml"
+        if stored.exists():
+            head, balls = stored.read_text().split("\n", 1)
+            return balls, float(head.split("=")[1])
     path = Path(folder) / f"pour_{count}_{int(friction)}.toml"
-    path.write_text(case_text(count, round(settle_time(count) / 2e-5), friction))
+    path.write_text(pour)
     case = load_case(path)
 
     def progress(step, steps, t):
@@ -96,7 +105,11 @@ def settled(count, friction, folder):
                                           case.masses.tolist())]
     pairs = sum(str(b).isdigit() for b in result.contacts.b)  # b: a ball id, or a wall name (a letter first)
     walls = len(result.contacts.b) - pairs
-    return "".join(rows), (2.0 * pairs + walls) / count
+    coordination = (2.0 * pairs + walls) / count
+    if stored is not None:
+        stored.parent.mkdir(parents=True, exist_ok=True)
+        stored.write_text(f"# mean coordination = {coordination!r}\n" + "".join(rows))
+    return "".join(rows), coordination
 
 
 def measured(command, folder):
@@ -119,6 +132,8 @@ def main():
     parser.add_argument("--steps", type=int, default=2000, help="steps per run")
     parser.add_argument("--sizes", default="1000,10000", help="ball counts, comma-separated")
     parser.add_argument("--large", action="store_true", help="add 100000 balls")
+    parser.add_argument("--keep", metavar="DIR", help="store the settled packings in DIR and reuse them "
+                        "(pouring 1e5 balls takes about 25 minutes)")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")] + ([100000] if args.large else [])
     print(f"poured packing, {args.steps} steps of 2e-5 s from a loose cloud (LIGGGHTS without its ledger):")
@@ -129,7 +144,7 @@ def main():
         for friction in (False, True):
             model = "friction" if friction else "normal only"
             for count in sizes:
-                balls, coordination = settled(count, friction, tmp)
+                balls, coordination = settled(count, friction, tmp, args.keep)
                 path = Path(tmp) / f"scale_{count}_{int(friction)}.toml"
                 path.write_text(case_text(count, args.steps, friction, balls))
                 print(f"{count:7d} {model:>12} settled for {settle_time(count):.2f} s: "
