@@ -7,6 +7,7 @@ problem raises `CaseError` naming the file and key. The result is a frozen
 """
 
 import dataclasses
+import functools
 import math
 import hashlib
 import tomllib
@@ -201,7 +202,8 @@ class Reference:
 
 @dataclass(frozen=True)
 class Case:
-    """A validated case. Arrays are indexed by ball in id order."""
+    """A validated case. Arrays are indexed by ball in id order (in a `renumbered` copy,
+    in the order it was given)."""
 
     name: str
     description: str
@@ -248,9 +250,30 @@ class Case:
         """Time (s) after which gravity and all loads are constant."""
         return max([self.gravity.ramp_time] + [load.ramp_time for load in self.loads])
 
+    @functools.cached_property
+    def _ids_ascending(self):
+        return np.argsort(self.ids, kind="stable")
+
     def index_of(self, ball_ids):
         """Array indices of the given ball ids."""
-        return np.searchsorted(self.ids, np.asarray(ball_ids))
+        ascending = self._ids_ascending
+        return ascending[np.searchsorted(self.ids, np.asarray(ball_ids), sorter=ascending)]
+
+    def renumbered(self, order):
+        """The same case with its balls in `order` (ball k of the copy is ball order[k] of
+        this one): the same ids, walls, loads and bonds, the ball arrays permuted."""
+        index_in_copy = np.empty_like(order)
+        index_in_copy[order] = np.arange(len(order))
+        bonds = self.bonds
+        if bonds is not None:
+            walls = bonds.walls.copy()
+            walls[:, 0] = index_in_copy[walls[:, 0]]
+            bonds = dataclasses.replace(bonds, pairs=index_in_copy[bonds.pairs], walls=walls)
+        return dataclasses.replace(
+            self, ids=self.ids[order], positions=self.positions[order], velocities=self.velocities[order],
+            radii=self.radii[order], masses=self.masses[order], inertias=self.inertias[order],
+            angular_velocities=self.angular_velocities[order], bonds=bonds,
+        )
 
     def wall_names(self):
         return [wall.name for wall in self.walls]

@@ -21,6 +21,7 @@ from threadpoolctl import threadpool_limits
 from . import __version__
 from .energy import BOND_COLUMNS, ROTATION_COLUMNS, STORED, Ledger, kinetic_energy
 from .neighbours import build
+from .ordering import numbering_for
 from .results import Contacts, RunResult, attach_contact_points
 from .stepping import stepper_for
 from .stability import CHECK_EVERY, InstabilityError, energy_problem, state_problem, suggested_step
@@ -198,24 +199,32 @@ def unbalanced_ratio(forces, state):
 
 def contacts_in_touch(case, contacts, state, shear=None):
     """The `Contacts` table of candidate contacts that overlap or carry force; with `shear`
-    (the shear force on each contact's second body, (3, m)) also the shear force on ball a."""
+    (the shear force on each contact's second body, (3, m)) also the shear force on ball a.
+    Rows as in a case numbered by id: ball pairs with a < b, sorted by a then b, then
+    ball-wall contacts sorted by ball, then wall."""
     touching = (state.overlap > 0.0) | (state.fn > 0.0)
     m = contacts.n_pairs
     pair, wall = touching[:m], touching[m:]
+    first, second = case.ids[contacts.i[pair]], case.ids[contacts.j[pair]]
+    flip = first > second  # a renumbered case (scarab.ordering): orient each pair by id
+    a, b = np.where(flip, second, first), np.where(flip, first, second)
+    sign = np.where(flip, -1.0, 1.0)[:, None]  # the normal, and the shear force (on the other ball)
     on_a = None
     if shear is not None:  # a is the first ball of a pair, the ball of a wall contact
-        on_a = np.concatenate([-shear[:, :m][:, pair].T, shear[:, m:][:, wall].T])
+        on_a = np.concatenate([-shear[:, :m][:, pair].T * sign, shear[:, m:][:, wall].T])
     names = np.array(case.wall_names(), dtype=object)
+    wall_ids, wall_index = case.ids[contacts.wall_ball[wall]], contacts.wall[wall]
+    rows = np.concatenate([np.lexsort((b, a)), len(a) + np.lexsort((wall_index, wall_ids))])
     return Contacts(
-        a=np.concatenate([case.ids[contacts.i[pair]], case.ids[contacts.wall_ball[wall]]]),
+        a=np.concatenate([a, wall_ids])[rows],
         b=np.concatenate([
-            case.ids[contacts.j[pair]].astype(str).astype(object),
-            names[contacts.wall[wall]] if wall.any() else np.zeros(0, dtype=object),
-        ]),
-        fn=state.fn[touching],
-        overlap=state.overlap[touching],
-        normal=np.concatenate([state.direction[:, :m][:, pair].T, -state.direction[:, m:][:, wall].T]),
-        shear=on_a,
+            b.astype(str).astype(object),
+            names[wall_index] if wall.any() else np.zeros(0, dtype=object),
+        ])[rows],
+        fn=state.fn[touching][rows],
+        overlap=state.overlap[touching][rows],
+        normal=np.concatenate([state.direction[:, :m][:, pair].T * sign, -state.direction[:, m:][:, wall].T])[rows],
+        shear=None if on_a is None else on_a[rows],
     )
 
 
@@ -234,6 +243,9 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto", threads=1):
 
 def _run(case, progress, unsafe_dt, kernel, threads):
     started = time.perf_counter()
+    original, order = case, numbering_for(case)
+    if order is not None:  # big cases run numbered along a space-filling curve (scarab.ordering)
+        case = case.renumbered(order)
     dt_limit = time_step_limit(case, unsafe_dt)
     scene = Scene.of(case)
     dt, n_steps = case.dt, case.n_steps
@@ -332,11 +344,12 @@ def _run(case, progress, unsafe_dt, kernel, threads):
         "n_balls": case.n_balls,
         **({"unstable": unstable} if unstable else {}),
     }
-    result = attach_contact_points(case, RunResult(
-        ids=case.ids.copy(),
-        positions=stepper.x.T.copy(),
-        velocities=stepper.whole_step_velocity().T.copy(),
-        spins=None if not scene.rotation else stepper.whole_step_spin().T.copy(),
+    back = slice(None) if order is None else np.argsort(order)  # the case's balls in the run's numbering
+    result = attach_contact_points(original, RunResult(
+        ids=original.ids.copy(),
+        positions=stepper.x.T[back].copy(),
+        velocities=stepper.whole_step_velocity().T[back].copy(),
+        spins=None if not scene.rotation else stepper.whole_step_spin().T[back].copy(),
         contacts=contacts_in_touch(case, stepper.contacts, stepper.state,
                                    stepper.shear_per_contact if scene.shear else None),
         energy=ledger.table(),
