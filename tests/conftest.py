@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from scarab.case import load_case
@@ -33,3 +34,38 @@ def paper_equilibrium(paper_case):
 def pytest_addoption(parser):
     parser.addoption("--full", action="store_true",
                      help="also run the large hard cases, and the long ones in the peer codes")
+
+
+def assert_runs_agree(case, ref, other, positions=1e-14, rest=1e-10):
+    """Two native runs of `case` that differ only in round-off (another kernel, another
+    numbering of the balls): the same steps and contacts, positions within `positions`
+    of the case's size, everything else within `rest` of its own scale. At rest the
+    velocities and net forces are round-off themselves: they are scaled by one step's
+    kick of the largest contact force and by that force."""
+    assert ref.info["steps"] == other.info["steps"]
+    assert np.array_equal(ref.ids, other.ids)
+    size = np.abs(case.positions).max() + case.radii.max()
+    force = max(ref.contacts.fn.max(initial=0.0), 1e-300)
+    kick = case.dt * force / case.masses.min()
+    assert np.abs(ref.positions - other.positions).max() < positions * size
+    assert np.abs(ref.velocities - other.velocities).max() < rest * max(np.abs(ref.velocities).max(), kick)
+    if ref.spins is not None:
+        assert np.abs(ref.spins - other.spins).max() < rest * max(np.abs(ref.spins).max(), 1.0)
+    assert ref.contacts.keys() == other.contacts.keys()
+    for column in ("fn", "overlap", "normal", "shear", "point"):
+        mine, theirs = getattr(other.contacts, column), getattr(ref.contacts, column)
+        assert (mine is None) == (theirs is None), column
+        if mine is not None and mine.size:
+            assert np.abs(mine - theirs).max() <= rest * max(np.abs(theirs).max(), 1e-300) + 1e-9 * (column == "shear"), column
+    work = max(abs(ref.energy["work_loads"][-1]) + abs(ref.energy["work_gravity"][-1]), ref.energy["kinetic"][0], 1e-12)
+    for term, values in ref.energy.items():
+        assert np.abs(values - other.energy[term]).max() < rest * work, term
+    if len(ref.trace):  # t, id; x, y, z; v; F
+        assert np.array_equal(other.trace[:, :2], ref.trace[:, :2])
+        assert np.abs(other.trace[:, 2:5] - ref.trace[:, 2:5]).max() < positions * size
+        assert np.abs(other.trace[:, 5:8] - ref.trace[:, 5:8]).max() < rest * max(np.abs(ref.trace[:, 5:8]).max(), kick)
+        assert np.abs(other.trace[:, 8:] - ref.trace[:, 8:]).max() < rest * max(np.abs(ref.trace[:, 8:]).max(), force)
+    if "bond_breaks" in ref.info:  # the same bonds (by ball ids), at the same times and loads
+        assert len(other.info["bond_breaks"]) == len(ref.info["bond_breaks"])
+        for mine, theirs in zip(other.info["bond_breaks"], ref.info["bond_breaks"]):
+            assert mine == pytest.approx(theirs, rel=rest, abs=1e-12)

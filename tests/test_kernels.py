@@ -9,7 +9,7 @@ from scarab.case import load_case
 from scarab.solver import run
 from scarab.stepping import LIBRARY
 
-from conftest import case_path
+from conftest import assert_runs_agree, case_path
 
 pytestmark = pytest.mark.skipif(LIBRARY is None, reason="the compiled kernel is not built")
 
@@ -20,20 +20,7 @@ def test_compiled_and_numpy_steps_agree_to_round_off(name):
     case = load_case(case_path(name))
     ref, fast = run(case, kernel="numpy"), run(case, kernel="compiled")
     assert (ref.info["kernel"], fast.info["kernel"]) == ("numpy", "compiled")
-    assert ref.info["steps"] == fast.info["steps"]
-    scale = np.abs(case.positions).max() + case.radii.max()
-    assert np.abs(ref.positions - fast.positions).max() < 1e-14 * scale
-    # at rest the velocities are round-off themselves: scale by one step's kick of the largest force
-    kick = case.dt * max(ref.contacts.fn.max(initial=0.0), 1e-300) / case.masses.min()
-    assert np.abs(ref.velocities - fast.velocities).max() < 1e-10 * max(np.abs(ref.velocities).max(), kick)
-    assert ref.contacts.keys() == fast.contacts.keys()
-    assert np.allclose(ref.contacts.fn, fast.contacts.fn, rtol=1e-10, atol=1e-9)
-    work = max(abs(ref.energy["work_loads"][-1]) + abs(ref.energy["work_gravity"][-1]), ref.energy["kinetic"][0], 1e-12)
-    for term, values in ref.energy.items():
-        assert np.abs(values - fast.energy[term]).max() < 1e-10 * work, term
-    if ref.spins is not None:  # shear springs: spins and shear forces too
-        assert np.abs(ref.spins - fast.spins).max() < 1e-10 * max(np.abs(ref.spins).max(), 1.0)
-        assert np.allclose(ref.contacts.shear, fast.contacts.shear, rtol=1e-8, atol=1e-9)
+    assert_runs_agree(case, ref, fast)
 
 
 def test_compiled_kernel_follows_neighbour_rebuilds():

@@ -8,7 +8,7 @@ import scarab.solver as solver
 from scarab.case import load_case
 from scarab.ordering import morton_order, numbering_for
 
-from conftest import case_path
+from conftest import assert_runs_agree, case_path
 
 
 def test_morton_order_of_a_cube_of_cells_interleaves_x_y_z():
@@ -42,30 +42,6 @@ def test_a_run_in_another_numbering_gives_the_same_results_in_the_case_order(nam
     plain = solver.run(case)
     shuffled = np.random.default_rng(11).permutation(case.n_balls)
     monkeypatch.setattr(solver, "numbering_for", lambda c: shuffled)
-    other = solver.run(case)
-    assert np.array_equal(other.ids, plain.ids)
-    assert other.info["steps"] == plain.info["steps"]
-    size = np.abs(case.positions).max() + case.radii.max()
-    assert np.abs(other.positions - plain.positions).max() < 1e-13 * size
-    kick = case.dt * max(plain.contacts.fn.max(initial=0.0), 1e-300) / case.masses.min()
-    assert np.abs(other.velocities - plain.velocities).max() < 1e-9 * max(np.abs(plain.velocities).max(), kick)
-    assert other.contacts.keys() == plain.contacts.keys()
-    for column in ("fn", "overlap", "normal", "shear", "point"):
-        mine, theirs = getattr(other.contacts, column), getattr(plain.contacts, column)
-        assert (mine is None) == (theirs is None)
-        if mine is not None:
-            assert np.allclose(mine, theirs, rtol=1e-9, atol=1e-9 * max(np.abs(theirs).max(), 1e-300)), column
-    work = max(np.abs(plain.energy["work_loads"]).max() + np.abs(plain.energy["work_gravity"]).max(), 1e-12)
-    for term, values in plain.energy.items():
-        assert np.abs(other.energy[term] - values).max() < 1e-9 * work, term
-    if len(plain.trace):  # t, id; x, y, z; v; F (at rest the net forces are round-off of the contact forces)
-        assert np.array_equal(other.trace[:, :2], plain.trace[:, :2])
-        assert np.abs(other.trace[:, 2:5] - plain.trace[:, 2:5]).max() < 1e-13 * size
-        assert np.abs(other.trace[:, 5:8] - plain.trace[:, 5:8]).max() < 1e-9 * max(np.abs(plain.trace[:, 5:8]).max(), kick)
-        force = max(np.abs(plain.trace[:, 8:]).max(), plain.contacts.fn.max(initial=0.0))
-        assert np.abs(other.trace[:, 8:] - plain.trace[:, 8:]).max() < 1e-9 * force
-    if "bond_breaks" in plain.info:  # the same bonds (by ball ids), at the same times and loads
-        assert len(other.info["bond_breaks"]) == len(plain.info["bond_breaks"])
-        for mine, theirs in zip(other.info["bond_breaks"], plain.info["bond_breaks"]):
-            assert mine == pytest.approx(theirs, rel=1e-9, abs=1e-12)
+    assert_runs_agree(case, plain, solver.run(case), positions=1e-13, rest=1e-9)
+    if "bond_breaks" in plain.info:
         assert plain.info["bonds_broken"] > 0
