@@ -28,7 +28,8 @@ typedef struct {
     int64_t damped, may_pull;
     double *x, *vh, *dx, *dt_over_m, *mass;                 /* (3, n), (3, n), (3, n), (n), (n) */
     int64_t *pi, *pj, *wb;                                  /* contact index arrays */
-    double *rsum, *wn, *woff, *wrad, *stiffness, *damping;  /* per contact */
+    double *rsum, *wn, *woff, *wrad;                        /* per contact */
+    double stiffness[2], damping[2];                        /* k_n, c_n of ball pairs [0] and ball-wall contacts [1] */
     double *forces, *damp, *damp_prev;                      /* (3, n): net force, dashpot part */
     double *fn, *elastic, *overlap, *dir;                   /* per contact; dir (3, m) */
     double gravity[3];
@@ -41,9 +42,9 @@ typedef struct {
     /* shear springs and rotation (rotation != 0 only): see scarab/tangential.py */
     int64_t rotation;
     double *wh, *dt_over_inertia, *moments, *radii;          /* (3, n), (n), (3, n), (n) */
-    double *history, *shear;                                /* (3, m): xi and shear force on b */
+    double *history;                                        /* (3, m): xi, the shear spring's stretch */
     unsigned char *sliding;                                 /* (m) */
-    double *shear_stiffness, *friction, *static_friction;   /* per contact */
+    double shear_stiffness[2], friction[2], static_friction[2];  /* of ball pairs [0], ball-wall contacts [1] */
     double shear_energy, friction_loss;
     int64_t threads;                                        /* OpenMP threads for the contacts */
     double *thread_buffer;                                  /* (threads - 1, 9 n): their sums */
@@ -65,13 +66,15 @@ static double ramp(double t, double ramp_time)
 
 static void shear_spring(Scene *s, Sink *o, int64_t k, double ov, double *u, int64_t a, int64_t b, int64_t advance)
 {
-    /* incremental shear spring with Coulomb slip of contact k (a < 0: a wall) */
+    /* incremental shear spring with Coulomb slip of contact k (a < 0: a wall); its force
+     * on b is -k_t xi (scarab/stepping.py reads it from the history) */
+    const int kind = a < 0;
     const int64_t n = s->n, m = s->m_pairs + s->m_walls;
     const double *v = s->vh, *w = s->wh;
     double lb = s->radii[b] - 0.5 * ov, la = a >= 0 ? s->radii[a] - 0.5 * ov : 0.0;
     double xi[3], old2 = 0.0;
     for (int c = 0; c < 3; c++) { xi[c] = s->history[c * m + k]; old2 += xi[c] * xi[c]; }
-    double kt = s->shear_stiffness[k];
+    double kt = s->shear_stiffness[kind];
     if (advance) {
         double wb[3] = {w[b], w[n + b], w[2 * n + b]};
         double rb[3] = {-u[0] * lb, -u[1] * lb, -u[2] * lb};
@@ -94,8 +97,8 @@ static void shear_spring(Scene *s, Sink *o, int64_t k, double ov, double *u, int
     double f[3], size2 = 0.0;
     for (int c = 0; c < 3; c++) { f[c] = -kt * xi[c]; size2 += f[c] * f[c]; }
     double size = sqrt(size2), fn = s->fn[k] > 0.0 ? s->fn[k] : 0.0;
-    double limit = s->friction[k] * fn;
-    double threshold = s->sliding[k] ? limit : s->static_friction[k] * fn;
+    double limit = s->friction[kind] * fn;
+    double threshold = s->sliding[k] ? limit : s->static_friction[kind] * fn;
     int slipping = size > threshold;
     double scale = 1.0;
     if (slipping) {  /* the slip |xi_trial - xi| at the mean of the force before and after */
@@ -108,7 +111,6 @@ static void shear_spring(Scene *s, Sink *o, int64_t k, double ov, double *u, int
     for (int c = 0; c < 3; c++) {
         xi[c] *= scale; f[c] *= scale; kept2 += xi[c] * xi[c];
         s->history[c * m + k] = xi[c];
-        s->shear[c * m + k] = f[c];
         o->forces[c * n + b] += f[c];
         if (a >= 0) o->forces[c * n + a] -= f[c];
     }
@@ -124,10 +126,11 @@ static void contact(Scene *s, Sink *o, int64_t k, double ov, double approach, do
 {
     /* normal force of contact k; pushes b along e (+), a against it (a < 0: a wall) */
     const int64_t n = s->n;
-    double el = ov > 0.0 ? s->stiffness[k] * ov : 0.0;
+    const int kind = a < 0;
+    double el = ov > 0.0 ? s->stiffness[kind] * ov : 0.0;
     double total = el;
     if (s->damped) {
-        total = ov > 0.0 ? el + s->damping[k] * approach : 0.0;
+        total = ov > 0.0 ? el + s->damping[kind] * approach : 0.0;
         if (!s->may_pull && total < 0.0) total = 0.0;
     }
     s->fn[k] = total;
@@ -154,7 +157,7 @@ static void open_contact(Scene *s, int64_t k, double ov)
     s->elastic[k] = 0.0;
     s->overlap[k] = ov;
     if (s->rotation) {
-        for (int c = 0; c < 3; c++) s->history[c * m + k] = s->shear[c * m + k] = 0.0;
+        for (int c = 0; c < 3; c++) s->history[c * m + k] = 0.0;
         s->sliding[k] = 0;
     }
 }
@@ -171,10 +174,7 @@ static void contacts_range(Scene *s, Sink *out, int64_t first, int64_t last, int
         double l[3], e[3], dist2 = 0.0;
         for (int c = 0; c < 3; c++) { l[c] = x[c * n + j] - x[c * n + i]; dist2 += l[c] * l[c]; }
         double dist = sqrt(dist2), approach = 0.0, ov = s->rsum[k] - dist;
-        for (int c = 0; c < 3; c++) {
-            e[c] = l[c] / dist;
-            s->dir[c * m + k] = e[c];
-        }
+        for (int c = 0; c < 3; c++) e[c] = l[c] / dist;
         if (!(ov > 0.0)) {
             open_contact(s, k, ov);
             continue;
@@ -188,7 +188,6 @@ static void contacts_range(Scene *s, Sink *out, int64_t first, int64_t last, int
         double e[3], along = 0.0, approach = 0.0;
         for (int c = 0; c < 3; c++) {
             e[c] = s->wn[c * mw + w];
-            s->dir[c * m + k] = e[c];
             along += x[c * n + i] * e[c];
         }
         double ov = s->wrad[w] + s->woff[w] - along;
@@ -250,6 +249,23 @@ static void contacts_all(Scene *s, int64_t accumulate)
     }
     s->shear_energy += main.shear_energy;
     s->friction_loss += main.friction_loss;
+}
+
+/* The unit normal of every contact into dir ((3, m)): e = l / |l| of ball pairs, as the
+ * step computes it (it keeps none: a step's memory traffic is the cost at scale), and the
+ * walls' normals. */
+void scarab_directions(Scene *s)
+{
+    const int64_t n = s->n, mp = s->m_pairs, mw = s->m_walls, m = mp + mw;
+    for (int64_t k = 0; k < mp; k++) {
+        int64_t i = s->pi[k], j = s->pj[k];
+        double l[3], dist2 = 0.0;
+        for (int c = 0; c < 3; c++) { l[c] = s->x[c * n + j] - s->x[c * n + i]; dist2 += l[c] * l[c]; }
+        double dist = sqrt(dist2);
+        for (int c = 0; c < 3; c++) s->dir[c * m + k] = l[c] / dist;
+    }
+    for (int64_t w = 0; w < mw; w++)
+        for (int c = 0; c < 3; c++) s->dir[c * m + mp + w] = s->wn[c * mw + w];
 }
 
 /* Forces at the current x, dashpots on vh, external forces at time t. With

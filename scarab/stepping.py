@@ -215,7 +215,8 @@ class _Scene(ctypes.Structure):
         ("damped", ctypes.c_int64), ("may_pull", ctypes.c_int64),
         ("x", _P), ("vh", _P), ("dx", _P), ("dt_over_m", _P), ("mass", _P),
         ("pi", _I), ("pj", _I), ("wb", _I),
-        ("rsum", _P), ("wn", _P), ("woff", _P), ("wrad", _P), ("stiffness", _P), ("damping", _P),
+        ("rsum", _P), ("wn", _P), ("woff", _P), ("wrad", _P),
+        ("stiffness", ctypes.c_double * 2), ("damping", ctypes.c_double * 2),
         ("forces", _P), ("damp", _P), ("damp_prev", _P),
         ("fn", _P), ("elastic", _P), ("overlap", _P), ("dir", _P),
         ("gravity", ctypes.c_double * 3), ("gravity_ramp", ctypes.c_double), ("has_gravity", ctypes.c_int64),
@@ -224,8 +225,9 @@ class _Scene(ctypes.Structure):
         ("work_gravity", ctypes.c_double), ("work_loads", ctypes.c_double), ("dissipated", ctypes.c_double),
         ("rotation", ctypes.c_int64),
         ("wh", _P), ("dt_over_inertia", _P), ("moments", _P), ("radii", _P),
-        ("history", _P), ("shear", _P), ("sliding", ctypes.POINTER(ctypes.c_ubyte)),
-        ("shear_stiffness", _P), ("friction", _P), ("static_friction", _P),
+        ("history", _P), ("sliding", ctypes.POINTER(ctypes.c_ubyte)),
+        ("shear_stiffness", ctypes.c_double * 2), ("friction", ctypes.c_double * 2),
+        ("static_friction", ctypes.c_double * 2),
         ("shear_energy", ctypes.c_double), ("friction_loss", ctypes.c_double),
         ("threads", ctypes.c_int64), ("thread_buffer", _P),
     ]
@@ -260,6 +262,12 @@ class CompiledStepper(NumpyStepper):
         s.gravity_ramp, s.has_gravity = scene.gravity.ramp_time, int(scene.weights_full is not None)
         s.load_full, s.load_ramp = _ptr(self.load_full), _ptr(self.load_ramp)
         s.quarter_skin_sq = 0.25 * scene.skin * scene.skin
+        laws = (scene.ball_ball, scene.ball_wall)  # every contact has one of the two (neighbours.build)
+        s.stiffness[:] = [law.normal_stiffness for law in laws]
+        s.damping[:] = [law.normal_damping for law in laws]
+        s.shear_stiffness[:] = [law.shear_stiffness for law in laws]
+        s.friction[:] = [law.friction for law in laws]
+        s.static_friction[:] = [law.static_limit for law in laws]
         s.threads = threads
         self.thread_buffer = np.zeros(max(threads - 1, 1) * 9 * n)  # each extra thread's sums
         s.thread_buffer = _ptr(self.thread_buffer)
@@ -279,22 +287,18 @@ class CompiledStepper(NumpyStepper):
         m = cl.n_pairs + len(cl.wall_ball)
         self._held = [np.ascontiguousarray(a, dtype=np.int64) for a in (cl.i, cl.j, cl.wall_ball)]
         self._held += [np.ascontiguousarray(a, dtype=float) for a in (
-            cl.radius_sum, cl.wall_normal, cl.wall_offset, cl.wall_radius, cl.stiffness, cl.damping, cl.built_at)]
-        pi, pj, wb, rsum, wn, woff, wrad, k, c, built = self._held
+            cl.radius_sum, cl.wall_normal, cl.wall_offset, cl.wall_radius, cl.built_at)]
+        pi, pj, wb, rsum, wn, woff, wrad, built = self._held
         self.fn, self.elastic, self.overlap, self.dir = np.zeros(m), np.zeros(m), np.zeros(m), np.zeros((3, m))
         s.m_pairs, s.m_walls = cl.n_pairs, len(cl.wall_ball)
         s.pi, s.pj, s.wb = _ptr(pi, _I), _ptr(pj, _I), _ptr(wb, _I)
         s.rsum, s.wn, s.woff, s.wrad = _ptr(rsum), _ptr(wn), _ptr(woff), _ptr(wrad)
-        s.stiffness, s.damping, s.built_at = _ptr(k), _ptr(c), _ptr(built)
+        s.built_at = _ptr(built)
         s.fn, s.elastic, s.overlap, s.dir = _ptr(self.fn), _ptr(self.elastic), _ptr(self.overlap), _ptr(self.dir)
         if self.scene.rotation:  # the stored displacements were carried over by refresh_contacts
             self.history = np.ascontiguousarray(self.history)
-            self.shear_per_contact = np.zeros((3, m))
-            self._held += [np.ascontiguousarray(a, dtype=float) for a in (
-                cl.shear_stiffness, cl.friction, cl.static_friction)]
-            s.history, s.shear = _ptr(self.history), _ptr(self.shear_per_contact)
+            s.history = _ptr(self.history)
             s.sliding = self.sliding.ctypes.data_as(ctypes.POINTER(ctypes.c_ubyte))
-            s.shear_stiffness, s.friction, s.static_friction = (_ptr(a) for a in self._held[-3:])
 
     def refresh_contacts(self):
         before = self.contacts
@@ -306,7 +310,9 @@ class CompiledStepper(NumpyStepper):
 
     @property
     def state(self):
-        """The contacts of the current step (on_balls is not kept: see `forces`)."""
+        """The contacts of the current step (on_balls is not kept: see `forces`); the
+        kernel's steps keep no contact normals, so they are computed here."""
+        LIBRARY.scarab_directions(self._ref)
         return ContactState(
             fn=self.fn, elastic_fn=self.elastic, overlap=self.overlap, direction=self.dir,
             on_balls=None, damping_on_balls=self.damp if self.scene.damped else None,
@@ -321,6 +327,11 @@ class CompiledStepper(NumpyStepper):
         self.vh[:] = v_whole - 0.5 * self.forces * self.dt_over_m
         if self.scene.rotation:
             self.wh -= 0.5 * self.moments * self.dt_over_inertia
+
+    @property
+    def shear_per_contact(self):
+        """Shear force on each contact's second body, -k_t xi (N, (3, m))."""
+        return -self.contacts.shear_stiffness * self.history
 
     shear_energy = property(lambda self: self.c.shear_energy)
     friction_loss = property(lambda self: self.c.friction_loss)
