@@ -2,7 +2,12 @@
  * reference (scarab/forces.py, scarab/stepping.py NumpyStepper), one C call per step.
  *
  * Layout: vectors by component, x[c * n + i] for ball i, dir[c * m + k] for contact k,
- * contacts = ball pairs first (m_pairs), then ball-wall contacts (m_walls).
+ * contacts = ball pairs first (m_pairs), then ball-wall contacts (m_walls). From some
+ * 1e5 balls on, a step is bound by memory traffic, so a contact keeps only what the next
+ * step needs or the ledger cannot rebuild: its balls (32-bit), fn, overlap, the shear
+ * stretch and sliding flag; the two contact laws are numbers, the normals are computed
+ * when asked (scarab_directions), the spring part of fn and the shear force in Python.
+ * (Ball vectors stored ball by ball, (n, 3), were measured slower here at 1e4 and 1e5.)
  * Loaded through ctypes (scarab/stepping.py); the Python module below is empty and
  * only makes this file an ordinary extension that setuptools builds and installs.
  *
@@ -27,11 +32,11 @@ typedef struct {
     double dt;
     int64_t damped, may_pull;
     double *x, *vh, *dx, *dt_over_m, *mass;                 /* (3, n), (3, n), (3, n), (n), (n) */
-    int64_t *pi, *pj, *wb;                                  /* contact index arrays */
+    int32_t *pi, *pj, *wb;                                  /* contact index arrays (32 bits: less to read) */
     double *rsum, *wn, *woff, *wrad;                        /* per contact */
     double stiffness[2], damping[2];                        /* k_n, c_n of ball pairs [0] and ball-wall contacts [1] */
     double *forces, *damp, *damp_prev;                      /* (3, n): net force, dashpot part */
-    double *fn, *elastic, *overlap, *dir;                   /* per contact; dir (3, m) */
+    double *fn, *overlap, *dir;                             /* per contact; dir (3, m) */
     double gravity[3];
     double gravity_ramp;
     int64_t has_gravity;
@@ -134,7 +139,6 @@ static void contact(Scene *s, Sink *o, int64_t k, double ov, double approach, do
         if (!s->may_pull && total < 0.0) total = 0.0;
     }
     s->fn[k] = total;
-    s->elastic[k] = el;
     s->overlap[k] = ov;
     for (int c = 0; c < 3; c++) {
         double f = total * e[c];
@@ -154,7 +158,6 @@ static void open_contact(Scene *s, int64_t k, double ov)
 {
     const int64_t m = s->m_pairs + s->m_walls;
     s->fn[k] = 0.0;
-    s->elastic[k] = 0.0;
     s->overlap[k] = ov;
     if (s->rotation) {
         for (int c = 0; c < 3; c++) s->history[c * m + k] = 0.0;

@@ -203,7 +203,7 @@ def _add(a, b):
 
 
 _P = ctypes.POINTER(ctypes.c_double)
-_I = ctypes.POINTER(ctypes.c_int64)
+_I = ctypes.POINTER(ctypes.c_int32)
 
 
 class _Scene(ctypes.Structure):
@@ -218,7 +218,7 @@ class _Scene(ctypes.Structure):
         ("rsum", _P), ("wn", _P), ("woff", _P), ("wrad", _P),
         ("stiffness", ctypes.c_double * 2), ("damping", ctypes.c_double * 2),
         ("forces", _P), ("damp", _P), ("damp_prev", _P),
-        ("fn", _P), ("elastic", _P), ("overlap", _P), ("dir", _P),
+        ("fn", _P), ("overlap", _P), ("dir", _P),
         ("gravity", ctypes.c_double * 3), ("gravity_ramp", ctypes.c_double), ("has_gravity", ctypes.c_int64),
         ("load_full", _P), ("load_ramp", _P),
         ("built_at", _P), ("quarter_skin_sq", ctypes.c_double),
@@ -247,6 +247,8 @@ class CompiledStepper(NumpyStepper):
             raise RuntimeError("the compiled kernel scarab._kernel is not built")
         super().__init__(case, scene)
         n = case.n_balls
+        if n >= 2**31:
+            raise UsageError(f"the compiled kernel numbers balls with 32 bits: {n} balls are too many")
         self.vh, self.dx = np.zeros((3, n)), np.zeros((3, n))
         self.forces, self.damp, self.damp_prev = np.zeros((3, n)), np.zeros((3, n)), np.zeros((3, n))
         self.mass = np.ascontiguousarray(scene.masses)
@@ -285,16 +287,16 @@ class CompiledStepper(NumpyStepper):
         """Point the C scene at the arrays of the current contact list."""
         cl, s = self.contacts, self.c
         m = cl.n_pairs + len(cl.wall_ball)
-        self._held = [np.ascontiguousarray(a, dtype=np.int64) for a in (cl.i, cl.j, cl.wall_ball)]
+        self._held = [np.ascontiguousarray(a, dtype=np.int32) for a in (cl.i, cl.j, cl.wall_ball)]
         self._held += [np.ascontiguousarray(a, dtype=float) for a in (
             cl.radius_sum, cl.wall_normal, cl.wall_offset, cl.wall_radius, cl.built_at)]
         pi, pj, wb, rsum, wn, woff, wrad, built = self._held
-        self.fn, self.elastic, self.overlap, self.dir = np.zeros(m), np.zeros(m), np.zeros(m), np.zeros((3, m))
+        self.fn, self.overlap, self.dir = np.zeros(m), np.zeros(m), np.zeros((3, m))
         s.m_pairs, s.m_walls = cl.n_pairs, len(cl.wall_ball)
         s.pi, s.pj, s.wb = _ptr(pi, _I), _ptr(pj, _I), _ptr(wb, _I)
         s.rsum, s.wn, s.woff, s.wrad = _ptr(rsum), _ptr(wn), _ptr(woff), _ptr(wrad)
         s.built_at = _ptr(built)
-        s.fn, s.elastic, s.overlap, s.dir = _ptr(self.fn), _ptr(self.elastic), _ptr(self.overlap), _ptr(self.dir)
+        s.fn, s.overlap, s.dir = _ptr(self.fn), _ptr(self.overlap), _ptr(self.dir)
         if self.scene.rotation:  # the stored displacements were carried over by refresh_contacts
             self.history = np.ascontiguousarray(self.history)
             s.history = _ptr(self.history)
@@ -311,10 +313,12 @@ class CompiledStepper(NumpyStepper):
     @property
     def state(self):
         """The contacts of the current step (on_balls is not kept: see `forces`); the
-        kernel's steps keep no contact normals, so they are computed here."""
+        kernel's steps keep neither the contact normals nor the spring part of fn, so they
+        are computed here, with the step's own arithmetic."""
         LIBRARY.scarab_directions(self._ref)
         return ContactState(
-            fn=self.fn, elastic_fn=self.elastic, overlap=self.overlap, direction=self.dir,
+            fn=self.fn, elastic_fn=np.where(self.overlap > 0.0, self.contacts.stiffness * self.overlap, 0.0),
+            overlap=self.overlap, direction=self.dir,
             on_balls=None, damping_on_balls=self.damp if self.scene.damped else None,
             n_pairs=self.contacts.n_pairs,
         )
