@@ -11,10 +11,12 @@
  * Loaded through ctypes (scarab/stepping.py); the Python module below is empty and
  * only makes this file an ordinary extension that setuptools builds and installs.
  *
- * Threads (OpenMP, `threads` > 1 and at least PARALLEL_MIN contacts): the contacts are
- * split in fixed chunks; each thread sums its forces into a buffer of its own, and the
- * buffers are added in thread order, so a run is reproducible for a given thread count
- * (other counts differ from it by round-off in the order of the sums).
+ * Threads (OpenMP, `threads` > 1, loops of at least PARALLEL_MIN contacts or balls): the
+ * contacts are split in fixed chunks; each thread sums its forces into a buffer of its
+ * own, and the buffers are added in thread order; the kick and drift and the external
+ * forces are split by ball; the ledger's sums over balls stay serial. So a run is
+ * reproducible for a given thread count (other counts differ from it by round-off in the
+ * order of the sums).
  */
 #include <Python.h>
 #include <math.h>
@@ -205,16 +207,25 @@ static void contacts_range(Scene *s, Sink *out, int64_t first, int64_t last, int
     *out = local;
 }
 
+/* Threads for a loop over `count` items (balls or contacts): s->threads from
+ * PARALLEL_MIN items up, else 1 (waking threads costs more than a small loop's work). */
+static int threads_for(const Scene *s, int64_t count)
+{
+#ifdef _OPENMP
+    return s->threads > 1 && count >= PARALLEL_MIN ? (int)s->threads : 1;
+#else
+    (void)s; (void)count;
+    return 1;
+#endif
+}
+
 /* All contacts: in this thread, or split over s->threads threads with a buffer each. */
 static void contacts_all(Scene *s, int64_t accumulate)
 {
     const int64_t n = s->n, m = s->m_pairs + s->m_walls;
     Sink main = {s->forces, s->damp, s->moments, 0.0, 0.0};
-    int64_t threads = s->threads;
-#ifndef _OPENMP
-    threads = 1;
-#endif
-    if (threads <= 1 || m < PARALLEL_MIN) {
+    int64_t threads = threads_for(s, m);
+    if (threads <= 1) {
         contacts_range(s, &main, 0, m, accumulate);
     } else {
         double *buffer = s->thread_buffer;
@@ -286,13 +297,19 @@ void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
         s->shear_energy = 0.0;
     }
     contacts_all(s, accumulate);
+    const int team = threads_for(s, n);
     double fg = ramp(t, s->gravity_ramp);
     if (s->has_gravity)
-        for (int c = 0; c < 3; c++)
-            for (int64_t i = 0; i < n; i++) s->forces[c * n + i] += fg * (s->gravity[c] * s->mass[i]);
+        for (int c = 0; c < 3; c++) {
+            const double weight = fg * s->gravity[c];
+            double *f = s->forces + c * n;
+#pragma omp parallel for schedule(static) num_threads(team) if(team > 1)
+            for (int64_t i = 0; i < n; i++) f[i] += weight * s->mass[i];
+        }
     for (int64_t g = 0; g < s->n_groups; g++) {
         double f = ramp(t, s->load_ramp[g]);
         const double *full = s->load_full + g * 3 * n;
+#pragma omp parallel for schedule(static) num_threads(team) if(team > 1)
         for (int64_t q = 0; q < 3 * n; q++) s->forces[q] += f * full[q];
     }
     if (!accumulate) return;
@@ -300,7 +317,8 @@ void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
         double mean = 0.5 * (ramp(t_prev, s->gravity_ramp) + fg), w = 0.0;
         for (int c = 0; c < 3; c++) {
             double mdx = 0.0;
-            for (int64_t i = 0; i < n; i++) mdx += s->dx[c * n + i] * s->mass[i];
+            const double *d = s->dx + c * n;
+            for (int64_t i = 0; i < n; i++) mdx += d[i] * s->mass[i];
             w += mean * s->gravity[c] * mdx;
         }
         s->work_gravity += w;
@@ -324,7 +342,9 @@ void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
 int64_t scarab_step(Scene *s, double t_prev, double t)
 {
     const int64_t n = s->n;
+    const int team = threads_for(s, n);
     double worst = 0.0;
+#pragma omp parallel for schedule(static) reduction(max:worst) num_threads(team) if(team > 1)
     for (int64_t i = 0; i < n; i++) {
         double moved2 = 0.0;
         for (int c = 0; c < 3; c++) {

@@ -4,14 +4,11 @@ scarab.neighbours)."""
 
 import ctypes
 import importlib.util
-import os
 
 import numpy as np
 
 
 def _library():
-    # idle OpenMP threads sleep rather than spin: between kernel calls Python works alone
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     spec = importlib.util.find_spec("scarab._kernel")
     if spec is None or spec.origin is None:
         return None

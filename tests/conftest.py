@@ -69,3 +69,40 @@ def assert_runs_agree(case, ref, other, positions=1e-14, rest=1e-10):
         assert len(other.info["bond_breaks"]) == len(ref.info["bond_breaks"])
         for mine, theirs in zip(other.info["bond_breaks"], ref.info["bond_breaks"]):
             assert mine == pytest.approx(theirs, rel=rest, abs=1e-12)
+
+
+BLOCK = """
+[case]
+name = "block"
+[[balls.grid]]
+x = [{xs}]
+y = [{xs}]
+z = [{zs}]
+radius = 0.01
+mass = 0.02
+[[walls]]
+name = "floor"
+points = [[0.0, 0.0, -0.01], [1.0, 0.0, -0.01], [0.0, 1.0, -0.01]]
+[contact.ball_ball]
+normal_stiffness = 1e6
+normal_damping = 2.0
+shear_stiffness = 5e5
+friction = 0.5
+[gravity]
+acceleration = [0.0, 0.0, -9.80665]
+[[loads]]
+balls = [1]
+force = [5.0, 3.0, 0.0]
+[control]
+dt = 2e-5
+end_time = 0.004
+"""
+
+
+def block_case(folder, side, layers):
+    """A side x side x layers block of touching frictional balls (radius 1 cm) on a floor,
+    under gravity and pushed at a corner, for 200 steps: a case with many contacts."""
+    path = folder / "block.toml"
+    path.write_text(BLOCK.format(xs=", ".join(repr(0.02 * k) for k in range(side)),
+                                 zs=", ".join(repr(0.02 * k) for k in range(layers))))
+    return load_case(path)

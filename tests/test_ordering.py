@@ -8,7 +8,7 @@ import scarab.solver as solver
 from scarab.case import load_case
 from scarab.ordering import morton_order, numbering_for
 
-from conftest import assert_runs_agree, case_path
+from conftest import assert_runs_agree, block_case, case_path
 
 
 def test_morton_order_of_a_cube_of_cells_interleaves_x_y_z():
@@ -45,3 +45,15 @@ def test_a_run_in_another_numbering_gives_the_same_results_in_the_case_order(nam
     assert_runs_agree(case, plain, solver.run(case), positions=1e-13, rest=1e-9)
     if "bond_breaks" in plain.info:
         assert plain.info["bonds_broken"] > 0
+
+
+def test_a_big_case_runs_in_morton_order_and_agrees_with_its_own_numbering(tmp_path, monkeypatch):
+    """A 17 x 17 x 17 block (4913 balls, from ORDER_MIN up) is run in Morton order; in the
+    case's own numbering it gives the same results to round-off."""
+    case = block_case(tmp_path, 17, 17)
+    assert numbering_for(case) is not None
+    ordered = solver.run(case)
+    monkeypatch.setattr(solver, "numbering_for", lambda c: None)
+    plain = solver.run(case)
+    assert np.abs(plain.positions - case.positions).max() > 1e-7  # it moved
+    assert_runs_agree(case, plain, ordered, positions=1e-13, rest=1e-8)

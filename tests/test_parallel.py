@@ -7,7 +7,7 @@ import pytest
 from scarab.adapters import run_case
 from scarab.case import load_case
 
-from conftest import case_path
+from conftest import block_case, case_path
 
 
 def _two_ways(case, code, tmp_path, **options):
@@ -31,47 +31,16 @@ def test_two_processes_agree_with_one_on_the_paper_case(code, tmp_path):
     assert max(abs(two[k] - one[k]) for k in one) < 1e-9 * max(one.values())
 
 
-GRID = """
-[case]
-name = "threads"
-[[balls.grid]]
-x = [{xs}]
-y = [{xs}]
-z = [{zs}]
-radius = 0.01
-mass = 0.02
-[[walls]]
-name = "floor"
-points = [[0.0, 0.0, -0.01], [1.0, 0.0, -0.01], [0.0, 1.0, -0.01]]
-[contact.ball_ball]
-normal_stiffness = 1e6
-normal_damping = 2.0
-shear_stiffness = 5e5
-friction = 0.5
-[gravity]
-acceleration = [0.0, 0.0, -9.80665]
-[[loads]]
-balls = [1]
-force = [5.0, 3.0, 0.0]
-[control]
-dt = 2e-5
-end_time = 0.004
-"""
-
-
 def test_kernel_threads_agree_with_one_thread(tmp_path):
-    """A 16 x 16 x 8 block of touching frictional balls (2048 balls, over 5000 contacts: the
-    kernel splits them between the threads) pushed at a corner: two threads follow one to
-    round-off."""
-    axis = ", ".join(repr(0.02 * k) for k in range(16))
-    path = tmp_path / "grid.toml"
-    path.write_text(GRID.format(xs=axis, zs=", ".join(repr(0.02 * k) for k in range(8))))
-    case = load_case(path)
+    """A 17 x 17 x 16 block of touching frictional balls (4624 balls, some 20000 contacts:
+    the kernel splits its loops over balls and over contacts between the threads) pushed
+    at a corner: two threads follow one to round-off."""
+    case = block_case(tmp_path, 17, 16)
     serial, parallel = _two_ways(case, "scarab", tmp_path)
     assert parallel.info["kernel"] == "compiled" and parallel.info["threads"] == 2
     from scarab.neighbours import close_pairs
 
-    assert len(close_pairs(case.positions, 0.0201)) > 4096  # candidate contacts: the threaded size
+    assert case.n_balls >= 4096 and len(close_pairs(case.positions, 0.0201)) > 4096  # the threaded sizes
     scale = np.abs(serial.positions - case.positions).max()
     assert scale > 1e-6  # it moved
     assert np.abs(parallel.positions - serial.positions).max() < 1e-12 * scale / 1e-6
