@@ -5,11 +5,12 @@ the adapter in the same run, at 1e3 and 1e4 balls (1e5 with --large).
 The packing is first poured from a seeded loose cloud and settled natively (not timed)
 to a mean coordination of about 4-5; then both codes run the same number of steps from
 that state. Prints, per size and contact model, particle-steps per second, time per step,
-peak memory of the process and the native / LIGGGHTS ratios, the native run's share of
+peak memory of the process and the native / LIGGGHTS ratios (each the fastest of
+--repeat runs below 1e5 balls), the native run's share of
 neighbour search and contact bookkeeping, and the slope of log(time per step) against
 log(balls). Figures, not a test.
 
-    python benchmarks/scale.py [--steps 2000] [--large] [--sizes 1000,10000] [--keep DIR]
+    python benchmarks/scale.py [--steps 2000] [--large] [--sizes 1000,10000] [--repeat 3] [--keep DIR]
 """
 
 import argparse
@@ -50,6 +51,7 @@ energy_every = 100
 CELL = 2.2 * 0.006  # the generator's lattice spacing, m
 
 
+RUNS = (("scarab", 1), ("scarab", 2), ("liggghts", 1), ("liggghts", 2))  # (code, cores)
 SETTLE_MIN = 0.4  # s of pouring and settling before the timed steps, at least
 
 
@@ -132,6 +134,8 @@ def main():
     parser.add_argument("--steps", type=int, default=2000, help="steps per run")
     parser.add_argument("--sizes", default="1000,10000", help="ball counts, comma-separated")
     parser.add_argument("--large", action="store_true", help="add 100000 balls")
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each code below 1e5 balls, the fastest "
+                        "reported (this machine's timings vary by up to 40 %%)")
     parser.add_argument("--keep", metavar="DIR", help="store the settled packings in DIR and reuse them "
                         "(pouring 1e5 balls takes about 25 minutes)")
     args = parser.parse_args()
@@ -149,11 +153,16 @@ def main():
                 path.write_text(case_text(count, args.steps, friction, balls))
                 print(f"{count:7d} {model:>12} settled for {settle_time(count):.2f} s: "
                       f"mean coordination {coordination:.2f}", flush=True)
+                best = {}  # label -> (time per step, peak MB, run.json) of its fastest run
+                for _ in range(args.repeat if count < 100000 else 1):  # runs of the codes interleaved
+                    for code, procs in RUNS:
+                        label = f"{code}x{procs}"
+                        info, peak = run_code(code, path, Path(tmp) / f"{label}_{count}_{int(friction)}", procs)
+                        per_step = info["loop_s"] / info["steps"]
+                        if label not in best or per_step < best[label][0]:
+                            best[label] = (per_step, peak, info)
                 row = {}
-                for code, procs in (("scarab", 1), ("scarab", 2), ("liggghts", 1), ("liggghts", 2)):
-                    label = f"{code}x{procs}"
-                    info, peak = run_code(code, path, Path(tmp) / f"{label}_{count}_{int(friction)}", procs)
-                    per_step = info["loop_s"] / info["steps"]
+                for label, (per_step, peak, info) in best.items():
                     row[label] = (count / per_step, per_step, peak)
                     search = info.get("neighbour_s", math.nan) / info["loop_s"] * 100.0
                     print(f"{count:7d} {model:>12} {label:>11} {count / per_step / 1e6:12.2f} {1e6 * per_step:10.1f} "

@@ -241,16 +241,19 @@ static void contacts_all(Scene *s, int64_t accumulate)
 #pragma omp parallel num_threads(threads)
         {
             int64_t t = omp_get_thread_num();
-            if (t > 0) memset(buffer + (t - 1) * 9 * n, 0, 9 * n * sizeof(double));
+            if (t > 0) {  /* only the sums this scene has */
+                memset(sinks[t].forces, 0, 3 * n * sizeof(double));
+                if (s->damped) memset(sinks[t].damp, 0, 3 * n * sizeof(double));
+                if (s->rotation) memset(sinks[t].moments, 0, 3 * n * sizeof(double));
+            }
             contacts_range(s, &sinks[t], t * chunk, (t + 1) * chunk < m ? (t + 1) * chunk : m, accumulate);
 #pragma omp barrier
 #pragma omp for schedule(static)
             for (int64_t q = 0; q < 3 * n; q++) {
                 for (int64_t u = 1; u < threads; u++) {
-                    const double *base = buffer + (u - 1) * 9 * n;
-                    s->forces[q] += base[q];
-                    if (s->damped) s->damp[q] += base[3 * n + q];
-                    if (s->rotation) s->moments[q] += base[6 * n + q];
+                    s->forces[q] += sinks[u].forces[q];
+                    if (s->damped) s->damp[q] += sinks[u].damp[q];
+                    if (s->rotation) s->moments[q] += sinks[u].moments[q];
                 }
             }
         }

@@ -12,8 +12,8 @@ small run.
 
 Vectors are stored by component, shape (3, n), so that each component is one
 contiguous array (the fastest layout for NumPy's gathers and `bincount`).
-Per-contact forces are summed onto balls with `bincount` over `ball_index`, the
-balls i of all pairs, then j of all pairs, then the balls of the wall contacts.
+The NumPy kernel sums per-contact forces onto balls with `bincount` over `sum_index`,
+the balls i of all pairs, then j of all pairs, then the balls of the wall contacts.
 """
 
 from dataclasses import dataclass
