@@ -53,7 +53,7 @@ typedef struct {
     unsigned char *sliding;                                 /* (m) */
     double shear_stiffness[2], friction[2], static_friction[2];  /* of ball pairs [0], ball-wall contacts [1] */
     double shear_energy, friction_loss;
-    int64_t threads;                                        /* OpenMP threads for the contacts */
+    int64_t threads;                                        /* OpenMP threads for the contacts and balls */
     double *thread_buffer;                                  /* (threads - 1, 9 n): their sums */
 } Scene;
 
