@@ -167,19 +167,28 @@ static void open_contact(Scene *s, int64_t k, double ov)
     }
 }
 
+/* Unit normal e = l / |l| (l = x_j - x_i) of ball pair k; returns |l| (m). The one
+ * formula of the step and of scarab_directions, so both give the same bits. */
+static double pair_normal(const Scene *s, int64_t k, double *e)
+{
+    const int64_t n = s->n, i = s->pi[k], j = s->pj[k];
+    double l[3], dist2 = 0.0;
+    for (int c = 0; c < 3; c++) { l[c] = s->x[c * n + j] - s->x[c * n + i]; dist2 += l[c] * l[c]; }
+    double dist = sqrt(dist2);
+    for (int c = 0; c < 3; c++) e[c] = l[c] / dist;
+    return dist;
+}
+
 /* Normal forces and shear springs of contacts first <= k < last, into the sink out
  * (its sums kept in a local copy meanwhile: threads must not share a cache line). */
 static void contacts_range(Scene *s, Sink *out, int64_t first, int64_t last, int64_t accumulate)
 {
-    const int64_t n = s->n, mp = s->m_pairs, mw = s->m_walls, m = mp + mw;
+    const int64_t n = s->n, mp = s->m_pairs, mw = s->m_walls;
     const double *x = s->x, *v = s->vh;
     Sink local = *out, *o = &local;
     for (int64_t k = first; k < last && k < mp; k++) {
         int64_t i = s->pi[k], j = s->pj[k];
-        double l[3], e[3], dist2 = 0.0;
-        for (int c = 0; c < 3; c++) { l[c] = x[c * n + j] - x[c * n + i]; dist2 += l[c] * l[c]; }
-        double dist = sqrt(dist2), approach = 0.0, ov = s->rsum[k] - dist;
-        for (int c = 0; c < 3; c++) e[c] = l[c] / dist;
+        double e[3], approach = 0.0, ov = s->rsum[k] - pair_normal(s, k, e);
         if (!(ov > 0.0)) {
             open_contact(s, k, ov);
             continue;
@@ -273,13 +282,11 @@ static void contacts_all(Scene *s, int64_t accumulate)
  * walls' normals. */
 void scarab_directions(Scene *s)
 {
-    const int64_t n = s->n, mp = s->m_pairs, mw = s->m_walls, m = mp + mw;
+    const int64_t mp = s->m_pairs, mw = s->m_walls, m = mp + mw;
     for (int64_t k = 0; k < mp; k++) {
-        int64_t i = s->pi[k], j = s->pj[k];
-        double l[3], dist2 = 0.0;
-        for (int c = 0; c < 3; c++) { l[c] = s->x[c * n + j] - s->x[c * n + i]; dist2 += l[c] * l[c]; }
-        double dist = sqrt(dist2);
-        for (int c = 0; c < 3; c++) s->dir[c * m + k] = l[c] / dist;
+        double e[3];
+        pair_normal(s, k, e);
+        for (int c = 0; c < 3; c++) s->dir[c * m + k] = e[c];
     }
     for (int64_t w = 0; w < mw; w++)
         for (int c = 0; c < 3; c++) s->dir[c * m + mp + w] = s->wn[c * mw + w];
@@ -371,11 +378,11 @@ int64_t scarab_step(Scene *s, double t_prev, double t)
  * least 2 max(reach) + pad wide: each pair of neighbouring cells is searched once, then
  * the pairs are counting-sorted by i (and by j within each i). Writes up to capacity
  * pairs into out ((capacity, 2)) and returns how many there are: more than capacity means
- * the caller must call again with more room (-1: out of memory).
- * cells: scratch of 2 n + n_cells_max + 2 int64 (see scarab/compiled.py). */
-int64_t scarab_pairs(const double *x, const double *reach, double pad, int64_t n, int64_t *out, int64_t capacity,
-                     int64_t *cells, int64_t n_cells_max)
+ * the caller must call again with more room (-1: out of memory). At most 4 n + 64 cells
+ * (wider ones where the points spread further). */
+int64_t scarab_pairs(const double *x, const double *reach, double pad, int64_t n, int64_t *out, int64_t capacity)
 {
+    const int64_t n_cells_max = 4 * n + 64;
     double lo[3], hi[3], widest = 0.0;
     for (int c = 0; c < 3; c++) { lo[c] = x[c]; hi[c] = x[c]; }
     for (int64_t i = 0; i < n; i++) {
@@ -394,15 +401,15 @@ int64_t scarab_pairs(const double *x, const double *reach, double pad, int64_t n
         if (total <= n_cells_max) break;
         size *= 1.25;
     }
-    /* points by cell (order), the first of each cell (start), and per point how many pairs it leads (lead) */
-    int64_t *order = cells, *start = cells + n, *lead = cells + n + total + 1;
-    memset(start, 0, (size_t)(total + 1) * sizeof(int64_t));
-    memset(lead, 0, (size_t)(n + 1) * sizeof(int64_t));
-    int64_t *home = malloc((size_t)n * sizeof(int64_t));
-    double *sorted = malloc((size_t)(4 * n) * sizeof(double));  /* x and reach in cell order: read in sequence */
+    /* points by cell (order), each point's cell (home), the first point of each cell (start),
+     * per point how many pairs it leads (lead), x and reach in cell order (sorted: read in
+     * sequence), the pairs as found (found_pairs) */
+    int64_t *order = malloc((size_t)n * sizeof(int64_t)), *home = malloc((size_t)n * sizeof(int64_t));
+    int64_t *start = calloc((size_t)(total + 1), sizeof(int64_t)), *lead = calloc((size_t)(n + 1), sizeof(int64_t));
+    double *sorted = malloc((size_t)(4 * n) * sizeof(double));
     int64_t *found_pairs = malloc((size_t)(2 * capacity + 2) * sizeof(int64_t));
-    if (home == NULL || sorted == NULL || found_pairs == NULL) {
-        free(home); free(sorted); free(found_pairs);
+    if (order == NULL || home == NULL || start == NULL || lead == NULL || sorted == NULL || found_pairs == NULL) {
+        free(order); free(home); free(start); free(lead); free(sorted); free(found_pairs);
         return -1;
     }
     for (int64_t i = 0; i < n; i++) {
@@ -466,7 +473,7 @@ int64_t scarab_pairs(const double *x, const double *reach, double pad, int64_t n
             out[2 * at + 1] = j;
         }
     }
-    free(home); free(sorted); free(found_pairs);
+    free(order); free(home); free(start); free(lead); free(sorted); free(found_pairs);
     return found;
 }
 

@@ -21,7 +21,7 @@ def _library():
     lib.scarab_directions.argtypes = [ctypes.c_void_p]
     lib.scarab_pairs.restype = ctypes.c_int64
     lib.scarab_pairs.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_int64, ctypes.c_void_p,
-                                 ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64]
+                                 ctypes.c_int64]
     return lib
 
 
@@ -36,12 +36,10 @@ def cell_list_pairs(points, reach, pad):
     points = np.ascontiguousarray(points, dtype=float)
     reach = np.ascontiguousarray(reach, dtype=float)
     n = len(points)
-    cells = np.empty(2 * n + 4 * n + 64 + 2, dtype=np.int64)  # scratch: point order, cell offsets, pairs per point
     capacity = 6 * n + 16
     while True:
         out = np.empty((capacity, 2), dtype=np.int64)
-        found = LIBRARY.scarab_pairs(points.ctypes.data, reach.ctypes.data, float(pad), n, out.ctypes.data, capacity,
-                                     cells.ctypes.data, 4 * n + 64)
+        found = LIBRARY.scarab_pairs(points.ctypes.data, reach.ctypes.data, float(pad), n, out.ctypes.data, capacity)
         if found < 0:
             raise MemoryError(f"the cell list of {n} points could not allocate its working arrays")
         if found <= capacity:
