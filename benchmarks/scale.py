@@ -137,7 +137,7 @@ def main():
     parser.add_argument("--repeat", type=int, default=3, help="runs of each code below 1e5 balls, the fastest "
                         "reported (this machine's timings vary by up to 40 %%)")
     parser.add_argument("--keep", metavar="DIR", help="store the settled packings in DIR and reuse them "
-                        "(pouring 1e5 balls takes about 25 minutes)")
+                        "(pouring 1e5 balls takes 10-20 minutes)")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")] + ([100000] if args.large else [])
     print(f"poured packing, {args.steps} steps of 2e-5 s from a loose cloud (LIGGGHTS without its ledger):")

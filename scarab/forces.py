@@ -42,11 +42,16 @@ def row_dot(a, b):
     return np.add.reduce(a * b, 0)
 
 
+def spring_force(overlap, stiffness):
+    """Elastic normal force magnitudes k_n max(overlap, 0) (N)."""
+    return stiffness * np.maximum(overlap, 0.0)
+
+
 def spring_dashpot(overlap, approach_speed, stiffness, damping, may_pull):
     """Total and elastic normal force magnitudes (N) of linear spring-dashpots.
 
     Without dashpots (approach_speed None) the two are the same array."""
-    elastic = stiffness * np.maximum(overlap, 0.0)
+    elastic = spring_force(overlap, stiffness)
     if approach_speed is None:
         return elastic, elastic
     total = np.where(overlap > 0.0, elastic + damping * approach_speed, 0.0)

@@ -17,7 +17,7 @@ import numpy as np
 from .bonds import bond_forces, glue
 from .compiled import LIBRARY
 from .errors import UsageError
-from .forces import ContactState, normal_contacts
+from .forces import ContactState, normal_contacts, spring_force
 from .rolling import rolling_torques
 from .tangential import carry, shear_springs
 
@@ -314,10 +314,10 @@ class CompiledStepper(NumpyStepper):
     def state(self):
         """The contacts of the current step (on_balls is not kept: see `forces`); the
         kernel's steps keep neither the contact normals nor the spring part of fn, so they
-        are computed here, with the step's own arithmetic."""
+        are computed here (the normals with the step's own arithmetic)."""
         LIBRARY.scarab_directions(self._ref)
         return ContactState(
-            fn=self.fn, elastic_fn=np.where(self.overlap > 0.0, self.contacts.stiffness * self.overlap, 0.0),
+            fn=self.fn, elastic_fn=spring_force(self.overlap, self.contacts.stiffness),
             overlap=self.overlap, direction=self.dir,
             on_balls=None, damping_on_balls=self.damp if self.scene.damped else None,
             n_pairs=self.contacts.n_pairs,
