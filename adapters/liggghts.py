@@ -18,9 +18,11 @@ dumped masses).
 Time semantics. `nve/sphere` is velocity Verlet, but the force of step n is computed after
 the first half kick, with v_(n-1/2): positions follow the leapfrog sequence of the native
 solver (v_(1/2) = v_0 + a_0 dt/2), only with the kick split into two halves (round-off level
-differences). Gravity and loads at step n use t_n = n dt. Every `run` recomputes forces in its
-setup with the whole-step velocity; the deck restores the in-run force on that step (fix fcorr),
-so a chunked run equals an uninterrupted one. A relaxation reset sets the positions to the
+differences). Gravity and loads at step n use t_n = n dt. The deck runs in chunks (equilibrium
+checks, resets); a chunk that continues the previous one is `run N pre no`, which in 3.8.0 skips
+the whole setup (src/run.cpp: no re-initialisation, no force recomputation, which a full setup
+would make with the whole-step velocity v_n instead of v_(n-1/2)), so a chunked run gives the
+uninterrupted run's numbers bit for bit. A relaxation reset sets the positions to the
 window mean and the whole-step velocity to zero (as the native solver does), then the
 equilibrium check of that step, if any, is made on the state after the reset (as natively).
 
@@ -158,8 +160,6 @@ def template_values(case, ledger=True):
     for s in segs:
         if s["kind"] == "loop" and s["count"] == 1:
             s.update(kind="run", check=True, reset=0)
-    for i, s in enumerate(segs):
-        s["first_cont"] = i == 1
 
     radii = [b["r"] for b in balls]
     lo = [min(b[c] - b["r"] for b in balls) for c in AXES]

@@ -55,3 +55,40 @@ def test_a_run_whose_balls_never_touch_reads_back_with_no_contacts(tmp_path):
     assert len(result.contacts.fn) == 0
     expected = case.positions + case.velocities * 2e-5
     assert np.abs(result.positions - expected).max() < 1e-15
+
+
+def _rotated(case):
+    """`case` turned about all three axes and shifted: every wall becomes a mesh wall."""
+    from scipy.spatial.transform import Rotation
+
+    from scarab.transform import moved
+
+    return moved(case, Rotation.from_euler("xyz", [0.3, -0.7, 1.1]).as_matrix(), [0.5, -0.2, 0.1],
+                 name=f"{case.name}_rotated")
+
+
+def test_a_run_in_chunks_gives_the_uninterrupted_run_bit_for_bit(paper_case, tmp_path):
+    """Equilibrium checks cut the run into chunks, each continued with `run N pre no`,
+    which recomputes no forces: the loaded (rotated, mesh-walled) paper box without
+    ramps over 800 steps, in one run and in 40 chunks, gives the same numbers, ledger too."""
+    import dataclasses
+
+    import numpy as np
+
+    from scarab.adapters import run_case
+    from scarab.case import EquilibriumStop, Ramp
+
+    turned = _rotated(paper_case)
+    sudden = dataclasses.replace(
+        turned, end_time=800 * paper_case.dt, relaxation=None, equilibrium=None,
+        gravity=Ramp(turned.gravity.vector, 0.0),
+        loads=tuple(dataclasses.replace(load, ramp_time=0.0) for load in turned.loads))
+    chunked = dataclasses.replace(sudden, equilibrium=EquilibriumStop(tolerance=1e-300, check_every=20))
+    whole = run_case(sudden, "liggghts", tmp_path / "whole")
+    parts = run_case(chunked, "liggghts", tmp_path / "chunks")
+    assert (tmp_path / "chunks" / "deck").read_text().count("pre no") >= 1
+    assert parts.info["steps"] == whole.info["steps"] == 800
+    assert np.array_equal(parts.positions, whole.positions) and np.array_equal(parts.velocities, whole.velocities)
+    assert np.array_equal(parts.trace, whole.trace)
+    for term, values in whole.energy.items():
+        assert np.array_equal(parts.energy[term], values, equal_nan=True), term
