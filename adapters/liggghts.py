@@ -5,10 +5,14 @@ tangential off, or `tangential history` with `coefficientFriction` where the cas
 shear springs (LIGGGHTS' conventions, lever R - overlap/2 and slip rescaling, are the
 native solver's: they agree to round-off; shear energy and friction loss are not
 measured, their ledger columns are NaN), and walls with the same model: `fix wall/gran ... primitive` planes for
-walls normal to an axis, otherwise one `fix mesh/surface` triangle (an STL file written
-into the run folder, much larger than the scene) per wall, all mesh walls in one
-`fix wall/gran ... mesh` (LIGGGHTS allows only one); their summed force on a ball is split
-over the walls it touches by the walls' normals.
+walls normal to an axis, otherwise one `fix mesh/surface` triangle per wall (an STL file written
+into the run folder) that covers the wall's plane across the simulation box and a radius and
+a skin beyond it, all mesh walls in one `fix wall/gran ... mesh` (LIGGGHTS allows only one);
+their summed force on a ball is split over the walls it touches by the walls' normals. With
+mesh walls the box is fixed (`boundary f f f`): a ball that leaves it is lost, which the deck
+makes an error (`thermo_modify lost error`), so no contact is ever missed beyond a triangle's
+edge. (The triangles are no larger than that: LIGGGHTS' mesh neighbour search visits every bin
+of a triangle's bounding box at each setup.)
 Two atom types (1 = balls, 2 = walls) and `fix property/global ... peratomtypepair` give the
 ball-ball and ball-wall contacts their own per-contact kn and cn. `limitForce on` clamps
 Fn >= 0; it is switched off when the case has `damping_may_pull`. Masses are exact: the
@@ -49,6 +53,7 @@ O(dt^2) integration error the balance measures; the elastic energy 1/2 kn delta^
 digits is relatively 1e-12 exact. Final contacts and the post-reset states use 17 digits.
 """
 
+import itertools
 import math
 import os
 import re
@@ -86,6 +91,47 @@ def density_for_mass(m, r):
     return exact_argument(lambda rho: 4.0 * math.pi / 3.0 * rad * rad * rad * rho, m, m / (4.0 / 3.0 * math.pi * r ** 3))
 
 
+def scene_bounds(balls, walls):
+    """(low, high) corners (m) of the box around the balls and the walls' points."""
+    low = np.array([min(b[c] - b["r"] for b in balls) for c in AXES])
+    high = np.array([max(b[c] + b["r"] for b in balls) for c in AXES])
+    for w in walls:
+        low, high = np.minimum(low, w["point"]), np.maximum(high, w["point"])
+    return low, high
+
+
+def plane_foot(wall, x):
+    """The point (m) of the wall's plane nearest to x."""
+    normal = np.asarray(wall["normal"])
+    return x - float(np.dot(x - np.asarray(wall["point"]), normal)) * normal
+
+
+def simulation_box(balls, walls, mesh_walls):
+    """(low, high) corners (m) of LIGGGHTS' simulation box: the scene's bounds, and the feet on
+    the mesh walls' planes of the scene's centre (their triangles' centres: LIGGGHTS deletes
+    a mesh element whose centre is outside the box), with a margin of half the largest extent
+    plus four of the largest radii on every side."""
+    low, high = scene_bounds(balls, walls)
+    centre = 0.5 * (low + high)
+    for w in mesh_walls:
+        foot = plane_foot(w, centre)
+        low, high = np.minimum(low, foot), np.maximum(high, foot)
+    margin = 0.5 * float((high - low).max()) + 4.0 * max(b["r"] for b in balls)
+    return low - margin, high + margin
+
+
+def mesh_triangle(wall, centre, low, high, reach):
+    """The vertices (m) of a mesh wall's one triangle: in the wall's plane, centred on the foot
+    of `centre`, its inscribed circle as wide as the sphere about `centre` that holds the box
+    (low, high) grown by `reach` (m) on every side. It so covers every point of the plane a
+    ball can touch while its centre is within `reach` - radius of the box, and it is no
+    larger: the cost of LIGGGHTS' mesh neighbour search grows with the bins the triangle's
+    bounding box holds."""
+    corners = np.array(list(itertools.product(*zip(low - reach, high + reach))))
+    inradius = float(np.linalg.norm(corners - centre, axis=1).max())
+    return plane_triangle(wall["point"], wall["normal"], centre, inradius)
+
+
 def template_values(case, ledger=True):
     """The template's variables: the case context plus `lg`, LIGGGHTS' derived values.
 
@@ -96,20 +142,22 @@ def template_values(case, ledger=True):
     dt = values["dt"]
     balls = values["balls"]
     n_end = values["n_steps"]
-    low = np.array([min(b[c] - b["r"] for b in balls) for c in AXES])
-    high = np.array([max(b[c] + b["r"] for b in balls) for c in AXES])
+    radii = [b["r"] for b in balls]
+    skin = 0.25 * min(radii)
+    inclined = [w for w in values["walls"] if w["axis"] is None]
+    centre = 0.5 * np.add(*scene_bounds(balls, values["walls"]))
+    low, high = simulation_box(balls, values["walls"], inclined)
     walls = []
     for k, w in enumerate(values["walls"], 1):
         # walls normal to an axis are primitives; others a mesh of one triangle (STL file)
-        # much larger than the scene, whose plane is the wall's
+        # covering the plane across the box, also for a ball that is a skin outside it
         mesh = w["axis"] is None
         walls.append(dict(
             k=k, id=f"w{k}", name=w["name"], mesh=mesh, point=w["point"], normal=w["normal"],
             letter=None if mesh else AXES[w["axis"]], position=w["position"],
             offset=float(np.dot(w["point"], w["normal"])),
             terms=[(AXES[c], c + 1, w["normal"][c]) for c in range(3) if w["normal"][c] != 0.0],
-            vertices=plane_triangle(w["point"], w["normal"], 0.5 * (low + high),
-                                    4.0 * float(np.linalg.norm(high - low))) if mesh else None,
+            vertices=mesh_triangle(w, centre, low, high, max(radii) + skin) if mesh else None,
         ))
     g = values["gravity"]["g"]
     gnorm = math.sqrt(sum(c * c for c in g))
@@ -161,16 +209,7 @@ def template_values(case, ledger=True):
         if s["kind"] == "loop" and s["count"] == 1:
             s.update(kind="run", check=True, reset=0)
 
-    radii = [b["r"] for b in balls]
-    lo = [min(b[c] - b["r"] for b in balls) for c in AXES]
-    hi = [max(b[c] + b["r"] for b in balls) for c in AXES]
-    for w in walls:
-        for corner in [w["point"]] + (w["vertices"] or []):
-            for i in range(3):
-                lo[i], hi[i] = min(lo[i], corner[i]), max(hi[i], corner[i])
-    margin = 0.5 * max(h - l for l, h in zip(lo, hi)) + 4.0 * max(radii)
-    box = dict(xlo=lo[0] - margin, xhi=hi[0] + margin, ylo=lo[1] - margin,
-               yhi=hi[1] + margin, zlo=lo[2] - margin, zhi=hi[2] + margin)
+    box = {f"{c}{end}": float(corner[i]) for end, corner in (("lo", low), ("hi", high)) for i, c in enumerate(AXES)}
     data_balls = []
     for b in balls:
         density = density_for_mass(b["m"], b["r"])
@@ -193,7 +232,9 @@ def template_values(case, ledger=True):
     values["lg"] = dict(
         n_end=n_end, n_ramp=n_ramp, walls=walls, mesh_walls=mesh_walls, force_fixes=force_fixes, gnorm=gnorm, gdir=gdir, half_dt=0.5 * dt,
         gterms=[(AXES[c], g[c]) for c in range(3) if g[c] != 0.0], loads=loads, resets=resets,
-        segments=segs, skin=0.25 * min(radii), box=box, balls=data_balls,
+        segments=segs, skin=skin, box=box, balls=data_balls,
+        # with mesh walls the box is fixed: a ball leaving it (and the triangles) is lost, an error
+        boundary="f f f" if mesh_walls else "m m m",
         ledger=ledger, bb_dump=len(balls) > 1, loc_every=1 if ledger else values["energy_every"],
         tangential="history" if shear else "off", rotation=shear,
         rolling=rolling, rolling_model=" rolling_friction cdt" if rolling else "",
@@ -262,6 +303,16 @@ def run_deck(executable, folder, timeout, deck="deck", procs=1):
     if errors:
         raise RunError(f"LIGGGHTS exited 0 but reported: {' | '.join(errors)} (see {folder / LOG})")
     return seconds
+
+
+def explain_lost_ball(error, box):
+    """The RunError `error`, said plainly if LIGGGHTS lost atoms: with mesh walls the box is
+    fixed and their triangles cover only it, so a ball that leaves it must stop the run."""
+    if "Lost atoms" not in str(error):
+        return error
+    bounds = ", ".join(f"{c} {box[c + 'lo']!r} to {box[c + 'hi']!r}" for c in AXES)
+    return RunError(f"{error}; a ball left LIGGGHTS' simulation box ({bounds} m), which is fixed where "
+                    "there are mesh walls: their triangles end just beyond it")
 
 
 def log_version(folder):
@@ -421,7 +472,10 @@ class LiggghtsAdapter(Adapter):
         if executable is None:
             raise RunError(f"{EXECUTABLE} is not installed (not found on PATH)")
         started = time.perf_counter()
-        run_deck(executable, folder, timeout, procs=procs)
+        try:
+            run_deck(executable, folder, timeout, procs=procs)
+        except RunError as exc:
+            raise explain_lost_ball(exc, values["lg"]["box"]) from None
         wall = time.perf_counter() - started
         version = log_version(folder)
         (folder / "version.txt").write_text(version + "\n")

@@ -1,12 +1,17 @@
 """What is particular to the LIGGGHTS adapter (the shared physics tests are in test_peer_codes.py)."""
 
+import dataclasses
 import shutil
 
+import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
+from scarab.adapters import run_case
 from scarab.adapters.liggghts import render_deck, run_deck
-from scarab.case import load_case
+from scarab.case import EquilibriumStop, Ramp, load_case
 from scarab.errors import RunError
+from scarab.transform import moved
 
 from conftest import case_path
 
@@ -43,12 +48,6 @@ def test_deck_holds_only_rendered_numbers_and_wall_ids(paper_case):
 
 def test_a_run_whose_balls_never_touch_reads_back_with_no_contacts(tmp_path):
     """Every contact dump block is empty (found: numpy read such a file as one number)."""
-    import dataclasses
-
-    import numpy as np
-
-    from scarab.adapters import run_case
-
     case = load_case(case_path("head_on_undamped"))
     case = dataclasses.replace(case, end_time=2e-5)  # the balls close 1e-4 m at 1 m/s: no contact yet
     result = run_case(case, "liggghts", tmp_path)
@@ -57,27 +56,31 @@ def test_a_run_whose_balls_never_touch_reads_back_with_no_contacts(tmp_path):
     assert np.abs(result.positions - expected).max() < 1e-15
 
 
+TURN = Rotation.from_euler("xyz", [0.3, -0.7, 1.1]).as_matrix()
+SHIFT = np.array([0.5, -0.2, 0.1])  # m
+
+
 def _rotated(case):
     """`case` turned about all three axes and shifted: every wall becomes a mesh wall."""
-    from scipy.spatial.transform import Rotation
+    return moved(case, TURN, SHIFT, name=f"{case.name}_rotated")
 
-    from scarab.transform import moved
 
-    return moved(case, Rotation.from_euler("xyz", [0.3, -0.7, 1.1]).as_matrix(), [0.5, -0.2, 0.1],
-                 name=f"{case.name}_rotated")
+def test_the_rotated_paper_case_gives_the_rotated_answer(paper_case, paper_run, tmp_path):
+    """Five mesh walls, each one triangle covering the box: the native answer turned and
+    shifted, positions to 1e-12 m (measured 4e-16 m), the same contacts and forces."""
+    result = run_case(_rotated(paper_case), "liggghts", tmp_path, ledger=False)
+    assert result.info["equilibrium_reached"] and result.info["steps"] == paper_run.info["steps"]
+    assert np.abs(result.positions - (paper_run.positions @ TURN.T + SHIFT)).max() < 1e-12
+    ours = dict(zip(paper_run.contacts.keys(), paper_run.contacts.fn))
+    theirs = dict(zip(result.contacts.keys(), result.contacts.fn))
+    assert set(ours) == set(theirs)
+    assert max(abs(theirs[k] - ours[k]) / ours[k] for k in ours) < 1e-6
 
 
 def test_a_run_in_chunks_gives_the_uninterrupted_run_bit_for_bit(paper_case, tmp_path):
     """Equilibrium checks cut the run into chunks, each continued with `run N pre no`,
     which recomputes no forces: the loaded (rotated, mesh-walled) paper box without
     ramps over 800 steps, in one run and in 40 chunks, gives the same numbers, ledger too."""
-    import dataclasses
-
-    import numpy as np
-
-    from scarab.adapters import run_case
-    from scarab.case import EquilibriumStop, Ramp
-
     turned = _rotated(paper_case)
     sudden = dataclasses.replace(
         turned, end_time=800 * paper_case.dt, relaxation=None, equilibrium=None,
@@ -92,3 +95,12 @@ def test_a_run_in_chunks_gives_the_uninterrupted_run_bit_for_bit(paper_case, tmp
     assert np.array_equal(parts.trace, whole.trace)
     for term, values in whole.energy.items():
         assert np.array_equal(parts.energy[term], values, equal_nan=True), term
+
+
+def test_a_ball_that_leaves_the_box_of_mesh_walls_stops_the_run(tmp_path):
+    """Mesh-wall triangles end just beyond LIGGGHTS' (then fixed) box: a ball rolling out
+    along the V-groove is lost there, an error, instead of falling off the triangles' edges."""
+    case = load_case(case_path("v_groove"))
+    along = dataclasses.replace(case, velocities=np.array([[0.0, 3.0, 0.0]]), equilibrium=None)
+    with pytest.raises(RunError, match="a ball left LIGGGHTS' simulation box"):
+        run_case(along, "liggghts", tmp_path)
