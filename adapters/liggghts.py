@@ -132,12 +132,16 @@ def mesh_triangle(wall, centre, low, high, reach):
     return plane_triangle(wall["point"], wall["normal"], centre, inradius)
 
 
-def template_values(case, ledger=True):
+def template_values(case, ledger=True, bare_steps=None):
     """The template's variables: the case context plus `lg`, LIGGGHTS' derived values.
 
     Without `ledger` the ball-ball contacts are dumped only every energy_every steps
     (the per-step dump is most of a run's cost): elastic energies stay exact, the
-    ball-ball dashpot dissipation and so the balance become NaN."""
+    ball-ball dashpot dissipation and so the balance become NaN.
+    With `bare_steps` (an int) the values render the bare deck: the case as a LIGGGHTS user
+    would run it for that many steps, with the harness's contact model, walls, gravity and
+    load ramps, skin and neighbour settings, and no harness computes, thermo columns, dumps,
+    equilibrium checks or relaxation resets: the anchor of the harness's cost."""
     values = case_context(case)
     dt = values["dt"]
     balls = values["balls"]
@@ -235,6 +239,8 @@ def template_values(case, ledger=True):
         segments=segs, skin=skin, box=box, balls=data_balls,
         # with mesh walls the box is fixed: a ball leaving it (and the triangles) is lost, an error
         boundary="f f f" if mesh_walls else "m m m",
+        bare=bare_steps is not None, bare_steps=bare_steps,
+        store_force="" if bare_steps is not None else " store_force yes",
         ledger=ledger, bb_dump=len(balls) > 1, loc_every=1 if ledger else values["energy_every"],
         tangential="history" if shear else "off", rotation=shear,
         rolling=rolling, rolling_model=" rolling_friction cdt" if rolling else "",
@@ -257,13 +263,23 @@ def stl_triangle(solid, vertices, normal):
 
 
 def render_deck(case, values=None):
-    """(deck text, data file text) for `case`."""
+    """(deck text, data file text) for `case`, from template_values(case) or `values`."""
     values = template_values(case) if values is None else values
     env = environment()
     deck = re.sub(r"\n{3,}", "\n\n", env.get_template("liggghts_deck.j2").render(**values))
     data = env.get_template("liggghts_data.j2").render(name=values["name"], balls=values["lg"]["balls"],
                                                         box=values["lg"]["box"])
     return deck, data
+
+
+def write_inputs(folder, case, values):
+    """Write the deck, data.lmp and the mesh walls' STL files of `values` into folder."""
+    folder = Path(folder)
+    deck, data = render_deck(case, values)
+    (folder / "deck").write_text(deck)
+    (folder / "data.lmp").write_text(data)
+    for wall in values["lg"]["mesh_walls"]:
+        (folder / f"{wall['id']}.stl").write_text(stl_triangle(wall["id"], wall["vertices"], wall["normal"]))
 
 
 # ----------------------------------------------------------------------------- running
@@ -462,12 +478,7 @@ class LiggghtsAdapter(Adapter):
         for old in list(folder.glob("*.dump")) + [folder / n for n in (
                 "positions.csv", "contacts.csv", "energy.csv", "trace.csv", "run.json", LOG)]:
             old.unlink(missing_ok=True)
-        deck, data = render_deck(case, values)
-        (folder / "deck").write_text(deck)
-        (folder / "data.lmp").write_text(data)
-        for wall in values["lg"]["walls"]:
-            if wall["mesh"]:
-                (folder / f"{wall['id']}.stl").write_text(stl_triangle(wall["id"], wall["vertices"], wall["normal"]))
+        write_inputs(folder, case, values)
         executable = shutil.which(EXECUTABLE)
         if executable is None:
             raise RunError(f"{EXECUTABLE} is not installed (not found on PATH)")

@@ -8,7 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from scarab.adapters import run_case
-from scarab.adapters.liggghts import render_deck, run_deck
+from scarab.adapters.liggghts import render_deck, run_deck, single_block, template_values, write_inputs
 from scarab.case import EquilibriumStop, Ramp, load_case
 from scarab.errors import RunError
 from scarab.transform import moved
@@ -77,24 +77,47 @@ def test_the_rotated_paper_case_gives_the_rotated_answer(paper_case, paper_run, 
     assert max(abs(theirs[k] - ours[k]) / ours[k] for k in ours) < 1e-6
 
 
-def test_a_run_in_chunks_gives_the_uninterrupted_run_bit_for_bit(paper_case, tmp_path):
-    """Equilibrium checks cut the run into chunks, each continued with `run N pre no`,
-    which recomputes no forces: the loaded (rotated, mesh-walled) paper box without
-    ramps over 800 steps, in one run and in 40 chunks, gives the same numbers, ledger too."""
+@pytest.fixture(scope="module")
+def sudden(paper_case):
+    """The rotated (mesh-walled) paper box, loaded without ramps, for 800 steps in one run."""
     turned = _rotated(paper_case)
-    sudden = dataclasses.replace(
+    return dataclasses.replace(
         turned, end_time=800 * paper_case.dt, relaxation=None, equilibrium=None,
         gravity=Ramp(turned.gravity.vector, 0.0),
         loads=tuple(dataclasses.replace(load, ramp_time=0.0) for load in turned.loads))
+
+
+@pytest.fixture(scope="module")
+def sudden_run(sudden, tmp_path_factory):
+    return run_case(sudden, "liggghts", tmp_path_factory.mktemp("sudden"))
+
+
+def test_a_run_in_chunks_gives_the_uninterrupted_run_bit_for_bit(sudden, sudden_run, tmp_path):
+    """Equilibrium checks cut the run into chunks, each continued with `run N pre no`,
+    which recomputes no forces: 40 chunks give the numbers of one run, ledger too."""
     chunked = dataclasses.replace(sudden, equilibrium=EquilibriumStop(tolerance=1e-300, check_every=20))
-    whole = run_case(sudden, "liggghts", tmp_path / "whole")
-    parts = run_case(chunked, "liggghts", tmp_path / "chunks")
-    assert (tmp_path / "chunks" / "deck").read_text().count("pre no") >= 1
-    assert parts.info["steps"] == whole.info["steps"] == 800
-    assert np.array_equal(parts.positions, whole.positions) and np.array_equal(parts.velocities, whole.velocities)
-    assert np.array_equal(parts.trace, whole.trace)
-    for term, values in whole.energy.items():
+    parts = run_case(chunked, "liggghts", tmp_path)
+    assert (tmp_path / "deck").read_text().count("pre no") >= 1
+    assert parts.info["steps"] == sudden_run.info["steps"] == 800
+    assert np.array_equal(parts.positions, sudden_run.positions)
+    assert np.array_equal(parts.velocities, sudden_run.velocities)
+    assert np.array_equal(parts.trace, sudden_run.trace)
+    for term, values in sudden_run.energy.items():
         assert np.array_equal(parts.energy[term], values, equal_nan=True), term
+
+
+def test_the_bare_deck_moves_the_balls_as_the_harness_does(sudden, sudden_run, tmp_path):
+    """The bare deck (the benchmarks' anchor) keeps the model, walls, loads and neighbour
+    settings and drops every harness line: with a final position dump added, its balls end
+    where the harness run's do, bit for bit."""
+    write_inputs(tmp_path, sudden, template_values(sudden, bare_steps=800))
+    deck = (tmp_path / "deck").read_text()
+    commands = [line.split()[0] for line in deck.splitlines() if line and not line.startswith("#")]
+    assert commands.count("run") == 1 and not {"compute", "dump", "thermo_style", "if"} & set(commands)
+    (tmp_path / "deck").write_text(deck + 'write_dump all custom end.dump id x y z modify sort id format "%d %.17g %.17g %.17g"\n')
+    run_deck(shutil.which("liggghts"), tmp_path, timeout=60)
+    end = single_block(tmp_path / "end.dump")
+    assert np.array_equal(end[:, 0], sudden.ids) and np.array_equal(end[:, 1:], sudden_run.positions)
 
 
 def test_a_ball_that_leaves_the_box_of_mesh_walls_stops_the_run(tmp_path):
