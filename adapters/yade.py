@@ -17,9 +17,12 @@ native solver to round-off; in a packing YADE's ScGeom::rotate also twists the
 shear force about the normal with the balls' mean spin, which the native solver
 does not (a stated, looser tolerance in such cases). The template
 (`templates/yade_script.py.j2`) documents the time semantics, what differs and
-why, and the ledger.
+why, and the ledger; it also renders the bare script (`render_bare_script`), the
+same scene without the harness's bookkeeping, which benchmarks time as the
+program's own cost.
 """
 
+import functools
 import math
 import re
 import time
@@ -39,6 +42,7 @@ OUTPUTS = ("positions.csv", "contacts.csv", "energy.csv", "trace.csv")
 RESULT_LINE = re.compile(
     r"^YADE_RESULT stop=(\w+) n=(\d+) t=(\S+) ratio=(\S+) loop_s=([\d.]+) script_s=([\d.]+)"
 )
+BARE_LINE = re.compile(r"^YADE_BARE n=(\d+) loop_s=([\d.]+) script_s=([\d.]+)", re.MULTILINE)
 
 
 def series_partner(target, own, what):
@@ -85,9 +89,39 @@ def template_values(case):
     return values
 
 
+@functools.lru_cache(maxsize=1)
+def script_template():
+    """The compiled script template (compiling takes longer than rendering: keep it)."""
+    return environment().get_template("yade_script.py.j2")
+
+
 def render_script(case):
-    """The YADE script text for `case`."""
-    return environment().get_template("yade_script.py.j2").render(**template_values(case))
+    """The YADE script text for `case`: the scene, the harness's bookkeeping and its outputs."""
+    return script_template().render(bare=False, **template_values(case))
+
+
+def render_bare_script(case, n_steps):
+    """The scene of `render_script(case)` as a YADE user would run it for `n_steps` steps of
+    the case's dt (s): the same bodies, materials, walls, ramps and relaxation resets, none
+    of the harness's bookkeeping. It writes only the final positions (positions.csv, m) and
+    a line `YADE_BARE n=... loop_s=... script_s=...`. The anchor of the benchmarks."""
+    values = template_values(case)
+    values["n_steps"] = int(n_steps)
+    return script_template().render(bare=True, **values)
+
+
+def run_bare_script(case, folder, n_steps, timeout=3600.0):
+    """Write the bare script (`render_bare_script`) into `folder` and run it as the adapter
+    runs YADE (`yade -j1 -n -x bare.py`); returns (wall-clock s of the yade process, s of its
+    O.run loop). The final positions are in folder/positions.csv."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "bare.py").write_text(render_bare_script(case, n_steps))
+    wall = execute([Profile("yade").path(), "-j1", "-n", "-x", "bare.py"], folder, timeout, label="YADE (bare script)")
+    match = BARE_LINE.search((folder / "stdout.log").read_text(errors="replace"))
+    if match is None or int(match.group(1)) != n_steps:
+        raise RunError(f"the bare YADE script did not finish its {n_steps} steps; see {folder / 'stdout.log'}")
+    return wall, float(match.group(2))
 
 
 class YadeAdapter(Adapter):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from scarab.adapters import run_case
-from scarab.adapters.yade import render_script
+from scarab.adapters.yade import render_bare_script, render_script, run_bare_script
 from scarab.case import load_case
 from scarab.checks import check_references
 from scarab.errors import NotSupportedError
@@ -100,3 +100,17 @@ def test_a_separate_static_friction_is_refused_before_running(tmp_path):
     with pytest.raises(NotSupportedError, match="not supported by YADE: ball-wall static_friction 0.35"):
         run_case(load_case(case_path("incline_static")), "yade", tmp_path / "refused")
     assert not (tmp_path / "refused" / "script.py").exists()
+
+
+def test_bare_script_is_the_scene_without_the_bookkeeping(tmp_path, paper_case, paper_run):
+    """The benchmarks' anchor: the harness's scene, ramps and relaxation resets run for the
+    steps the harness took, with no hook, ledger or checks; it ends where the native solver
+    does (measured 3e-17 m: the same recurrence)."""
+    steps = paper_run.info["steps"]
+    script = render_bare_script(paper_case, steps)
+    assert "step_hook" not in script and "O.interactions" not in script and "trackEnergy" not in script
+    wall, loop = run_bare_script(paper_case, tmp_path, steps)
+    assert 0.0 < loop < wall
+    final = np.loadtxt(tmp_path / "positions.csv", delimiter=",", skiprows=1)
+    assert np.array_equal(final[:, 0], paper_case.ids)
+    assert np.abs(final[:, 1:] - paper_run.positions).max() < 1e-15
