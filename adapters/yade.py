@@ -8,7 +8,12 @@ case with static_friction != friction is refused). Walls normal to an axis are
 `utils.wall` planes; any other wall, and with shear springs every wall, is one
 fixed facet, an equilateral triangle in its plane far larger than the scene (a
 facet contact has the native lever R - overlap/2, a `utils.wall` contact R -
-overlap). Ip2 combines the two materials of a contact in series, k = k1 k2 / (k1
+overlap). Walls off the axes but mutually parallel or perpendicular (a rotated box,
+a V-groove, an incline) are built in the frame of their normals, where they are
+normal to an axis: a tilted facet's bounding box holds every ball, so the collider
+keeps every ball-facet pair as a potential interaction that InteractionLoop
+evaluates each step. The script writes every output back in the case's
+coordinates. Ip2 combines the two materials of a contact in series, k = k1 k2 / (k1
 + k2) for kn, cn and ks alike (measured, also for ball-wall contacts), so the ball
 material gets twice the per-contact values and the wall material the series
 partner of the ball-wall values; each contact type gets its friction angle from a
@@ -22,6 +27,7 @@ same scene without the harness's bookkeeping, which benchmarks time as the
 program's own cost.
 """
 
+import dataclasses
 import functools
 import math
 import re
@@ -30,8 +36,10 @@ from pathlib import Path
 
 import numpy as np
 
+from scarab.case import Wall
 from scarab.errors import NotSupportedError, RunError
 from scarab.results import attach_contact_points, read_result, write_result
+from scarab.transform import moved
 
 from .base import Adapter, Profile, execute, provenance
 from .context import case_context, exact_argument, plane_triangle
@@ -39,6 +47,9 @@ from .templating import environment
 
 PRECISIONS = {"double": "yade", "longdouble": "yade-longdouble", "float128": "yade-float128"}
 OUTPUTS = ("positions.csv", "contacts.csv", "energy.csv", "trace.csv")
+# |cos| of the angle between two wall normals up to which they count as perpendicular, and
+# 1 - |cos| up to which parallel: a few ulps, so a frame never tilts a wall measurably
+ORTHOGONALITY = 1e-13
 RESULT_LINE = re.compile(
     r"^YADE_RESULT stop=(\w+) n=(\d+) t=(\S+) ratio=(\S+) loop_s=([\d.]+) script_s=([\d.]+)"
 )
@@ -65,11 +76,62 @@ def friction_angle(mu):
     return math.atan(mu) if angle is None else angle
 
 
+def wall_axes(walls):
+    """Right-handed orthonormal axes (rows, in the case's coordinates) that every wall is
+    normal to, or None if two wall normals are neither parallel nor perpendicular."""
+    axes = []
+    for wall in walls:
+        normal = np.asarray(wall.normal, dtype=float)
+        cosines = [abs(float(normal @ axis)) for axis in axes]
+        if any(1.0 - c <= ORTHOGONALITY for c in cosines):
+            continue
+        if any(c > ORTHOGONALITY for c in cosines):
+            return None
+        axes.append(normal)
+    if len(axes) < 2:  # any axis perpendicular to the one normal
+        axes.append(np.eye(3)[int(np.argmin(np.abs(axes[0])))])
+    first = axes[0]
+    second = axes[1] - (axes[1] @ first) * first
+    second /= np.linalg.norm(second)
+    return np.array([first, second, np.cross(first, second)])
+
+
+def scene_frame(case):
+    """The rotation (3 x 3, rows: the frame's axes in the case's coordinates) into a frame in
+    which every wall is normal to an axis, for walls that are not all normal to an axis
+    already but mutually parallel or perpendicular (a rotated box, a V-groove, an incline);
+    else None. In that frame an off-axis wall is a `utils.wall` plane (or a facet flat along
+    an axis) instead of a facet whose bounding box holds the whole scene, with which the
+    collider keeps every ball as a potential interaction that InteractionLoop evaluates
+    each step."""
+    if all(wall.axis is not None for wall in case.walls):
+        return None
+    return wall_axes(case.walls)
+
+
+def in_frame(case, rotation):
+    """`case` turned by `rotation` (`scarab.transform.moved`), each wall normal snapped onto
+    the axis it lies within ORTHOGONALITY of."""
+    turned = moved(case, rotation, np.zeros(3))
+    walls = []
+    for wall in turned.walls:
+        axis = int(np.argmax(np.abs(wall.normal)))
+        normal = np.zeros(3)
+        normal[axis] = math.copysign(1.0, wall.normal[axis])
+        walls.append(Wall(wall.name, wall.point, normal))
+    return dataclasses.replace(turned, walls=tuple(walls))
+
+
 def template_values(case):
-    """The template's variables: the case context, YADE's material values, and a facet
-    for each wall that is not normal to an axis (with shear springs: for every wall, see
-    the module docstring)."""
+    """The template's variables: the case context in the scene's frame (see `scene_frame`;
+    `frame` turns its vectors back into the case's coordinates, None: the case's own), YADE's
+    material values, and a facet for each wall that is not normal to an axis there (with
+    shear springs: for every wall, see the module docstring)."""
+    rotation = scene_frame(case)
+    if rotation is not None:
+        case = in_frame(case, rotation)
     values = case_context(case)
+    values["frame"] = None if rotation is None else rotation.T.tolist()
     bb, bw = values["ball_ball"], values["ball_wall"]
     values["shear"] = shear = bb["kt"] > 0.0 or bw["kt"] > 0.0
     low = (case.positions - case.radii[:, None]).min(axis=0)

@@ -1,17 +1,20 @@
 """What is particular to the YADE adapter (the shared physics tests are in test_peer_codes.py)."""
 
+import dataclasses
 import math
 import shutil
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from scarab.adapters import run_case
 from scarab.adapters.yade import render_bare_script, render_script, run_bare_script
-from scarab.case import load_case
+from scarab.case import Wall, load_case
 from scarab.checks import check_references
 from scarab.errors import NotSupportedError
 from scarab.solver import run
+from scarab.transform import moved
 
 from conftest import case_path
 
@@ -114,3 +117,30 @@ def test_bare_script_is_the_scene_without_the_bookkeeping(tmp_path, paper_case, 
     final = np.loadtxt(tmp_path / "positions.csv", delimiter=",", skiprows=1)
     assert np.array_equal(final[:, 0], paper_case.ids)
     assert np.abs(final[:, 1:] - paper_run.positions).max() < 1e-15
+
+
+def test_rotated_box_runs_in_the_frame_of_its_walls(tmp_path, paper_case, paper_run, paper_equilibrium):
+    """The paper box turned off every axis: YADE builds it in the frame of its walls, as
+    planes (no facet whose bounding box holds every ball), and writes everything back in the
+    case's coordinates: the turned native and exact answers (measured 3e-16 m and 5e-13 m)."""
+    rotation, shift = Rotation.from_euler("xyz", [0.3, -0.7, 1.1]).as_matrix(), np.array([0.5, -0.2, 0.1])
+    case = moved(paper_case, rotation, shift, name="paper_rotated")
+    script = render_script(case)
+    assert "FACETS = [\n]" in script and "FRAME = Matrix3(" in script
+    result = run_case(case, "yade", tmp_path / "rotated")
+    assert result.info["equilibrium_reached"] and result.info["steps"] == paper_run.info["steps"]
+    assert np.abs(result.positions - (paper_run.positions @ rotation.T + shift)).max() < 1e-14
+    assert np.abs(result.positions - (paper_equilibrium.positions @ rotation.T + shift)).max() < 1e-12
+    ours = dict(zip(paper_run.contacts.keys(), paper_run.contacts.normal @ rotation.T))
+    theirs = dict(zip(result.contacts.keys(), result.contacts.normal))
+    assert ours.keys() == theirs.keys() and max(np.abs(theirs[k] - ours[k]).max() for k in ours) < 1e-12
+    assert result.contacts.force_of(31, 46) == pytest.approx(paper_run.contacts.force_of(31, 46), rel=1e-9)
+
+
+def test_walls_at_other_angles_stay_facets(paper_case):
+    """A wall neither parallel nor perpendicular to the others: no frame makes every wall
+    normal to an axis, so the off-axis wall is one large facet in the case's coordinates."""
+    tilted = np.array([math.cos(math.radians(60.0)), 0.0, math.sin(math.radians(60.0))])
+    walls = tuple(Wall(w.name, w.point, tilted) if w.name == "x_min" else w for w in paper_case.walls)
+    script = render_script(dataclasses.replace(paper_case, walls=walls))
+    assert "FRAME = None" in script and '("x_min", Vector3(' in script and '("bottom", 2, 1, 0.0)' in script
