@@ -80,6 +80,9 @@ LOC_COLUMNS = "c_pgl[7] c_pgl[8] c_pgl[10] c_pgl[11] c_pgl[12] c_pgl[13]"
 LOC_POSITIONS = " c_pgl[1] c_pgl[2] c_pgl[3] c_pgl[4] c_pgl[5] c_pgl[6]"
 LOCFMT_FAST = "%.0f %.0f %.12g %.12g %.12g %.12g"
 LOCFMT_FULL = "%.0f %.0f %.17g %.17g %.17g %.17g"
+OVERLAP = 5  # the overlap's column in these rows
+# without the ledger the periodic dump holds the overlaps alone (for the elastic energy)
+LOC_OVERLAPS, LOCFMT_OVERLAPS = "c_pgl[13]", "%.12g"
 AXES = "xyz"
 
 
@@ -242,12 +245,13 @@ def template_values(case, ledger=True, bare_steps=None):
         bare=bare_steps is not None, bare_steps=bare_steps,
         store_force="" if bare_steps is not None else " store_force yes",
         ledger=ledger, bb_dump=len(balls) > 1, loc_every=1 if ledger else values["energy_every"],
+        loc_dump_columns=LOC_COLUMNS + (LOC_POSITIONS if signed else "") if ledger else LOC_OVERLAPS,
+        loc_dump_format=LOCFMT_FAST + (" %.17g" * 6 if signed else "") if ledger else LOCFMT_OVERLAPS,
         tangential="history" if shear else "off", rotation=shear,
         rolling=rolling, rolling_model=" rolling_friction cdt" if rolling else "",
         options=f"absolute_damping on tangential_damping {'on' if tangential_damping else 'off'} limitForce "
                 + ("off" if values["damping_may_pull"] else "on"),
         loc_columns=LOC_COLUMNS + (LOC_POSITIONS if signed else ""),
-        locfmt=LOCFMT_FAST + (" %.17g" * 6 if signed else ""),
         locfmt_full=LOCFMT_FULL + (" %.17g" * 6 if signed else ""),
     )
     return values
@@ -409,42 +413,50 @@ def normal_force(rows):
     return -np.einsum("ij,ij->i", force, d) / np.linalg.norm(d, axis=1)
 
 
-def bb_ledger(folder, kbb, nmax, post, every):
-    """Ball-ball elastic energy per step and cumulative dashpot dissipation from loc.dump
-    (see the module docstring); post: {reset step: post-reset local dump rows}. With a
-    dump only every `every` > 1 steps the dissipation cannot be summed: it is NaN."""
-    def state(arr):
-        if len(arr) == 0:
-            return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
-        a, b = arr[:, 0].astype(np.int64), arr[:, 1].astype(np.int64)
-        key = np.minimum(a, b) * (nmax + 1) + np.maximum(a, b)
-        fn = normal_force(arr)
-        order = np.argsort(key)
-        return key[order], arr[order, 5], (fn - kbb * arr[:, 5])[order]
+def contact_rows(blocks, kbb, nmax):
+    """(index of the block, contact key, overlap m, dashpot force Fd = Fn - kn delta N) of
+    every row of ball-ball contact `blocks` (full rows), one array each."""
+    rows = np.concatenate([arr for arr in blocks]) if blocks else np.zeros((0, 6))
+    block = np.repeat(np.arange(len(blocks)), np.array([len(arr) for arr in blocks], dtype=np.int64))
+    a, b = rows[:, 0].astype(np.int64), rows[:, 1].astype(np.int64)
+    key = np.minimum(a, b) * (nmax + 1) + np.maximum(a, b)
+    return block, key, rows[:, OVERLAP], normal_force(rows) - kbb * rows[:, OVERLAP]
 
-    elastic, dissipated, total, prev = {}, {}, 0.0, None
+
+def dashpot_work(blocks, post, kbb, nmax):
+    """Cumulative ball-ball dashpot dissipation (J) at each of the per-step `blocks`
+    [(step, rows)]: per step the sum over contacts of 1/2 (Fd(n-1) + Fd(n)) (delta(n) -
+    delta(n-1)), a contact absent on one side counting 0 there; after a reset step the
+    previous state is the post-reset one (post: {reset step: rows})."""
+    earlier = [post.get(step, arr) for step, arr in blocks[:-1]]
+    later = [arr for _, arr in blocks[1:]]
+    b0, k0, d0, f0 = contact_rows(earlier, kbb, nmax)
+    b1, k1, d1, f1 = contact_rows(later, kbb, nmax)
+    span = (nmax + 1) ** 2  # keys are below it: one code per (step, contact)
+    _, i0, i1 = np.intersect1d(b0 * span + k0, b1 * span + k1, assume_unique=True, return_indices=True)
+    gone, new = np.ones(len(k0), bool), np.ones(len(k1), bool)
+    gone[i0] = new[i1] = False
+    step_work = np.bincount(b1[i1], 0.5 * (f0[i0] + f1[i1]) * (d1[i1] - d0[i0]), len(later))
+    step_work -= np.bincount(b0[gone], 0.5 * f0[gone] * d0[gone], len(later))
+    step_work += np.bincount(b1[new], 0.5 * f1[new] * d1[new], len(later))
+    return np.concatenate([[0.0], np.cumsum(step_work)])
+
+
+def bb_ledger(folder, kbb, nmax, post, ledger):
+    """{step: ball-ball elastic energy} and {step: cumulative dashpot dissipation} (J) from
+    loc.dump (see the module docstring); post: {reset step: post-reset local dump rows}.
+    Without the ledger the dump holds the overlaps alone, every energy_every steps: the
+    dissipation cannot be summed and is NaN."""
     path = Path(folder) / "loc.dump"
-    blocks = read_dump_blocks(path) if path.exists() else []
-    for step, arr in blocks:
-        if step in elastic:
-            continue
-        elastic[step] = 0.5 * kbb * float(arr[:, 5] @ arr[:, 5]) if len(arr) else 0.0
-        cur = state(arr)
-        if prev is not None:
-            k0, d0, f0 = prev
-            k1, d1, f1 = cur
-            keys = np.union1d(k0, k1)
-            dd = np.zeros(len(keys))
-            ff = np.zeros(len(keys))
-            i0, i1 = np.searchsorted(keys, k0), np.searchsorted(keys, k1)
-            dd[i1] += d1
-            dd[i0] -= d0
-            ff[i0] += f0
-            ff[i1] += f1
-            total += 0.5 * float(ff @ dd)
-        dissipated[step] = total if every == 1 else math.nan
-        prev = state(post[step]) if step in post else cur
-    return elastic, dissipated
+    blocks = {}
+    for step, arr in read_dump_blocks(path) if path.exists() else []:
+        blocks.setdefault(step, arr)  # a step a chunk's start dumped again
+    column = OVERLAP if ledger else 0
+    elastic = {step: 0.5 * kbb * float(arr[:, column] @ arr[:, column]) for step, arr in blocks.items()}
+    if not ledger:
+        return elastic, dict.fromkeys(blocks, math.nan)
+    work = dashpot_work(list(blocks.items()), post, kbb, nmax)
+    return elastic, dict(zip(blocks, work))
 
 
 class LiggghtsAdapter(Adapter):
@@ -593,7 +605,7 @@ class LiggghtsAdapter(Adapter):
 
         # energy ledger
         if lg["bb_dump"]:
-            elastic_bb, dissipated_bb = bb_ledger(folder, kbb, nmax, post_local, lg["loc_every"])
+            elastic_bb, dissipated_bb = bb_ledger(folder, kbb, nmax, post_local, lg["ledger"])
             final = elastic_bb_post(single_block(folder / "contacts.dump"), kbb)
             elastic_bb.setdefault(last_step, final)
             elastic_bb = defaultdict(lambda: math.nan, elastic_bb)  # steps a sampled dump skipped
