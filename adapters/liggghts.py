@@ -45,9 +45,14 @@ Energy ledger (energy.csv), every term measured on its own, none a residual:
 - removed_by_relaxation: at each reset (K + E)_before - (K + E)_after + W_jump, i.e. kinetic +
   elastic + potential of gravity and loads held at t_r, before minus after.
 - balance_error = K + E + dissipated + removed - W_gravity - W_loads - (K + E)(0).
-Cost: the per-step ball-ball dump is the expensive part. It holds only the two ids, the force
-on i and the overlap; the force and overlap are written with 12 significant digits (%.12g;
-ids %.0f). Justification: Fd is a difference of two ~1e3 N numbers, so its error is ~1e-9 N,
+Cost: the per-step ball-ball dump is the expensive part (LIGGGHTS formats some six million
+numbers on the paper case, and the adapter reads them back). The deck cannot sum this term
+itself: LIGGGHTS-PUBLIC 3.8.0 has no per-contact arithmetic (compute reduce sums one column of
+a local compute, with no products, no sum of squares and no local-style variables), pair gran
+tallies no energy, and its `computeDissipatedEnergy` option only accumulates, per atom, the
+dashpot force before the clamp. The dump holds only the two ids, the force on i and the
+overlap; the force and overlap are written with 12 significant digits (%.12g; ids %.0f).
+Without the ledger the contacts are dumped every energy_every steps, their overlaps alone. Justification: Fd is a difference of two ~1e3 N numbers, so its error is ~1e-9 N,
 and the dissipation error is below 1e-9 N * sum |d delta| (~1e-12 J here), far below the
 O(dt^2) integration error the balance measures; the elastic energy 1/2 kn delta^2 from 12
 digits is relatively 1e-12 exact. Final contacts and the post-reset states use 17 digits.
@@ -138,8 +143,8 @@ def mesh_triangle(wall, centre, low, high, reach):
 def template_values(case, ledger=True, bare_steps=None):
     """The template's variables: the case context plus `lg`, LIGGGHTS' derived values.
 
-    Without `ledger` the ball-ball contacts are dumped only every energy_every steps
-    (the per-step dump is most of a run's cost): elastic energies stay exact, the
+    Without `ledger` only the ball-ball overlaps are dumped, every energy_every steps (the
+    per-step contact dump is most of a run's cost): elastic energies stay exact, the
     ball-ball dashpot dissipation and so the balance become NaN.
     With `bare_steps` (an int) the values render the bare deck: the case as a LIGGGHTS user
     would run it for that many steps, with the harness's contact model, walls, gravity and
