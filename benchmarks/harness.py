@@ -12,7 +12,7 @@ The runs are interleaved (this machine's timings drift by some 40 % from run to 
 each figure is the median of --repeat runs, followed by the ratios harness / bare and
 off-axis / axis-aligned. Figures, not a test.
 
-    python benchmarks/harness.py [--repeat 5] [--codes liggghts]
+    python benchmarks/harness.py [--repeat 5] [--codes liggghts,yade]
 """
 
 import argparse
@@ -31,6 +31,7 @@ from typing import Callable
 from scipy.spatial.transform import Rotation
 
 from scarab.adapters.liggghts import run_deck, template_values, write_inputs
+from scarab.adapters.yade import run_bare_script
 from scarab.case import load_case
 from scarab.casefile import write_case
 from scarab.transform import moved
@@ -58,6 +59,11 @@ def liggghts_bare(case, steps, folder):
     return run_deck(shutil.which("liggghts"), folder, timeout=3600.0)
 
 
+def yade_bare(case, steps, folder):
+    """Seconds of the yade process running the bare script of `case` for `steps` steps."""
+    return run_bare_script(case, folder, steps)[0]
+
+
 @dataclass(frozen=True)
 class Peer:
     """How to time one peer code: bare(case, steps, folder) -> s, and
@@ -69,6 +75,7 @@ class Peer:
 
 PEERS = {
     "liggghts": Peer(bare=liggghts_bare, harness=functools.partial(scarab_run, "liggghts")),
+    "yade": Peer(bare=yade_bare, harness=functools.partial(scarab_run, "yade")),
 }
 
 
