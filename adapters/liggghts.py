@@ -52,10 +52,11 @@ a local compute, with no products, no sum of squares and no local-style variable
 tallies no energy, and its `computeDissipatedEnergy` option only accumulates, per atom, the
 dashpot force before the clamp. The dump holds only the two ids, the force on i and the
 overlap; the force and overlap are written with 12 significant digits (%.12g; ids %.0f).
-Without the ledger the contacts are dumped every energy_every steps, their overlaps alone. Justification: Fd is a difference of two ~1e3 N numbers, so its error is ~1e-9 N,
-and the dissipation error is below 1e-9 N * sum |d delta| (~1e-12 J here), far below the
-O(dt^2) integration error the balance measures; the elastic energy 1/2 kn delta^2 from 12
-digits is relatively 1e-12 exact. Final contacts and the post-reset states use 17 digits.
+Justification: Fd is a difference of two ~1e3 N numbers, so its error is ~1e-9 N, and the
+dissipation error is below 1e-9 N * sum |d delta| (~1e-12 J here), far below the O(dt^2)
+integration error the balance measures; the elastic energy 1/2 kn delta^2 from 12 digits is
+relatively 1e-12 exact. Final contacts and the post-reset states use 17 digits. Without the
+ledger the contacts are dumped every energy_every steps, their overlaps alone.
 """
 
 import itertools
@@ -131,10 +132,10 @@ def simulation_box(balls, walls, mesh_walls):
 def mesh_triangle(wall, centre, low, high, reach):
     """The vertices (m) of a mesh wall's one triangle: in the wall's plane, centred on the foot
     of `centre`, its inscribed circle as wide as the sphere about `centre` that holds the box
-    (low, high) grown by `reach` (m) on every side. It so covers every point of the plane a
-    ball can touch while its centre is within `reach` - radius of the box, and it is no
-    larger: the cost of LIGGGHTS' mesh neighbour search grows with the bins the triangle's
-    bounding box holds."""
+    (low, high) grown by `reach` (m) on every side. So it covers every point of the plane a
+    ball touches while its centre is at most `reach` minus its radius outside the box, and it
+    is no larger: the cost of LIGGGHTS' mesh neighbour search grows with the bins of the
+    triangle's bounding box."""
     corners = np.array(list(itertools.product(*zip(low - reach, high + reach))))
     inradius = float(np.linalg.norm(corners - centre, axis=1).max())
     return plane_triangle(wall["point"], wall["normal"], centre, inradius)
@@ -421,7 +422,7 @@ def normal_force(rows):
 def contact_rows(blocks, kbb, nmax):
     """(index of the block, contact key, overlap m, dashpot force Fd = Fn - kn delta N) of
     every row of ball-ball contact `blocks` (full rows), one array each."""
-    rows = np.concatenate([arr for arr in blocks]) if blocks else np.zeros((0, 6))
+    rows = np.concatenate(blocks) if blocks else np.zeros((0, 6))
     block = np.repeat(np.arange(len(blocks)), np.array([len(arr) for arr in blocks], dtype=np.int64))
     a, b = rows[:, 0].astype(np.int64), rows[:, 1].astype(np.int64)
     key = np.minimum(a, b) * (nmax + 1) + np.maximum(a, b)
