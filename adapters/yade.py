@@ -166,7 +166,11 @@ def render_bare_script(case, n_steps):
     """The scene of `render_script(case)` as a YADE user would run it for `n_steps` steps of
     the case's dt (s): the same bodies, materials, walls, ramps and relaxation resets, none
     of the harness's bookkeeping. It writes only the final positions (positions.csv, m) and
-    a line `YADE_BARE n=... loop_s=... script_s=...`. The anchor of the benchmarks."""
+    a line `YADE_BARE n=... loop_s=... script_s=...`. The anchor of the benchmarks. As a user
+    would, it gives YADE the initial velocities and spins as its half-step ones and keeps the
+    shear increment Law2 adds at iteration 0 (the harness corrects both): where the initial
+    forces are not zero its path is offset from the harness's (free fall: by g dt/2 per
+    second); from rest under zero load, as in the paper case, it is the same to round-off."""
     values = template_values(case)
     values["n_steps"] = int(n_steps)
     return script_template().render(bare=True, **values)
