@@ -6,6 +6,7 @@ exactly). Generated and transformed cases (`scarab.generate`, `scarab.transform`
 through here, so that every code reads them from a file like any other case.
 """
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -16,14 +17,23 @@ def _vector(values):
     return [float(v) for v in values]
 
 
-def _wall_points(wall):
-    """Three points of the wall's plane whose (p2 - p1) x (p3 - p1) is along its normal."""
+def _wall_points(wall, length):
+    """Three points of the wall's plane whose (p2 - p1) x (p3 - p1) is along its normal, the
+    second and third `length` (m, a power of two) from the first: so a case in other units
+    (lengths times a power of two) is written with its points scaled exactly."""
     n = wall.normal
     a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    a /= np.linalg.norm(a)
+    a *= length / np.linalg.norm(a)
     b = np.cross(n, a)
     p = wall.point
     return [_vector(p), _vector(p + a), _vector(p + b)]
+
+
+def _length(case):
+    """The power of two (m) at or above the scene's extent from the origin."""
+    extent = [float(np.abs(case.positions).max() + case.radii.max())]
+    extent += [float(np.abs(w.point).max()) for w in case.walls]
+    return 2.0 ** math.ceil(math.log2(max(extent)))
 
 
 def _law(law):
@@ -100,7 +110,7 @@ def case_document(case):
     doc = {
         "case": {"name": case.name, "description": case.description},
         "balls": {"list": balls},
-        "walls": [{"name": w.name, "points": _wall_points(w)} for w in case.walls],
+        "walls": [{"name": w.name, "points": _wall_points(w, _length(case))} for w in case.walls],
         "contact": {"ball_ball": _law(case.ball_ball), "ball_wall": _law(case.ball_wall),
                     "damping_may_pull": case.damping_may_pull},
         "gravity": {"acceleration": _vector(case.gravity.vector), "ramp_time": float(case.gravity.ramp_time)},

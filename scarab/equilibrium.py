@@ -36,6 +36,7 @@ contact or wall holds it, its energy falls without bound: once a ball has moved 
 than the scene's size, the solver stops and names the balls that have no equilibrium.
 """
 
+import dataclasses
 import math
 import time
 
@@ -45,18 +46,26 @@ import scipy.sparse.linalg
 
 from . import __version__
 from .errors import ScarabError
-from .forces import normal_contacts, row_dot
+from .forces import normal_contacts, row_dot, sum_onto_balls
 from .neighbours import build
 from .results import RunResult, attach_contact_points
 from .solver import Scene, contacts_in_touch
 
-TOUCH = 1e-9  # contacts closer than this fraction of R count as touching in the Hessian
 EPS = np.finfo(float).eps
 LAMBDA_START = 1e-8   # initial damping, relative to the Hessian's diagonal: a Newton step
-LAMBDA_MIN = 1e-12    # the least damping (keeps H + lambda D regular in free directions)
+LAMBDA_MIN = 1e-9     # the least damping (keeps H + lambda D regular in free directions)
 LAMBDA_MAX = 1e20     # beyond this no step lowers the energy: the iterate is at round-off
-D_FLOOR = 1e-9        # the damping metric's floor, relative to the largest diagonal stiffness
+D_FLOOR = 1e-6        # the damping metric's floor, relative to the largest diagonal stiffness
+ROUND_OFF_UNITS = 8.0  # the residual floor, in units of eps times the forces that cancel in it
+STALL_LIMIT = 1e3     # where no step lowers the energy, a residual up to this many floors is round-off
+AGREE_POSITION, AGREE_FORCE = 1e-12, 1e-9  # round-off of positions (per scene size) and forces (per mean force)
 ACCEPT = 1e-4         # a step must realise this fraction of the predicted energy decrease
+DIRECT_ITERATIONS = 100  # before the stiffness continuation takes over
+FIRE_STEPS = 20000    # energy-minimisation steps a stage may take before Newton takes over again
+FIRE_DT, FIRE_MIXING = 0.1, 0.1  # FIRE's starting step (fictitious time) and velocity mixing
+FIRE_TOLERANCE = 1e-6  # FIRE stops where the largest residual is this part of the largest external force
+SOFT_STRAIN = 0.01    # overlap per smallest radius the softest continuation stage allows the whole load
+ACTIVE_ROUNDS = 8     # times a step is solved again with the contacts it closes
 
 
 class NoEquilibriumError(ScarabError):
@@ -70,9 +79,10 @@ def has_exact_equilibrium(case):
 
 
 class Statics:
-    """The conservative part of a case's scene: its springs and final external forces."""
+    """The conservative part of a case's scene: its springs and final external forces, and
+    the pieces of the damped Newton iteration on its potential energy."""
 
-    def __init__(self, case):
+    def __init__(self, case, softening=1.0):
         scene = Scene.of(case)
         if scene.rotation or case.bonds is not None:
             raise ScarabError(
@@ -80,92 +90,147 @@ class Statics:
                 "shear springs or bonds, whose static state depends on the loading path"
             )
         self.case, self.scene = case, scene
+        self.laws = [dataclasses.replace(law, normal_stiffness=softening * law.normal_stiffness)
+                     for law in (case.ball_ball, case.ball_wall)]  # a continuation's softer springs
         self.external = scene.external_forces(math.inf)  # N, (3, n): gravity and loads at full value
-        self.contacts = None
+        self.reach = 0.5 * float(case.radii.min())  # m, the largest move of a ball in one iteration
 
-    def forces(self, x):
+    def candidates(self, x):
+        """Every contact that can touch while no ball moves more than `reach` from x."""
+        scene = self.scene
+        return build(x, scene.radii, scene.wall_points, scene.wall_normals, 2.0 * self.reach, *self.laws)
+
+    def forces(self, x, contacts):
         """(contact state, net force r = -grad P per ball (N, (3, n))) at positions x."""
-        self.contacts = self.scene.contacts_at(x) if self.contacts is None else self.scene.refresh(self.contacts, x)
-        state = normal_contacts(x, None, self.contacts, False, False)
+        state = normal_contacts(x, None, contacts, False, False)
         return state, state.on_balls + self.external
 
-    def energy_change(self, x0, x1):
+    def energy_change(self, x0, x1, contacts):
         """P(x1) - P(x0) (J), summed from the change of each overlap and of each external
-        force's potential, so that it is accurate where P itself has lost its digits."""
+        force's potential, so that it is accurate where P itself has lost its digits;
+        `contacts` must hold every pair that touches at x0 or x1."""
         dx = x1 - x0
-        moved = float(np.sqrt(np.max(np.add.reduce(dx * dx, 0))))
-        scene, case = self.scene, self.case
-        # every pair that touches at x0 or x1 is within 2 * moved of touching at x0
-        pairs = build(x0, scene.radii, scene.wall_points, scene.wall_normals, 2.0 * moved * (1.0 + 1e-9) + 1e-300,
-                      case.ball_ball, case.ball_wall)
-        l0 = x0.take(pairs.j, 1) - x0.take(pairs.i, 1)
-        l1 = x1.take(pairs.j, 1) - x1.take(pairs.i, 1)
-        dl = dx.take(pairs.j, 1) - dx.take(pairs.i, 1)
+        l0 = x0.take(contacts.j, 1) - x0.take(contacts.i, 1)
+        l1 = x1.take(contacts.j, 1) - x1.take(contacts.i, 1)
         d0, d1 = np.sqrt(row_dot(l0, l0)), np.sqrt(row_dot(l1, l1))
-        overlap0 = np.concatenate([pairs.radius_sum - d0, pairs.wall_radius + pairs.wall_offset
-                                   - row_dot(x0.take(pairs.wall_ball, 1), pairs.wall_normal)])
-        change = np.concatenate([-row_dot(dl, l0 + l1) / (d0 + d1),  # overlap change of each contact
-                                 -row_dot(dx.take(pairs.wall_ball, 1), pairs.wall_normal)])
+        overlap0 = np.concatenate([contacts.radius_sum - d0, contacts.wall_radius + contacts.wall_offset
+                                   - row_dot(x0.take(contacts.wall_ball, 1), contacts.wall_normal)])
+        change = np.concatenate([-row_dot(_relative(contacts, dx)[:, :contacts.n_pairs], l0 + l1) / (d0 + d1),
+                                 -row_dot(dx.take(contacts.wall_ball, 1), contacts.wall_normal)])
         overlap1 = overlap0 + change
         both = (overlap0 > 0.0) & (overlap1 > 0.0)
         elastic = np.where(both, change * (overlap0 + overlap1),
                            np.maximum(overlap1, 0.0) ** 2 - np.maximum(overlap0, 0.0) ** 2)
-        return 0.5 * float(elastic @ pairs.stiffness) - float(np.vdot(self.external, dx))
+        return 0.5 * float(elastic @ contacts.stiffness) - float(np.vdot(self.external, dx))
 
-    def round_off(self, x, state):
+    def round_off(self, x, contacts, state):
         """Per ball, the size (N) of the round-off in its net force: eps times what cancels
         in it, each touching contact's k_n times the coordinates' size plus its force, and
         the external force."""
-        c, n = self.contacts, x.shape[1]
-        size = float(np.abs(x).max() + self.scene.radii.max())
-        touching = state.overlap > 0.0
-        scale = np.where(touching, c.stiffness * size + state.fn, 0.0)
-        m = c.n_pairs
-        per_ball = (np.bincount(c.i, scale[:m], n) + np.bincount(c.j, scale[:m], n)
-                    + np.bincount(c.wall_ball, scale[m:], n))
-        return EPS * (per_ball + np.sqrt(np.add.reduce(self.external * self.external, 0)))
-
-    def hessian(self, x):
-        """Sparse stiffness matrix (3n x 3n, N/m) of the contacts at positions x ((3, n))."""
-        contacts, case = self.contacts, self.case
         n = x.shape[1]
-        kb, kw = case.ball_ball.normal_stiffness, case.ball_wall.normal_stiffness
-        i, j = contacts.i, contacts.j
-        l = (x.take(j, 1) - x.take(i, 1)).T
-        dist = np.linalg.norm(l, axis=1)
-        e = l / dist[:, None]
-        overlap = contacts.radius_sum - dist
-        touch = overlap > -TOUCH * contacts.radius_sum
-        eye = np.eye(3)
+        size = float(np.abs(x).max() + self.scene.radii.max())
+        scale = np.where(state.overlap > 0.0, contacts.stiffness * size + state.fn, 0.0)
+        m = contacts.n_pairs
+        per_ball = (np.bincount(contacts.i, scale[:m], n) + np.bincount(contacts.j, scale[:m], n)
+                    + np.bincount(contacts.wall_ball, scale[m:], n))
+        return ROUND_OFF_UNITS * EPS * (per_ball + _by_ball(self.external))
+
+    def hessian(self, contacts, state, active):
+        """Sparse stiffness matrix (3n x 3n, N/m) of the `active` contacts: k e e^T, less
+        the geometric term k overlap / |l| (I - e e^T) of the ball pairs that overlap."""
+        n, m = len(self.case.radii), contacts.n_pairs
+        e = state.direction.T
         outer = e[:, :, None] * e[:, None, :]
-        geometric = (kb * np.maximum(overlap, 0.0) / dist)[:, None, None] * (eye - outer)
-        blocks = (kb * outer - geometric)[touch]
-        i, j = i[touch], j[touch]
-
-        gap = row_dot(x.take(contacts.wall_ball, 1), contacts.wall_normal) - contacts.wall_offset
-        wall_touch = contacts.wall_radius - gap > -TOUCH * contacts.wall_radius
-        wb = contacts.wall_ball[wall_touch]
-        nw = contacts.wall_normal[:, wall_touch].T
-        wall_blocks = kw * nw[:, :, None] * nw[:, None, :]
-
+        dist = contacts.radius_sum - state.overlap[:m]
+        geometric = np.zeros(len(e))
+        geometric[:m] = contacts.stiffness[:m] * np.maximum(state.overlap[:m], 0.0) / dist
+        blocks = (contacts.stiffness[:, None, None] * outer
+                  - geometric[:, None, None] * (np.eye(3) - outer))[active]
+        first = np.concatenate([contacts.i, np.full(len(contacts.wall_ball), -1)])[active]
+        second = np.concatenate([contacts.j, contacts.wall_ball])[active]
+        pair = first >= 0
         rows, cols, values = [], [], []
         a3, b3 = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
-        for p, q, sign, blk in ((i, i, 1, blocks), (j, j, 1, blocks), (i, j, -1, blocks),
-                                (j, i, -1, blocks), (wb, wb, 1, wall_blocks)):
+        for p, q, sign, blk in ((first[pair], first[pair], 1.0, blocks[pair]), (second, second, 1.0, blocks),
+                                (first[pair], second[pair], -1.0, blocks[pair]),
+                                (second[pair], first[pair], -1.0, blocks[pair])):
             rows.append((3 * p[:, None, None] + a3).ravel())
             cols.append((3 * q[:, None, None] + b3).ravel())
             values.append(sign * blk.ravel())
         return scipy.sparse.csc_matrix(
-            (np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n)
-        )
+            (np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n))
 
-    def damping_metric(self, hessian):
-        """D of (H + lambda D): the Hessian's diagonal, floored so that directions no contact
-        holds still have a (small) metric, N/m per degree of freedom."""
-        diagonal = hessian.diagonal()
-        stiffest = max(float(diagonal.max(initial=0.0)), self.case.ball_ball.normal_stiffness,
-                       self.case.ball_wall.normal_stiffness if self.case.walls else 0.0)
+    def damping_metric(self, contacts, state):
+        """D of (H + lambda D), N/m per degree of freedom: the diagonal of the springs'
+        stiffness k e e^T over the contacts that overlap (without the geometric term, which
+        can make H's own diagonal vanish or turn negative), floored so that directions no
+        contact holds still have a small metric."""
+        n, m = len(self.case.radii), contacts.n_pairs
+        weight = np.where(state.overlap > 0.0, contacts.stiffness, 0.0) * state.direction * state.direction
+        diagonal = (np.bincount(np.repeat(3 * contacts.i, 3) + np.tile(np.arange(3), m), weight[:, :m].T.ravel(), 3 * n)
+                    + np.bincount(np.repeat(3 * np.concatenate([contacts.j, contacts.wall_ball]), 3)
+                                  + np.tile(np.arange(3), len(state.overlap)), weight.T.ravel(), 3 * n))
+        stiffest = max([float(diagonal.max(initial=0.0))] + [law.normal_stiffness for law in self.laws])
         return np.maximum(diagonal, D_FLOOR * stiffest)
+
+    def damped_step(self, contacts, state, lam, metric):
+        """The damped Newton step p (m, (3, n)) and the energy decrease (J) that the
+        piecewise-quadratic model of P predicts for it.
+
+        The springs are piecewise: a contact pushes only while it overlaps. The step is
+        solved with the contacts that are closed at its end (a primal-dual active set):
+        contacts it opens leave the system, contacts it closes join it as springs from their
+        present (negative) overlap, and it is solved again until the set settles, so that a
+        ball falling onto another lands on it in one step and a ball rolling off one is not
+        held back by a spring that cannot pull. The step is scaled so that no ball moves
+        more than `reach`."""
+        overlap, stiffness, n = state.overlap, contacts.stiffness, len(self.case.radii)
+        active = overlap > 0.0
+        for _ in range(ACTIVE_ROUNDS):
+            system = self.hessian(contacts, state, active)
+            rhs = self.external + sum_onto_balls(contacts, (stiffness * overlap * active) * state.direction, n)
+            step = newton_step(system, rhs, lam, metric)
+            lengths = _by_ball(step)
+            if not np.all(np.isfinite(lengths)):
+                return step, math.nan
+            step *= np.minimum(1.0, self.reach / np.maximum(lengths, 1e-300))  # each ball at most `reach`
+            closes = overlap + self.overlap_change(contacts, state, step) > 0.0
+            if np.array_equal(closes, active):
+                break
+            active = closes
+        return step, -self.model_change(contacts, state, step)
+
+    def model_change(self, contacts, state, step):
+        """P(x + step) - P(x) (J) of the model: every spring 1/2 k max(overlap, 0)^2 with its
+        overlap changed to first order, the geometric term of the pairs that overlap now,
+        and the work of the external forces."""
+        overlap, m = state.overlap, contacts.n_pairs
+        after = np.maximum(overlap + self.overlap_change(contacts, state, step), 0.0)
+        elastic = 0.5 * float(contacts.stiffness @ (after * after - np.maximum(overlap, 0.0) ** 2))
+        relative = _relative(contacts, step)[:, :m]
+        e = state.direction[:, :m]
+        across = relative - e * row_dot(relative, e)  # the relative step across each pair's normal
+        dist = contacts.radius_sum - overlap[:m]
+        bent = (after[:m] > 0.0) & (overlap[:m] > 0.0)
+        geometric = 0.5 * float(np.sum((contacts.stiffness[:m] * overlap[:m] / dist * row_dot(across, across))[bent]))
+        return elastic - geometric - float(np.vdot(self.external, step))
+
+    @staticmethod
+    def overlap_change(contacts, state, step):
+        """Change of each contact's overlap (m) to first order in a displacement `step`."""
+        return -row_dot(state.direction, _relative(contacts, step))
+
+
+def _relative(contacts, p):
+    """Displacement of each contact's second body (ball j, or the ball of a wall contact)
+    relative to its first (ball i, or the fixed wall), (3, m)."""
+    return np.concatenate([p.take(contacts.j, 1) - p.take(contacts.i, 1), p.take(contacts.wall_ball, 1)], axis=1)
+
+
+def _ratio(residual, floor):
+    """The largest residual in units of its ball's round-off floor (a ball with neither force
+    nor contact has both zero: it counts as 0)."""
+    return float(np.max(np.divide(residual, floor, out=np.zeros_like(residual), where=residual > 0.0)))
 
 
 def _by_ball(vectors):
@@ -173,10 +238,12 @@ def _by_ball(vectors):
     return np.sqrt(np.add.reduce(vectors * vectors, 0))
 
 
-def newton_step(hessian, residual, lam, metric):
-    """The damped Newton step p of (H + lam D) p = r, as (3, n) (m)."""
-    system = hessian + scipy.sparse.diags(lam * metric)
-    step = scipy.sparse.linalg.spsolve(system.tocsc(), residual.T.ravel())
+def newton_step(system, residual, lam, metric):
+    """The step p of (system + lam D) p = r, D = diag(metric), as (3, n) (m)."""
+    matrix = system + scipy.sparse.diags(lam * metric)
+    factors = scipy.sparse.linalg.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                                       options={"SymmetricMode": True})  # symmetric: pivots on the diagonal
+    step = factors.solve(residual.T.ravel())
     return step.reshape(-1, 3).T
 
 
@@ -185,9 +252,139 @@ def distance_to_equilibrium(case, positions):
     how far a state (a dynamic run's end, say) is from it, to first order."""
     statics = Statics(case)
     x = np.array(positions.T, order="C")
-    _, residual = statics.forces(x)
-    hessian = statics.hessian(x)
-    return _by_ball(newton_step(hessian, residual, LAMBDA_MIN, statics.damping_metric(hessian)))
+    contacts = statics.candidates(x)
+    state, residual = statics.forces(x, contacts)
+    hessian = statics.hessian(contacts, state, state.overlap > 0.0)
+    return _by_ball(newton_step(hessian, residual, LAMBDA_MIN, statics.damping_metric(contacts, state)))
+
+
+class _Unfinished(Exception):
+    """A minimisation that ran out of iterations or stalled; holds its last iterate."""
+
+    def __init__(self, x, message):
+        super().__init__(message)
+        self.x = x
+
+
+class Search:
+    """The record of one search: iterations, rejected steps and the residual history."""
+
+    def __init__(self):
+        self.iterations, self.rejected, self.history, self.stages, self.relaxation_steps = 0, 0, [], [], 0
+
+
+def minimise(statics, x, start, size, force_tolerance, max_iterations, search):
+    """Damped Newton iterations on the potential energy of `statics` from positions x
+    ((3, n), m) until every ball's residual is at round-off (or below force_tolerance, N);
+    returns (x, contacts, state, residual, ratio). Raises NoEquilibriumError if a ball moves
+    farther than `size` (m) from `start`, _Unfinished if the budget runs out or no step
+    lowers the energy."""
+    case = statics.case
+    contacts = statics.candidates(x)
+    state, residual = statics.forces(x, contacts)
+    lam, growth = LAMBDA_START, 2.0
+    previous = math.inf
+    for iteration in range(max_iterations + 1):
+        floor = np.maximum(statics.round_off(x, contacts, state), force_tolerance or 0.0)
+        ratio = _ratio(_by_ball(residual), floor)  # residual in units of its round-off
+        largest = float(_by_ball(residual).max())
+        search.history.append(largest)
+        if ratio <= 1.0 and (previous < 2.0 * ratio or largest == 0.0):
+            return x, contacts, state, residual, ratio
+        worst = case.ids[np.argsort(-_by_ball(residual))[:5]].tolist()
+        if iteration == max_iterations:
+            raise _Unfinished(x, f"did not converge in {max_iterations} iterations (largest residual force "
+                                 f"{largest:.3g} N, on balls {worst}, {ratio:.3g} times its round-off)")
+        previous = ratio
+        metric = statics.damping_metric(contacts, state)
+        while True:
+            step, predicted = statics.damped_step(contacts, state, lam, metric)
+            trial = x + step
+            moved = np.isfinite(predicted) and bool(np.any(trial != x))
+            if moved and predicted > 0.0:
+                actual = -statics.energy_change(x, trial, contacts)
+                if actual >= ACCEPT * predicted:
+                    lam = max(LAMBDA_MIN, lam * max(1.0 / 9.0, 1.0 - (2.0 * actual / predicted - 1.0) ** 3))
+                    growth = 2.0
+                    break
+            search.rejected += 1
+            lam *= growth
+            growth *= 2.0
+            if lam > LAMBDA_MAX or (np.isfinite(predicted) and not moved):  # no step can lower the energy
+                trial = None
+                break
+        search.iterations += 1
+        if trial is None:
+            if ratio <= STALL_LIMIT:  # no step can lower the energy: the residual is round-off
+                return x, contacts, state, residual, ratio
+            raise _Unfinished(x, f"stalled after {iteration} iterations: no step lowers the energy, yet the "
+                                 f"residual force is {largest:.3g} N (balls {worst}), {ratio:.3g} times its round-off")
+        x = trial
+        contacts = statics.candidates(x)
+        state, residual = statics.forces(x, contacts)
+        escaped = _by_ball(x - start) > size
+        if escaped.any():
+            raise NoEquilibriumError(_escape_message(statics, escaped, size))
+
+
+def relax(statics, x, start, size, search, max_steps=FIRE_STEPS, tolerance=FIRE_TOLERANCE):
+    """Energy minimisation by FIRE (Bitzek et al. 2006, Phys. Rev. Lett. 97, 170201) from
+    positions x ((3, n), m): damped dynamics with fictitious inertia that keeps the
+    velocity turned along the force while the power F . v stays positive and stops it
+    when it does not. The fictitious inertia is twice the largest damping metric D (N/m),
+    so that no mode is faster than one radian per unit of fictitious time; a ball moves at
+    most `reach` / 4 a step. Returns positions where the largest residual is
+    below `tolerance` of the largest external force on a ball, or after max_steps."""
+    contacts, built = statics.candidates(x), x.copy()
+    velocity, dt, mixing, calm = np.zeros_like(x), FIRE_DT, FIRE_MIXING, 0
+    target = tolerance * float(_by_ball(statics.external).max())
+    for _ in range(max_steps):
+        if float(_by_ball(x - built).max()) > 0.5 * statics.reach:
+            contacts, built = statics.candidates(x), x.copy()
+        state, force = statics.forces(x, contacts)
+        if float(_by_ball(force).max()) <= target:
+            break
+        inertia = 2.0 * float(statics.damping_metric(contacts, state).max())  # every contact at <= 1 rad per unit time
+        power = float(np.vdot(force, velocity))
+        if power > 0.0:
+            speed, pull = float(np.linalg.norm(velocity)), float(np.linalg.norm(force))
+            velocity = (1.0 - mixing) * velocity + mixing * speed * force / pull
+            calm += 1
+            if calm > 5:
+                dt, mixing = min(1.1 * dt, 10.0 * FIRE_DT), 0.99 * mixing
+        else:
+            velocity[:] = 0.0
+            dt, mixing, calm = 0.5 * dt, FIRE_MIXING, 0
+        velocity += force / inertia * dt
+        move = velocity * dt
+        lengths = _by_ball(move)
+        move *= np.minimum(1.0, 0.25 * statics.reach / np.maximum(lengths, 1e-300))
+        x = x + move
+        search.relaxation_steps += 1
+        escaped = _by_ball(x - start) > size
+        if escaped.any():
+            raise NoEquilibriumError(_escape_message(statics, escaped, size))
+    return x
+
+
+def _escape_message(statics, escaped, size):
+    case = statics.case
+    balls = case.ids[escaped].tolist()
+    pushes = [np.round(statics.external[:, k], 6).tolist() for k in np.flatnonzero(escaped)[:3]]
+    return (f"{case.path}: no static equilibrium can be found: balls {balls} are pushed where no contact or "
+            f"wall holds them (external forces {pushes} N); they moved farther than the scene's size "
+            f"{size:.3g} m. A static reference needs every loaded direction held")
+
+
+def softenings(case):
+    """Stiffness factors (< 1, ascending by tenfolds) of the continuation: the softest lets
+    the whole external load squeeze a contact by SOFT_STRAIN of the smallest radius."""
+    total = float(np.sum(_by_ball(Statics(case).external)))
+    stiffness = min(case.ball_ball.normal_stiffness, case.ball_wall.normal_stiffness if case.walls else math.inf)
+    softest = total / (SOFT_STRAIN * float(case.radii.min()) * stiffness)
+    if not 0.0 < softest < 1.0:
+        return []
+    return [10.0 ** k for k in range(math.floor(math.log10(softest)), 0)]
 
 
 def solve_equilibrium(case, force_tolerance=None, max_iterations=500):
@@ -195,8 +392,13 @@ def solve_equilibrium(case, force_tolerance=None, max_iterations=500):
 
     Stops once the net force on every ball is below the round-off of its own terms (see
     the module docstring), or below `force_tolerance` (N) where that is given and larger,
-    and the last Newton step no longer halved it. Raises NoEquilibriumError, naming the
-    balls, where there is no equilibrium or the search fails.
+    and the last Newton step no longer halved it. Where DIRECT_ITERATIONS do not get there
+    (balls that must travel far over stiff contacts, such as a loose cloud poured into a
+    box: a step along a curved contact cannot be longer than about sqrt(2 R overlap)), the
+    search falls back on energy minimisation (FIRE, `relax`) from the iterate it reached,
+    along a stiffness continuation: the same scene with contacts 10^-k times as stiff, k
+    descending, each relaxed and then Newton-iterated from the last. Raises
+    NoEquilibriumError, naming the balls, where there is no equilibrium or the search fails.
     """
     started = time.perf_counter()
     statics = Statics(case)
@@ -204,82 +406,40 @@ def solve_equilibrium(case, force_tolerance=None, max_iterations=500):
     start = x.copy()
     extent = np.concatenate([case.positions - case.radii[:, None], case.positions + case.radii[:, None]])
     size = float(np.linalg.norm(extent.max(axis=0) - extent.min(axis=0)))  # m, the scene's size
-    reach = 0.5 * float(case.radii.min())  # m, the largest move of a ball in one iteration
-
-    state, residual = statics.forces(x)
-    lam, growth = LAMBDA_START, 2.0
-    history, rejected, previous, stalled = [], 0, math.inf, False
-    for iteration in range(max_iterations + 1):
-        floor = np.maximum(statics.round_off(x, state), force_tolerance or 0.0)
-        ratio = float(np.max(_by_ball(residual) / floor))  # residual in units of its round-off
-        history.append(float(_by_ball(residual).max()))
-        if ratio <= 1.0 and (previous < 2.0 * ratio or stalled or history[-1] == 0.0):
-            break
-        if iteration == max_iterations:
-            worst = case.ids[np.argsort(-_by_ball(residual))[:5]].tolist()
-            raise NoEquilibriumError(
-                f"{case.path}: the equilibrium search did not converge in {max_iterations} iterations "
-                f"(largest residual force {history[-1]:.3g} N, on balls {worst}, {ratio:.3g} times its round-off)"
-            )
-        previous = ratio
-        hessian = statics.hessian(x)
-        metric = statics.damping_metric(hessian)
-        while True:
-            step = newton_step(hessian, residual, lam, metric)
-            longest = float(_by_ball(step).max())
-            if not math.isfinite(longest):
-                lam *= growth
-                growth *= 2.0
-                continue
-            if longest > reach:
-                step *= reach / longest
-            predicted = float(np.vdot(residual, step)) - 0.5 * float(step.T.ravel() @ (hessian @ step.T.ravel()))
-            trial = x + step
-            actual = -statics.energy_change(x, trial)
-            if predicted > 0.0 and actual >= ACCEPT * predicted:
-                gain = actual / predicted
-                lam = max(LAMBDA_MIN, lam * max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3))
-                growth = 2.0
-                break
-            rejected += 1
-            lam *= growth
-            growth *= 2.0
-            if lam > LAMBDA_MAX:  # no step lowers the energy any more: round-off
-                trial = None
-                break
-        if trial is None:
-            if ratio <= 1.0:
-                stalled = True
-                continue
-            worst = case.ids[np.argsort(-_by_ball(residual))[:5]].tolist()
-            raise NoEquilibriumError(
-                f"{case.path}: the equilibrium search stalled after {iteration} iterations: no step lowers the "
-                f"energy, yet the residual force is {history[-1]:.3g} N (balls {worst}), "
-                f"{ratio:.3g} times its round-off"
-            )
-        x = trial
-        state, residual = statics.forces(x)
-        escaped = _by_ball(x - start) > size
-        if escaped.any():
-            balls = case.ids[escaped].tolist()
-            pushes = [np.round(statics.external[:, k], 6).tolist() for k in np.flatnonzero(escaped)[:3]]
-            raise NoEquilibriumError(
-                f"{case.path}: no static equilibrium can be found: balls {balls} are pushed where no contact or "
-                f"wall holds them (external forces {pushes} N); they moved farther than the scene's size "
-                f"{size:.3g} m. A static reference needs every loaded direction held"
-            )
-    hessian = statics.hessian(x)
-    correction = newton_step(hessian, residual, LAMBDA_MIN, statics.damping_metric(hessian))
+    search = Search()
+    try:
+        try:
+            found = minimise(statics, x, start, size, force_tolerance, min(DIRECT_ITERATIONS, max_iterations), search)
+        except _Unfinished as unfinished:
+            x = unfinished.x
+            for softening in softenings(case):
+                soft = Statics(case, softening)
+                x = relax(soft, x, start, size, search)
+                try:
+                    x = minimise(soft, x, start, size, None, DIRECT_ITERATIONS, search)[0]
+                except _Unfinished as still:
+                    x = still.x  # the next, stiffer stage goes on from here
+                search.stages.append(softening)
+            x = relax(statics, x, start, size, search)
+            found = minimise(statics, x, start, size, force_tolerance, max_iterations, search)
+    except _Unfinished as failed:
+        raise NoEquilibriumError(f"{case.path}: the equilibrium search {failed}") from None
+    x, contacts, state, residual, ratio = found
+    hessian = statics.hessian(contacts, state, state.overlap > 0.0)
+    correction = newton_step(hessian, residual, LAMBDA_MIN, statics.damping_metric(contacts, state))
     info = {
         "code": "scarab-equilibrium",
         "version": __version__,
         "case": case.name,
         "case_file": str(case.path),
         "case_sha256": case.sha256,
-        "method": "Levenberg-Marquardt-damped Newton on the potential energy, exact sparse Hessian",
-        "newton_iterations": iteration,
-        "rejected_steps": rejected,
-        "residual_history_N": history,
+        "method": "Levenberg-Marquardt-damped Newton on the potential energy, exact sparse Hessian, "
+                  "primal-dual active contact set" + (", stiffness continuation" if search.stages else ""),
+        "newton_iterations": search.iterations,
+        "rejected_steps": search.rejected,
+        "continuation_stiffness_factors": search.stages,
+        "relaxation_steps": search.relaxation_steps,
+        "residual_history_N": search.history,
         "max_residual_force_N": float(_by_ball(residual).max()),
         "residual_per_round_off": ratio,
         "position_error_estimate_m": float(_by_ball(correction).max()),
@@ -289,5 +449,41 @@ def solve_equilibrium(case, force_tolerance=None, max_iterations=500):
     }
     return attach_contact_points(case, RunResult(
         ids=case.ids.copy(), positions=x.T.copy(), velocities=None,
-        contacts=contacts_in_touch(case, statics.contacts, state), info=info,
+        contacts=contacts_in_touch(case, contacts, state), info=info,
     ))
+
+
+def agreement(case, exact, dynamic):
+    """How the static answer `exact` of `case` agrees with a dynamic run's end `dynamic`
+    (RunResults), measured against that run's own error: the distance, in positions and in
+    contact forces (over the mean exact force), from the dynamic end to the equilibrium the
+    solver finds from it. Returns a dict of the four figures and a verdict:
+    - "same": the exact answer is as far from the dynamic end as its own equilibrium
+      (within 1.5 times, or round-off);
+    - "zero mode": the two equilibria differ in positions, but their contact forces agree
+      as closely as the dynamic run's do with its own: a motion of a frictionless packing
+      that changes no overlap to first order (a ball sliding along a wall or in its
+      pocket) leaves the equilibrium not unique there, and both are it;
+    - "different": neither."""
+    own = solve_equilibrium(dataclasses.replace(case, positions=dynamic.positions, max_initial_overlap=math.inf))
+    scale = float(np.mean(exact.contacts.fn)) if len(exact.contacts.fn) else 1.0
+    size = float(np.abs(case.positions).max() + case.radii.max())
+
+    def apart(a, b):
+        return float(np.linalg.norm(a.positions - b.positions, axis=1).max())
+
+    def forces_apart(a, b):
+        fa, fb = (dict(zip(r.contacts.keys(), r.contacts.fn.tolist())) for r in (a, b))
+        return max((abs(fa.get(k, 0.0) - fb.get(k, 0.0)) for k in set(fa) | set(fb)), default=0.0) / scale
+
+    figures = {"position_m": apart(dynamic, exact), "own_position_m": apart(dynamic, own),
+               "force": forces_apart(dynamic, exact), "own_force": forces_apart(dynamic, own)}
+    close_x = figures["position_m"] <= 1.5 * figures["own_position_m"] + AGREE_POSITION * size
+    close_f = figures["force"] <= 1.5 * figures["own_force"] + AGREE_FORCE
+    if close_x and close_f:
+        verdict = "same"
+    elif close_f and forces_apart(exact, own) <= figures["own_force"] + AGREE_FORCE:
+        verdict = "zero mode"
+    else:
+        verdict = "different"
+    return {**figures, "verdict": verdict}

@@ -1,0 +1,236 @@
+"""A seeded family of valid cases that have a static equilibrium: packings nobody wrote.
+
+Each seed gives one frictionless, bond-free case (`generated_case(seed)`), drawn from:
+- an open-topped square box, turned to a random orientation and moved (every wall off-axis);
+- 10 to 2000 balls (log-uniform), radii uniform over a range of ratio up to 3, masses
+  spread log-uniformly over up to three decades, independently of the radii;
+- linear normal stiffness 1e4 to 1e10 N/m (ball-wall within a factor of 3 of ball-ball);
+- gravity only, loads only, or both; every ball of the top layer then carries its own
+  load (uneven magnitudes, up to a tenth of it sideways).
+The largest weight or load squeezes a contact by 1e-5 to 5e-3 of the smallest radius.
+
+The packing the case starts from: glass balls poured from a loose lattice (each in its own
+cell, as `[[balls.random]]` does) onto the floor in a native dynamic run on soft contacts;
+then, under the case's own masses, gravity and loads, energy minimisation (FIRE) lets them
+rearrange where the new loads ask it, and exact equilibria on contacts stiffened a
+hundredfold at a time bring the overlaps down to PREP_STRAIN: the balls start touching, at
+rest, in a geometry their loads hold, and a dynamic run loads them through ramps.
+
+Every case also carries what a dynamic run needs to settle: critical dashpots for a pair
+of the heaviest balls, ramps over ten contact periods of the heaviest ball, an
+equilibrium stop and a step of half the estimated critical one. Cases are returned as
+`Case` objects and written as case files (`scarab generate`), so every code reads them
+like any other case.
+"""
+
+import dataclasses
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .case import ContactLaw, EquilibriumStop, Load, Ramp, Wall, load_case
+from .casefile import write_case
+
+GRAVITY = 9.80665  # m/s^2
+PREP_STRAIN = 1e-7  # overlap per smallest radius of all the case's loads on one contact: where it starts
+SETTLE_STRAIN = 1e-2  # overlap per smallest radius of a column's load, where the balls rearrange
+DYNAMIC_TOLERANCE = 1e-6  # the equilibrium stop of a dynamic run, max |F_unbalanced| / mean contact force
+
+
+@dataclasses.dataclass(frozen=True)
+class Family:
+    """The ranges a generated case is drawn from."""
+
+    balls: tuple = (10, 2000)           # number of balls, log-uniform
+    radius: tuple = (3e-3, 3e-2)        # smallest radius, m, log-uniform
+    radius_ratio: tuple = (1.0, 3.0)    # largest / smallest radius
+    mass_decades: float = 3.0           # masses spread over up to this many decades
+    stiffness: tuple = (1e4, 1e10)      # ball-ball k_n, N/m, log-uniform
+    strain: tuple = (1e-5, 5e-3)        # overlap / smallest radius of the largest weight or load
+    loadings: tuple = ("gravity", "loads", "both")
+
+
+def _box_walls(side):
+    """Floor z = 0 and four side walls of an open-topped box of side `side` (m), normals inward."""
+    return [
+        Wall("floor", np.zeros(3), np.array([0.0, 0.0, 1.0])),
+        Wall("x_min", np.zeros(3), np.array([1.0, 0.0, 0.0])),
+        Wall("x_max", np.array([side, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0])),
+        Wall("y_min", np.zeros(3), np.array([0.0, 1.0, 0.0])),
+        Wall("y_max", np.array([0.0, side, 0.0]), np.array([0.0, -1.0, 0.0])),
+    ]
+
+
+def _loose_lattice(rng, count, radii, side):
+    """Centres of `count` balls, each at a random place in its own cell of a lattice of
+    spacing 2.2 R_max over the box's floor and up, filled from the bottom."""
+    cell = 2.2 * radii.max()
+    across = max(1, int(side // cell))
+    layers = math.ceil(count / across**2) + 1
+    cells = np.sort(rng.choice(across * across * layers, size=count, replace=False))
+    ix, iy, iz = cells % across, (cells // across) % across, cells // (across * across)
+    slack = 0.5 * cell - radii
+    jitter = rng.uniform(-1.0, 1.0, (count, 3)) * slack[:, None]
+    centres = (np.column_stack([ix, iy, iz]) + 0.5) * cell + jitter
+    centres[:, :2] += 0.5 * (side - across * cell)  # centred on the floor
+    return centres
+
+
+def _poured(case):
+    """Positions of the case's balls poured from its loose lattice onto the floor: a native
+    dynamic run of glass balls under gravity on soft, damped contacts (the weight of a
+    column squeezes one by SETTLE_STRAIN of the smallest radius), until at rest or for
+    three fall times and 400 contact periods."""
+    from .solver import run
+    from .timestep import critical_time_step
+
+    masses = 4.0 / 3.0 * math.pi * case.radii**3 * 2500.0  # kg
+    column = 2.0 * GRAVITY * float(masses.sum()) / case.n_balls ** (2 / 3)
+    soft = column / (SETTLE_STRAIN * float(case.radii.min()))
+    law = ContactLaw(soft, _heavy_critical(soft, masses))
+    pouring = dataclasses.replace(
+        case, masses=masses, inertias=0.4 * masses * case.radii**2, ball_ball=law, ball_wall=law,
+        gravity=Ramp(np.array([0.0, 0.0, -GRAVITY]), 0.0), loads=(), equilibrium=EquilibriumStop(1e-3, 50),
+        energy_every=10**9,
+    )
+    period = 2.0 * math.pi * math.sqrt(float(masses.max()) / soft)  # s
+    fall = math.sqrt(2.0 * float(case.positions[:, 2].max()) / GRAVITY)  # s
+    pouring = dataclasses.replace(pouring, dt=0.5 * critical_time_step(pouring), end_time=3.0 * fall + 400.0 * period)
+    return run(pouring).positions
+
+
+def _relaxed(case, positions):
+    """Positions where the case's own loads (its masses, gravity, loads) hold the packing:
+    energy minimisation (FIRE) from `positions` on soft contacts, to a residual of 1e-4 of
+    the largest external force; the balls rearrange where the new loads ask it."""
+    from .equilibrium import Search, Statics, relax
+
+    law = ContactLaw(_column_load(case) / (SETTLE_STRAIN * float(case.radii.min())), 0.0)
+    soft = Statics(dataclasses.replace(case, ball_ball=law, ball_wall=law))
+    x = np.array(positions.T, order="C")
+    return relax(soft, x, x.copy(), math.inf, Search(), tolerance=1e-4).T.copy()
+
+
+def _stiffened(case, positions):
+    """The exact equilibrium of `case` reached from `positions` (a packing at rest on soft
+    contacts) on contacts stiffened a hundredfold at a time, until a column's load squeezes
+    one by PREP_STRAIN of the smallest radius: each stage moves the balls only as much as
+    the overlaps shrink. Returns the positions and the largest overlap (m)."""
+    from .equilibrium import solve_equilibrium
+
+    column = _column_load(case)
+    stiffness = column / (SETTLE_STRAIN * float(case.radii.min()))
+    while True:
+        law = ContactLaw(stiffness, 0.0)
+        settled = solve_equilibrium(dataclasses.replace(case, positions=positions, ball_ball=law, ball_wall=law))
+        positions = settled.positions
+        if stiffness >= column / (PREP_STRAIN * float(case.radii.min())):
+            return positions, float(settled.contacts.overlap.max(initial=0.0))
+        stiffness *= 100.0
+
+
+def _column_load(case):
+    """N: the external load a column of balls carries, the whole load over the balls of a layer."""
+    from .equilibrium import Statics
+
+    return 2.0 * float(np.sum(np.sqrt(np.add.reduce(Statics(case).external ** 2, 0)))) / case.n_balls ** (2 / 3)
+
+
+def _heavy_critical(stiffness, masses):
+    """N s/m: the critical dashpot of a pair of the heaviest balls; the lighter ones are then
+    overdamped, which settles a packing of masses over decades in the fewest steps."""
+    return 2.0 * math.sqrt(stiffness * float(masses.max()) / 2.0)
+
+
+def _log_uniform(rng, low, high):
+    return float(math.exp(rng.uniform(math.log(low), math.log(high))))
+
+
+def generated_case(seed, family=Family(), folder=None):
+    """The case of `seed` drawn from `family` (see the module docstring), written to
+    folder/generated_<seed>.toml (default: a new temporary folder) and read back from there:
+    as every code will read it (a wall is its three points)."""
+    path = write_generated(seed, folder or tempfile.mkdtemp(prefix="scarab_generated_"), family)
+    return load_case(path)
+
+
+def _drawn(seed, family, path):
+    """The case of `seed` as drawn, before it is written (see the module docstring)."""
+    from .timestep import critical_time_step
+    from .transform import moved
+
+    rng = np.random.default_rng(seed)
+    count = int(round(_log_uniform(rng, *family.balls)))
+    smallest = _log_uniform(rng, *family.radius)
+    radii = smallest * rng.uniform(1.0, rng.uniform(*family.radius_ratio), count)
+    across = max(2, math.ceil(math.sqrt(count / rng.uniform(2.0, 6.0))))  # balls along a side: 2-6 layers
+    side = across * 2.0 * float(radii.mean()) * 1.05 + 2.0 * float(radii.max())
+
+    stiffness = _log_uniform(rng, *family.stiffness)
+    wall_stiffness = stiffness * _log_uniform(rng, 1.0 / 3.0, 3.0)
+    force = _log_uniform(rng, *family.strain) * min(stiffness, wall_stiffness) * smallest  # N, largest weight or load
+    loading = family.loadings[int(rng.integers(len(family.loadings)))]
+    decades = rng.uniform(0.0, family.mass_decades)
+    spread = 10.0 ** rng.uniform(0.0, decades, count)  # masses log-uniform over `decades`
+    heaviest = force / GRAVITY if loading != "loads" else force / (GRAVITY * 10.0 ** family.mass_decades)
+    masses = heaviest * spread / spread.max()  # kg; with loads only, the weights they would have are small
+    case = dataclasses.replace(
+        _template(path, seed, np.arange(1, count + 1), _box_walls(side)),
+        positions=_loose_lattice(rng, count, radii, side), radii=radii, masses=masses,
+        inertias=0.4 * masses * radii**2, gravity=Ramp(np.array([0.0, 0.0, -GRAVITY if loading != "loads" else 0.0]), 0.0),
+        ball_ball=ContactLaw(stiffness, 0.0), ball_wall=ContactLaw(wall_stiffness, 0.0),
+    )
+    positions = _poured(case)
+    if loading != "gravity":
+        tops = positions[:, 2] + radii
+        top = case.ids[tops > tops.max() - 2.0 * radii.max()]
+        case = dataclasses.replace(case, loads=tuple(_uneven_load(rng, force, int(b)) for b in top))
+    positions, overlap = _stiffened(case, _relaxed(case, positions))
+
+    heavy_period = 2.0 * math.pi * math.sqrt(float(masses.max()) / stiffness)  # s, a heavy ball on one contact
+    ramp = 10.0 * heavy_period
+    damping = _heavy_critical(stiffness, masses)
+    case = dataclasses.replace(
+        case, positions=positions, ball_ball=ContactLaw(stiffness, damping),
+        ball_wall=ContactLaw(wall_stiffness, damping), gravity=Ramp(case.gravity.vector, ramp),
+        loads=tuple(dataclasses.replace(load, ramp_time=ramp) for load in case.loads),
+        max_initial_overlap=2.0 * overlap,
+    )
+    case = dataclasses.replace(case, dt=0.5 * critical_time_step(case), end_time=ramp + 2000.0 * heavy_period,
+                               equilibrium=EquilibriumStop(DYNAMIC_TOLERANCE, 20), energy_every=1000)
+    rotation = Rotation.random(random_state=rng).as_matrix()
+    return moved(case, rotation, rng.uniform(-1.0, 1.0, 3) * side)
+
+
+def _uneven_load(rng, force, ball):
+    """A load on one ball: down, |F| in [0.2, 1] of `force` (N), up to a tenth of it sideways."""
+    sideways = rng.uniform(-0.1, 0.1, 2)
+    return Load(force * rng.uniform(0.2, 1.0) * np.array([sideways[0], sideways[1], -1.0]), 0.0, (ball,))
+
+
+def _template(path, seed, ids, walls):
+    """A Case of the family's fixed parts, its balls and laws to be filled in."""
+    from .case import Case, Tolerances
+    from .stability import StabilityLimits
+
+    count = len(ids)
+    zeros = np.zeros((count, 3))
+    return Case(
+        name=f"generated_{seed}", description=f"scarab.generate seed {seed}: {count} balls in a turned box",
+        path=path, sha256="", ids=ids, positions=zeros, velocities=zeros, radii=np.ones(count), masses=np.ones(count),
+        inertias=np.ones(count), angular_velocities=zeros, walls=tuple(walls), ball_ball=ContactLaw(1.0, 0.0),
+        ball_wall=ContactLaw(1.0, 0.0),
+        damping_may_pull=False, gravity=Ramp(np.zeros(3), 0.0), loads=(), dt=1.0, end_time=1.0,
+        max_initial_overlap=1.0, relaxation=None, equilibrium=None, bonds=None, trace_balls=(), trace_every=1,
+        energy_every=10, references=(), tolerances=Tolerances(), stability=StabilityLimits(), sweep=None,
+    )
+
+
+def write_generated(seed, folder, family=Family()):
+    """Write the case of `seed` to folder/generated_<seed>.toml; return the path."""
+    path = Path(folder) / f"generated_{seed}.toml"
+    header = f"Generated by scarab.generate: seed {seed}, {family}."
+    return write_case(_drawn(seed, family, path), path, header=header)

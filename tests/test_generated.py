@@ -1,0 +1,178 @@
+"""The exact equilibrium on cases nobody wrote (issue 13): a seeded family of packings
+(scarab.generate) and the invariances every answer must keep.
+
+CI runs a sample of small members; `python benchmarks/equilibrium_family.py` runs 200 of
+10-2000 balls. A generated case that fails here is written to reference_cases/generated/
+(with its seed in its header), and every case kept there runs here too.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from scarab.case import load_case
+from scarab.casefile import write_case
+from scarab.equilibrium import Statics, agreement, solve_equilibrium
+from scarab.generate import Family, generated_case
+from scarab.solver import run
+from scarab.transform import moved, relabelled, rescaled
+
+from conftest import CASES
+
+SMALL = Family(balls=(10, 40))
+SEEDS = range(8)
+KEPT = sorted((CASES / "generated").glob("*.toml"))
+
+
+def _keep(case, seed):
+    """Write a failing generated case where the suite will run it from now on."""
+    path = CASES / "generated" / f"generated_{seed}.toml"
+    write_case(case, path, header=f"Kept by tests/test_generated.py: scarab.generate seed {seed}, "
+                                  f"Family(balls={SMALL.balls}), failed a check.")
+    return path
+
+
+def _family_case(seed):
+    return generated_case(seed, SMALL)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(seed):
+    """The exact answer is an equilibrium at round-off, and the native dynamic run ends as far
+    from it as from the equilibrium nearest its own end: they are the same state, or differ
+    by a zero mode in which no contact force changes."""
+    case = _family_case(seed)
+    exact = solve_equilibrium(case)
+    dynamic = run(case)
+    found = agreement(case, exact, dynamic)
+    if not (exact.info["residual_per_round_off"] <= 1e3 and dynamic.info["equilibrium_reached"]
+            and found["verdict"] != "different"):
+        _keep(case, seed)
+    assert exact.info["residual_per_round_off"] <= 1e3
+    assert dynamic.info["equilibrium_reached"]
+    assert found["verdict"] in ("same", "zero mode"), found
+
+
+@pytest.mark.parametrize("path", KEPT, ids=[p.stem for p in KEPT])
+def test_kept_generated_cases_converge_and_agree(path):
+    case = load_case(path)
+    exact = solve_equilibrium(case)
+    assert agreement(case, exact, run(case))["verdict"] in ("same", "zero mode")
+
+
+def test_a_loose_cloud_falls_into_an_equilibrium_through_the_energy_minimisation(tmp_path):
+    """Balls dropped from a loose lattice onto a floor over stiff contacts: Newton alone cannot
+    follow them (a step along a curved contact is at most about sqrt(2 R overlap) long), so
+    the search goes on by FIRE along a stiffness continuation. What it finds is a minimum
+    of the potential: every residual at round-off and no direction of negative curvature."""
+    from scarab.scenes import open_box_walls
+
+    path = tmp_path / "cloud.toml"
+    path.write_text(f"""[case]
+name = "cloud"
+[[balls.random]]
+count = 20
+box = [[0.0, 0.0, 0.0], [0.05, 0.05, 0.1]]
+radius = [0.004, 0.008]
+density = 2500.0
+seed = 3
+{open_box_walls(0.05)}
+[contact.ball_ball]
+normal_stiffness = 1e8
+[gravity]
+acceleration = [0.0, 0.0, -9.80665]
+[control]
+dt = 1e-6
+end_time = 1e-3
+[equilibrium]
+tolerance = 1e-8
+""")
+    case = load_case(path)
+    exact = solve_equilibrium(case)
+    assert exact.info["relaxation_steps"] > 0 and exact.info["continuation_stiffness_factors"]
+    assert exact.info["residual_per_round_off"] <= 1e3
+    statics = Statics(case)
+    x = np.array(exact.positions.T, order="C")
+    contacts = statics.candidates(x)
+    state, _ = statics.forces(x, contacts)
+    hessian = statics.hessian(contacts, state, state.overlap > 0.0).toarray()
+    scale = np.abs(hessian).max()
+    assert np.linalg.eigvalsh(hessian).min() > -1e-9 * scale
+    assert np.all(exact.positions[:, 2] > 0.0)  # all in the box, none fell through the floor
+
+
+def _chosen():
+    """A small generated case whose static and dynamic answers are the same state (no zero
+    mode), for the invariances: seed 3 of the small family, 12 balls."""
+    return _family_case(3)
+
+
+@pytest.fixture(scope="module")
+def chosen():
+    case = _chosen()
+    return case, solve_equilibrium(case), run(case)
+
+
+def _turn():
+    return Rotation.from_euler("zyx", [0.9, -0.4, 2.1]).as_matrix(), np.array([0.3, -1.2, 0.7])
+
+
+def test_turning_and_moving_a_generated_case_turns_and_moves_its_answers(chosen, tmp_path):
+    """A rigid rotation plus translation of the whole scene (balls, walls, gravity, loads),
+    written and read back as a file: both answers are the moved ones to round-off of the
+    scene's coordinates (1e-12 m)."""
+    case, exact, dynamic = chosen
+    rotation, shift = _turn()
+    turned = load_case(write_case(moved(case, rotation, shift), tmp_path / "turned.toml"))
+    for original, again in ((exact, solve_equilibrium(turned)), (dynamic, run(turned))):
+        expected = original.positions @ rotation.T + shift
+        assert np.abs(again.positions - expected).max() < 1e-12
+    assert run(turned).info["steps"] == dynamic.info["steps"]
+
+
+def test_new_ball_ids_give_the_same_answers_relabelled(chosen, tmp_path):
+    case, exact, dynamic = chosen
+    new_ids = np.random.default_rng(5).permutation(case.n_balls) * 7 + 1000
+    relabel = load_case(write_case(relabelled(case, new_ids), tmp_path / "relabelled.toml"))
+    order = np.argsort(new_ids)  # ball k of the relabelled case is ball order[k] of the case
+    for original, again in ((exact, solve_equilibrium(relabel)), (dynamic, run(relabel))):
+        assert np.array_equal(again.ids, new_ids[order])
+        assert np.abs(again.positions - original.positions[order]).max() < 1e-12
+
+
+@pytest.mark.parametrize("length, mass, time", [(1e3, 1e-3, 1e-2), (0.25, 8.0, 2.0)],
+                         ids=["mm-g-cs", "powers-of-two"])
+def test_consistent_new_units_give_the_scaled_answers(chosen, tmp_path, length, mass, time):
+    """Lengths x L, masses x M, times x T, every derived quantity with them: positions come
+    out times L (to round-off; by powers of two, bit for bit in the dynamic run), forces
+    times M L / T^2 (within what the positions' round-off makes of them, k x 2e-12 m),
+    and the dynamic run takes the same steps."""
+    case = chosen[0]
+    # the base is written as the scaled case is (each wall's points from the same normal), so
+    # that by powers of two the two files differ by exactly the scale
+    base = load_case(write_case(case, tmp_path / "base.toml"))
+    exact, dynamic = solve_equilibrium(base), run(base)
+    scaled = load_case(write_case(rescaled(case, length, mass, time), tmp_path / "scaled.toml"))
+    force_unit = mass * length / time**2
+    for original, again in ((exact, solve_equilibrium(scaled)), (dynamic, run(scaled))):
+        assert np.abs(again.positions / length - original.positions).max() < 1e-12
+        assert again.contacts.keys() == original.contacts.keys()
+        stiffest = max(base.ball_ball.normal_stiffness, base.ball_wall.normal_stiffness)  # N/m
+        assert np.abs(again.contacts.fn / force_unit - original.contacts.fn).max() <= stiffest * 2e-12
+    again = run(scaled)
+    assert again.info["steps"] == dynamic.info["steps"]
+    if all(math.frexp(v)[0] == 0.5 for v in (length, mass, time)):
+        assert np.array_equal(again.positions, dynamic.positions * length)
+
+
+def test_the_generator_is_reproducible_and_draws_valid_cases(tmp_path):
+    """The same seed gives the same case, bit for bit; the written file is a valid case that
+    reads back as the same one, and its walls are all off the axes."""
+    first, second = _family_case(2), _family_case(2)
+    assert np.array_equal(first.positions, second.positions) and first.dt == second.dt
+    again = load_case(write_case(first, tmp_path / "g.toml"))
+    assert np.array_equal(again.positions, first.positions) and np.array_equal(again.masses, first.masses)
+    assert all(wall.axis is None for wall in again.walls)
+    assert again.equilibrium is not None and again.name == first.name
