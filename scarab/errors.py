@@ -5,13 +5,18 @@ class ScarabError(Exception):
     """Base class: a problem with the input or a run, explained in the message."""
 
 
+def printable(text):
+    """`text` as it is if it prints on one line, else its repr (newlines, NULs escaped)."""
+    return text if text.isprintable() else repr(text)
+
+
 class CaseError(ScarabError):
-    """A case file is invalid: the message names the file, the key and what is valid."""
+    """A case file is invalid: the message, one line, names the file, the key and what is valid."""
 
     def __init__(self, path, key, problem):
         self.path, self.key, self.problem = str(path), key, problem
-        where = f" [{key}]" if key else ""
-        super().__init__(f"{self.path}{where}: {problem}")
+        where = f" [{printable(key)}]" if key else ""
+        super().__init__(f"{printable(self.path)}{where}: {printable(problem)}")
 
 
 class TimeStepError(ScarabError):

@@ -2,7 +2,10 @@
 
 A `Table` wraps one TOML table. Each accessor checks a key's type and range and
 remembers the key; `finish()` rejects keys that no accessor asked for, listing
-the valid ones. Every error is a `CaseError(path, dotted.key, problem)`.
+the valid ones. Every error is a `CaseError(file, dotted.key, problem)`, where the file
+is the one the key came from (a case may extend others: `origins`).
+Integers are at most MAX_INTEGER in size, numbers finite float64s, and names match
+NAME_PATTERN as a whole.
 """
 
 import math
@@ -10,8 +13,10 @@ import re
 
 from .errors import CaseError
 
-NAME_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,31}$")
+NAME_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,31}\Z")  # \Z: unlike $, no final newline may follow
 NAME_RULE = "a name of 1-32 characters: a letter, then letters, digits or '_'"
+MAX_INTEGER = 2**53  # the largest integers a float64 holds exactly (ids travel in float columns)
+SHOWN = 80  # characters of a value an error message shows
 
 
 def _is_number(value):
@@ -22,21 +27,52 @@ def _type_name(value):
     return type(value).__name__
 
 
+def shown(value):
+    """repr(value) for an error message, cut to SHOWN characters."""
+    try:
+        text = repr(value)
+    except ValueError:  # it holds an integer of more digits than Python converts to text
+        text = f"a {_type_name(value)} holding an integer of over 4300 digits"
+    return text if len(text) <= SHOWN else text[: SHOWN - 3] + "..."
+
+
+def origin_of(origins, key, default):
+    """The file `key` (dotted, with [i] indices) came from: that of the key itself or of
+    the nearest enclosing key in `origins` (dotted key -> file), else `default`."""
+    while key:
+        if key in origins:
+            return origins[key]
+        key = key[: max(key.rfind("."), key.rfind("["), 0)]
+    return default
+
+
 class Table:
     """One TOML table at `prefix` in file `path`."""
 
-    def __init__(self, path, prefix, data):
-        self.path, self.prefix = path, prefix
+    def __init__(self, path, prefix, data, origins=None):
+        self.path, self.prefix, self.origins = path, prefix, origins or {}
         if not isinstance(data, dict):
-            raise CaseError(path, prefix, f"must be a table, got {_type_name(data)}")
+            raise CaseError(self.file_of(prefix), prefix, f"must be a table, got {_type_name(data)}")
         self.data = data
         self.known = []
 
     def key(self, name):
         return f"{self.prefix}.{name}" if self.prefix else name
 
+    def file_of(self, key):
+        """The file a dotted key came from (this table's file unless another gave it)."""
+        return origin_of(self.origins, key, self.path)
+
     def error(self, name, problem):
-        return CaseError(self.path, self.key(name), problem)
+        return self.error_at(self.key(name), problem)
+
+    def error_at(self, key, problem):
+        """The error of a dotted key anywhere in the case, named with the file that gave it."""
+        return CaseError(self.file_of(key), key, problem)
+
+    def child(self, key, data):
+        """The table `data` at dotted `key`, with this table's file and origins."""
+        return Table(self.path, key, data, self.origins)
 
     def has(self, name):
         return name in self.data
@@ -57,8 +93,11 @@ class Table:
 
     def check_number(self, name, value, minimum=None, positive=False):
         if not _is_number(value):
-            raise self.error(name, f"must be a number, got {_type_name(value)} {value!r}")
-        value = float(value)
+            raise self.error(name, f"must be a number, got {_type_name(value)} {shown(value)}")
+        try:
+            value = float(value)
+        except OverflowError:
+            raise self.error(name, f"must be a finite float64 (below 1.8e308), got {shown(value)}") from None
         if not math.isfinite(value):
             raise self.error(name, f"must be finite, got {value!r}")
         if positive and value <= 0:
@@ -72,15 +111,22 @@ class Table:
         if value is None:
             return None
         if not isinstance(value, int) or isinstance(value, bool):
-            raise self.error(name, f"must be an integer, got {_type_name(value)} {value!r}")
+            raise self.error(name, f"must be an integer, got {_type_name(value)} {shown(value)}")
         if minimum is not None and value < minimum:
-            raise self.error(name, f"must be >= {minimum}, got {value}")
+            raise self.error(name, f"must be >= {minimum}, got {shown(value)}")
+        self.check_integer_size(name, value)
         return value
+
+    def check_integer_size(self, name, value):
+        """Refuse an integer a float64 (or an int64 array) cannot hold exactly."""
+        if abs(value) > MAX_INTEGER:
+            raise self.error(name, f"must be at most 2**53 = {MAX_INTEGER} in size (the largest integer a "
+                                   f"float64 holds exactly), got {shown(value)}")
 
     def boolean(self, name, default=None):
         value = self.raw(name, default)
         if not isinstance(value, bool):
-            raise self.error(name, f"must be true or false, got {value!r}")
+            raise self.error(name, f"must be true or false, got {shown(value)}")
         return value
 
     def string(self, name, default=None, required=False, pattern=None, rule=None):
@@ -88,9 +134,9 @@ class Table:
         if value is None:
             return None
         if not isinstance(value, str):
-            raise self.error(name, f"must be a string, got {_type_name(value)} {value!r}")
-        if pattern is not None and not pattern.match(value):
-            raise self.error(name, f"{value!r} is not valid: use {rule}")
+            raise self.error(name, f"must be a string, got {_type_name(value)} {shown(value)}")
+        if pattern is not None and not pattern.fullmatch(value):
+            raise self.error(name, f"{shown(value)} is not valid: use {rule}")
         return value
 
     def name(self, name, default=None, required=False):
@@ -101,7 +147,7 @@ class Table:
         if value is None:
             return None
         if not isinstance(value, list) or len(value) != length:
-            raise self.error(name, f"must be a list of {length} numbers, got {value!r}")
+            raise self.error(name, f"must be a list of {length} numbers, got {shown(value)}")
         return [self.check_number(f"{name}[{i}]", v) for i, v in enumerate(value)]
 
     def vectors(self, name, count, length=3, required=False):
@@ -114,7 +160,7 @@ class Table:
         )
         if not shape_ok:
             example = ", ".join(["[x, y, z]"] * count)
-            raise self.error(name, f"must be {count} points [{example}], got {value!r}")
+            raise self.error(name, f"must be {count} points [{example}], got {shown(value)}")
         return [[self.check_number(f"{name}[{i}][{k}]", c) for k, c in enumerate(v)] for i, v in enumerate(value)]
 
     def numbers(self, name, default=None, required=False, minimum=None, positive=False):
@@ -125,7 +171,7 @@ class Table:
         if _is_number(value):
             value = [value]
         if not isinstance(value, list) or not value:
-            raise self.error(name, f"must be a number or a non-empty list of numbers, got {value!r}")
+            raise self.error(name, f"must be a number or a non-empty list of numbers, got {shown(value)}")
         return [self.check_number(f"{name}[{i}]", v, minimum, positive) for i, v in enumerate(value)]
 
     def integers(self, name, default=None, required=False):
@@ -135,7 +181,9 @@ class Table:
         if not isinstance(value, list) or not all(
             isinstance(v, int) and not isinstance(v, bool) for v in value
         ):
-            raise self.error(name, f"must be a list of integers, got {value!r}")
+            raise self.error(name, f"must be a list of integers, got {shown(value)}")
+        for i, v in enumerate(value):
+            self.check_integer_size(f"{name}[{i}]", v)
         return list(value)
 
     def strings(self, name, default=None, required=False):
@@ -146,26 +194,24 @@ class Table:
         if isinstance(value, str):
             value = [value]
         if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
-            raise self.error(name, f"must be a string or a non-empty list of strings, got {value!r}")
+            raise self.error(name, f"must be a string or a non-empty list of strings, got {shown(value)}")
         return list(value)
 
     def table(self, name, required=False):
         value = self.raw(name, None, required)
         if value is None:
             return None
-        return Table(self.path, self.key(name), value)
+        return self.child(self.key(name), value)
 
     def tables(self, name):
         """An array of tables (`[[name]]`), possibly empty."""
         value = self.raw(name, [])
         if not isinstance(value, list):
             raise self.error(name, f"must be an array of tables ([[{self.key(name)}]])")
-        return [Table(self.path, f"{self.key(name)}[{i}]", v) for i, v in enumerate(value)]
+        return [self.child(f"{self.key(name)}[{i}]", v) for i, v in enumerate(value)]
 
     def finish(self):
         unknown = sorted(set(self.data) - set(self.known))
         if unknown:
             valid = ", ".join(sorted(set(self.known)))
-            raise CaseError(
-                self.path, self.key(unknown[0]), f"unknown key; valid keys here: {valid}"
-            )
+            raise self.error(unknown[0], f"unknown key; valid keys here: {valid}")
