@@ -23,6 +23,8 @@ grows without bound where the integration loses stability.
 
 import numpy as np
 
+from .limits import RowTable
+
 LEDGER_COLUMNS = [
     "t", "kinetic", "elastic_ball_ball", "elastic_ball_wall", "work_gravity",
     "work_loads", "dissipated_damping", "removed_by_relaxation", "balance_error",
@@ -30,6 +32,8 @@ LEDGER_COLUMNS = [
 # terms of scenes that have them: stored energies and energies lost
 ROTATION_COLUMNS = ["kinetic_rotational", "elastic_shear", "dissipated_friction"]
 BOND_COLUMNS = ["elastic_bonds", "released_by_bonds"]
+ROLLING_COLUMNS = ["dissipated_rolling"]
+WIDEST_LEDGER = len(LEDGER_COLUMNS + ROTATION_COLUMNS + ROLLING_COLUMNS + BOND_COLUMNS)  # every term present
 STORED = {"kinetic_rotational", "elastic_shear", "elastic_bonds"}
 
 
@@ -39,12 +43,13 @@ def kinetic_energy(masses, velocities):
 
 
 class Ledger:
-    """Rows of the ledger; the work terms come from the stepper's running sums."""
+    """Rows of the ledger; the work terms come from the stepper's running sums. The rows
+    are kept in a `scarab.limits.RowTable`, so a run of any length holds a bounded number
+    of them in memory."""
 
-    def __init__(self, capacity, extra_columns=()):
+    def __init__(self, extra_columns=()):
         self.columns = LEDGER_COLUMNS + list(extra_columns)
-        self.rows = np.empty((capacity, len(self.columns)))
-        self.count = 0
+        self.rows = RowTable(len(self.columns))
         self.removed = 0.0
         self.initial = None
 
@@ -60,18 +65,18 @@ class Ledger:
         if self.initial is None:
             self.initial = stored
         balance = stored + lost + self.removed - work_gravity - work_loads - self.initial
-        if self.count == len(self.rows):
-            self.rows = np.concatenate([self.rows, np.empty_like(self.rows)])
         row = (t, kinetic, elastic_pairs, elastic_walls, work_gravity, work_loads, dissipated, self.removed, balance)
-        self.rows[self.count] = row + tuple(extras[name] for name in self.columns[len(row):])
-        self.count += 1
+        self.rows.append(np.array(row + tuple(extras[name] for name in self.columns[len(row):])))
 
     def ends(self):
-        """Column name -> the first and the last recorded rows (views, no copy)."""
-        rows = self.rows[[0, self.count - 1]]
+        """Column name -> the first and the last recorded rows."""
+        rows = np.stack([self.rows.first, self.rows.last])
         return {name: rows[:, k] for k, name in enumerate(self.columns)}
 
     def table(self):
-        """Column name -> array over the recorded rows."""
-        rows = self.rows[: self.count]
+        """Column name -> array over the recorded rows (views of one memory map where the
+        rows outgrew the buffer); no row may be recorded after."""
+        rows = self.rows.array()
+        if self.rows.spilled:
+            return {name: rows[:, k] for k, name in enumerate(self.columns)}
         return {name: rows[:, k].copy() for k, name in enumerate(self.columns)}

@@ -19,12 +19,13 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from . import __version__
-from .energy import BOND_COLUMNS, ROTATION_COLUMNS, STORED, Ledger, kinetic_energy
+from .energy import BOND_COLUMNS, ROLLING_COLUMNS, ROTATION_COLUMNS, STORED, Ledger, kinetic_energy
+from .limits import RowTable
 from .neighbours import build
 from .ordering import numbering_for
-from .results import Contacts, RunResult, attach_contact_points
+from .results import TRACE_COLUMNS, Contacts, RunResult, attach_contact_points
 from .stepping import stepper_for
-from .stability import CHECK_EVERY, InstabilityError, energy_problem, state_problem, suggested_step
+from .stability import CHECK_EVERY, InstabilityError, energy_problem, ledger_problem, state_problem, suggested_step
 from .timestep import time_step_limit
 
 
@@ -140,7 +141,8 @@ class StabilityWatch:
         smaller = np.concatenate([np.minimum(radii[c.i], radii[c.j]), radii[c.wall_ball]])
         found = state_problem(self.case, s.x.T, s.whole_step_velocity().T, s.state.overlap / smaller,
                               self._contact_name, self.case.stability)
-        return found or energy_problem(self.ledger.ends(), self.case.stability)
+        ends = self.ledger.ends()
+        return found or ledger_problem(ends) or energy_problem(ends, self.case.stability)
 
 
 class Trace:
@@ -149,7 +151,7 @@ class Trace:
     def __init__(self, case):
         self.index = case.index_of(case.trace_balls)
         self.ids = np.asarray(case.trace_balls, dtype=float)
-        self.rows = []
+        self.rows = RowTable(len(TRACE_COLUMNS))
 
     def record(self, t, x, v, forces):
         block = np.empty((len(self.index), 11))
@@ -159,7 +161,9 @@ class Trace:
         self.rows.append(block)
 
     def table(self):
-        return np.concatenate(self.rows) if self.rows else np.zeros((0, 11))
+        """Every row, (rows, 11): in memory, or a memory map where they outgrew the buffer."""
+        rows = self.rows.array()
+        return rows if self.rows.spilled else rows.copy()
 
 
 class ResetSchedule:
@@ -237,7 +241,10 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto", threads=1):
     threads: OpenMP threads of the compiled kernel, and the most NumPy's BLAS may use
     (its idle threads would otherwise spin on the other cores between calls).
     """
-    with threadpool_limits(limits=threads, user_api="blas"):
+    # a value that overflows is not warned about: the instability checks report the
+    # non-finite state or ledger it leads to, in one message
+    quiet = np.errstate(over="ignore", invalid="ignore", divide="ignore")
+    with threadpool_limits(limits=threads, user_api="blas"), quiet:
         return _run(case, progress, unsafe_dt, kernel, threads)
 
 
@@ -251,9 +258,9 @@ def _run(case, progress, unsafe_dt, kernel, threads):
     dt, n_steps = case.dt, case.n_steps
     stepper = stepper_for(case, scene, kernel, threads)
     stepper.start(np.array(case.velocities.T, order="C"), 0.0, np.array(case.angular_velocities.T, order="C"))
-    extra_columns = (ROTATION_COLUMNS if scene.rotation else []) + (["dissipated_rolling"] if scene.rolling else [])
+    extra_columns = (ROTATION_COLUMNS if scene.rotation else []) + (ROLLING_COLUMNS if scene.rolling else [])
     extra_columns += BOND_COLUMNS if case.bonds else []
-    ledger = Ledger(n_steps // case.energy_every + 2, extra_columns)
+    ledger = Ledger(extra_columns)
     trace = Trace(case)
 
     recorded = {"energy": -1, "trace": -1}  # the last step written to each

@@ -3,7 +3,7 @@
 An unstable leapfrog run does not always fly apart: under loads and walls it often
 chatters in place, so bounded positions prove nothing. A run is declared unstable at the
 first of:
-- a non-finite position or velocity;
+- a non-finite position or velocity, or a non-finite term of the native energy ledger;
 - an overlap beyond `overlap_fraction` of the smaller radius of the pair (a ball passing
   into another or into a wall);
 - a ball's centre on the far side of a wall (it left the walled space, or tunnelled);
@@ -64,6 +64,16 @@ def state_problem(case, positions, velocities, fractions, contact_name, limits):
         if fractions[k] > limits.overlap_fraction:
             return (f"contact {contact_name(k)} overlaps by {fractions[k]:.3g} of the smaller radius "
                     f"(limit {limits.overlap_fraction:g})")
+    return None
+
+
+def ledger_problem(energy):
+    """Text naming a non-finite term of a complete ledger (the native one; column name ->
+    values over rows), else None: overflowing energies are a run out of control."""
+    for name, values in energy.items():
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            return f"the energy ledger's {name} is {values[bad[0]]} J at t = {energy['t'][bad[0]]:.6g} s"
     return None
 
 
