@@ -8,8 +8,9 @@ problem raises `CaseError` naming the file and key. The result is a frozen
 
 import dataclasses
 import functools
-import math
 import hashlib
+import math
+import stat
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,8 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CaseError
+from .energy import WIDEST_LEDGER
+from .limits import MAX_CASE_BYTES, MAX_EXTENDS, MAX_STEPS, ball_part, disk_problem, memory_problem, rows_part
+from .results import TRACE_COLUMNS
 from .stability import StabilityLimits
-from .tomlschema import Table
+from .tomlschema import MAX_INTEGER, Table, shown
 
 PEER_CODES = ("yade", "liggghts")  # the codes a case can give tolerances of their own
 QUANTITIES = {
@@ -282,33 +286,96 @@ class Case:
 def load_case(path):
     """Read and validate a case file; raise CaseError on any problem."""
     path = Path(path)
-    data, digest = _read_toml(path, ())
-    return _build(path, digest.hexdigest(), Table(path, "", data))
+    data, origins, digest = _read_chain(path, ())
+    return _build(path, digest.hexdigest(), Table(path, "", data, origins))
 
 
-def _read_toml(path, seen):
-    """The file's tables, with `case.extends = "other.toml"` (a path relative to the
-    file) resolved: the other case's tables, overridden key by key by this file's (a
-    table merges, any other value replaces). Returns (data, sha256 of all texts read)."""
-    try:
-        text = path.read_bytes()
-    except OSError as exc:
-        raise CaseError(path, None, f"cannot read the case file: {exc.strerror}") from None
+def _read_chain(path, chain):
+    """The file's tables, with `case.extends = "other.toml"` (a path relative to the file)
+    resolved: the other case's tables, overridden key by key by this file's (a table
+    merges, any other value replaces). `chain`: the files that extend this one, each
+    (file, resolved path). Returns (data, origins: dotted key -> the file that gave it,
+    sha256 of all texts read, the deepest base first)."""
+    text = _read_case_file(path, chain)
     try:
         data = tomllib.loads(text.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+    except (ValueError, UnicodeDecodeError) as exc:  # TOMLDecodeError is a ValueError, as are over-long integers
         raise CaseError(path, None, f"not valid TOML: {exc}") from None
-    base = data.get("case", {}).pop("extends", None) if isinstance(data.get("case"), dict) else None
+    except RecursionError:
+        raise CaseError(path, None, "not valid TOML here: arrays or tables nested deeper than the parser's "
+                                    "recursion can follow") from None
+    base = _base_of(path, data, chain)
+    origins = _origins(data, path, "")
     if base is None:
-        return data, hashlib.sha256(text)
-    if not isinstance(base, str):
-        raise CaseError(path, "case.extends", f"must be the path of another case file, got {base!r}")
-    other = (path.parent / base).resolve()
-    if other in seen or len(seen) > 8:
-        raise CaseError(path, "case.extends", f"{base!r} extends itself (a cycle of case files)")
-    base_data, digest = _read_toml(other, seen + (path.resolve(),))
+        return data, origins, hashlib.sha256(text)
+    base_data, base_origins, digest = _read_chain(base, chain + ((path, path.resolve()),))
     digest.update(text)
-    return _merged(base_data, data), digest
+    return _merged(base_data, data), {**base_origins, **origins}, digest
+
+
+def _read_case_file(path, chain):
+    """The bytes of a case file: a regular file of at most MAX_CASE_BYTES. A base that
+    cannot be read is an error of the file and key that point at it."""
+    def error(problem):
+        if not chain:
+            return CaseError(path, None, f"cannot read the case file: {problem}")
+        pointing = chain[-1][0]
+        return CaseError(pointing, "case.extends", f"the base case file {str(path)!r} {problem}")
+
+    try:
+        status = path.stat()
+        if not stat.S_ISREG(status.st_mode):
+            raise error("is not a regular file")
+        if status.st_size > MAX_CASE_BYTES:
+            raise error(f"has {status.st_size} bytes, more than the {MAX_CASE_BYTES} a case file may have "
+                        "(generate many balls with [[balls.grid]] or [[balls.random]])")
+        with open(path, "rb") as handle:
+            text = handle.read(MAX_CASE_BYTES + 1)
+    except OSError as exc:
+        raise error(f"cannot be read: {exc.strerror}") from None
+    if len(text) > MAX_CASE_BYTES:
+        raise error(f"grew beyond the {MAX_CASE_BYTES} bytes a case file may have while it was read")
+    return text
+
+
+def _base_of(path, data, chain):
+    """The file `case.extends` names (removed from `data`), or None; refused if it closes a
+    cycle or the chain would pass through more than MAX_EXTENDS files."""
+    meta = data.get("case")
+    base = meta.pop("extends", None) if isinstance(meta, dict) else None
+    if base is None:
+        return None
+
+    def error(problem):
+        return CaseError(path, "case.extends", problem)
+
+    if not isinstance(base, str) or not base or "\0" in base:
+        raise error(f"must be the path of another case file (a non-empty string without NUL characters), "
+                    f"got {shown(base)}")
+    try:
+        other = (path.parent / base).resolve()
+        here = path.resolve()
+    except (OSError, RuntimeError) as exc:  # a loop of symbolic links
+        raise error(f"{base!r} cannot be resolved: {exc}") from None
+    files = [resolved for _, resolved in chain] + [here]
+    if other in files:
+        cycle = " -> ".join(str(f) for f in files[files.index(other):] + [other])
+        raise error(f"{base!r} closes a cycle of case files: {cycle}")
+    if len(chain) >= MAX_EXTENDS:
+        raise error(f"{base!r} would make the chain of extended case files from {files[0]} longer than "
+                    f"{MAX_EXTENDS} files")
+    return path.parent / base
+
+
+def _origins(data, path, prefix):
+    """Dotted key -> path for every key of `data` and of its tables (arrays are leaves)."""
+    origins = {}
+    for key, value in data.items():
+        dotted = f"{prefix}.{key}" if prefix else key
+        origins[dotted] = path
+        if isinstance(value, dict):
+            origins.update(_origins(value, path, dotted))
+    return origins
 
 
 def _merged(base, override):
@@ -333,7 +400,8 @@ def with_time_step(case, dt, trace_interval=None):
     time, ramps and relaxation times stay (steps n_steps = round(end_time / dt)), traced balls
     are sampled every trace_interval s (default: the case's own trace_every * dt) and the
     ledger and the equilibrium check as often in time as the case asks (to the nearest step).
-    Raises CaseError for a step that leaves no step to run or between relaxation resets."""
+    Raises CaseError for a step that leaves no step to run or between relaxation resets, or
+    makes more steps or rows than the run can count or hold."""
     def error(key, problem):
         return CaseError(case.path, key, problem)
 
@@ -342,6 +410,7 @@ def with_time_step(case, dt, trace_interval=None):
     dt = float(dt)
     if case.end_time < dt:
         raise error("control.dt", f"{dt!r} s is longer than control.end_time = {case.end_time!r} s")
+    _check_steps(case.end_time, dt, _ramps(case.gravity, case.loads), error)
     if case.relaxation is not None:
         _check_resets(case.relaxation, dt, case.end_time, lambda key, problem: error(f"relaxation.{key}", problem))
     interval = case.trace_every * case.dt if trace_interval is None else trace_interval
@@ -349,10 +418,12 @@ def with_time_step(case, dt, trace_interval=None):
     equilibrium = case.equilibrium
     if equilibrium is not None:
         equilibrium = dataclasses.replace(equilibrium, check_every=max(1, round(equilibrium.check_every * scale)))
-    return dataclasses.replace(
+    stepped = dataclasses.replace(
         case, dt=dt, trace_every=max(1, round(interval / dt)), energy_every=max(1, round(case.energy_every * scale)),
         equilibrium=equilibrium,
     )
+    _check_resources(stepped, error)
+    return stepped
 
 
 def _build(path, sha256, root):
@@ -363,7 +434,7 @@ def _build(path, sha256, root):
 
     ids, positions, velocities, radii, masses, inertias, spins = _read_balls(root.table("balls", required=True))
     walls = tuple(_read_wall(t) for t in root.tables("walls"))
-    _check_unique([w.name for w in walls], root.key("walls"), "wall name", path)
+    _check_unique([w.name for w in walls], root.key("walls"), "wall name", root.error_at)
 
     contact = root.table("contact", required=True)
     ball_ball = _read_law(contact.table("ball_ball", required=True))
@@ -387,6 +458,7 @@ def _build(path, sha256, root):
     end_time = control.number("end_time", required=True, positive=True)
     if end_time < dt:
         raise control.error("end_time", f"must be at least one step (dt = {dt!r} s), got {end_time!r}")
+    _check_steps(end_time, dt, _ramps(gravity_ramp, loads), root.error_at)
     max_overlap = control.number("max_initial_overlap", 1e-9, minimum=0.0)
     control.finish()
 
@@ -395,7 +467,7 @@ def _build(path, sha256, root):
     bonds_table = root.table("bonds")
 
     output = root.table("output")
-    output = output if output is not None else Table(path, "output", {})
+    output = output if output is not None else root.child("output", {})
     trace_balls = tuple(output.integers("trace_balls", []))
     _check_ids_exist(trace_balls, ids, output, "trace_balls")
     trace_every = output.integer("trace_every", 1, minimum=1)
@@ -418,9 +490,12 @@ def _build(path, sha256, root):
         trace_balls=trace_balls, trace_every=trace_every, energy_every=energy_every,
         references=references, tolerances=tolerances, stability=stability, sweep=sweep,
     )
-    _check_geometry(case)
+    _check_spread(case, root.error_at)
+    _check_geometry(case, root.error_at)
     if bonds_table is not None:
         case = dataclasses.replace(case, bonds=_read_bonds(bonds_table, case))
+    _check_rates(case, root.error_at)
+    _check_resources(case, root.error_at)
     for array in (ids, positions, velocities, radii, masses, inertias, spins):
         array.setflags(write=False)  # a case is input: no run may change it
     return case
@@ -442,37 +517,74 @@ def _read_balls(table):
             entry.vector("angular_velocity", [0.0, 0.0, 0.0]),
         ))
         entry.finish()
+    _check_ball_memory(len(rows), table, "list")
     for grid in table.tables("grid"):
-        rows.extend(_grid_balls(grid, max((r[0] for r in rows), default=0)))
+        rows.extend(_grid_balls(grid, max((r[0] for r in rows), default=0), len(rows)))
     for cloud in table.tables("random"):
-        rows.extend(_random_balls(cloud, max((r[0] for r in rows), default=0)))
+        rows.extend(_random_balls(cloud, max((r[0] for r in rows), default=0), len(rows)))
     table.finish()
     if not rows:
         raise table.error("list", "the case has no balls: give [[balls.list]], [[balls.grid]] or [[balls.random]] entries")
     seen = {}
     for row in rows:
         if row[0] in seen:
-            raise CaseError(table.path, row[5], f"duplicate ball id {row[0]} (also at {seen[row[0]]})")
+            raise table.error_at(row[5], f"duplicate ball id {row[0]} (also at {seen[row[0]]})")
         seen[row[0]] = row[5]
     rows.sort(key=lambda r: r[0])
+    if rows[-1][0] > MAX_INTEGER:
+        raise table.error_at(rows[-1][5], f"ball ids run up to {rows[-1][0]}, beyond 2**53 = {MAX_INTEGER} "
+                                          "(the largest integer a float64 holds exactly)")
     radii = np.array([r[3] for r in rows], dtype=float)
     masses = np.array([r[4] for r in rows], dtype=float)
-    inertias = np.array([0.4 * m * r * r if row[6] is None else row[6] for row, m, r in zip(rows, masses, radii)])
-    return (
+    with np.errstate(over="ignore"):
+        inertias = np.array([0.4 * m * r * r if row[6] is None else row[6] for row, m, r in zip(rows, masses, radii)])
+    balls = (
         np.array([r[0] for r in rows], dtype=np.int64),
         np.array([r[1] for r in rows], dtype=float),
         np.array([r[2] for r in rows], dtype=float),
         radii, masses, inertias,
         np.array([r[7] for r in rows], dtype=float),
     )
+    _check_ball_products(balls, [r[5] for r in rows], table)
+    return balls
 
 
-def _grid_balls(grid, last_id):
-    """A rectangular grid of equal balls, numbered with x fastest, then y, then z."""
+def _check_ball_memory(count, table, key):
+    """Refuse `count` balls (about to be made) that will not fit in memory (scarab.limits)."""
+    problem = memory_problem([ball_part(count)])
+    if problem is not None:
+        raise table.error(key, f"{count} balls {problem}")
+
+
+def _check_ball_products(balls, keys, table):
+    """Each ball's mass and moment of inertia positive and finite (generated masses are
+    density times volume, default inertias 2/5 m R^2: either may overflow or underflow),
+    and its kinetic energies 1/2 m |v|^2 and 1/2 I |w|^2 (J) finite."""
+    ids, _, velocities, _, masses, inertias, spins = balls
+    with np.errstate(over="ignore", invalid="ignore"):
+        energies = {
+            "kinetic energy 1/2 m |v|^2 (J)": 0.5 * masses * np.einsum("ij,ij->i", velocities, velocities),
+            "rotational energy 1/2 I |w|^2 (J)": 0.5 * inertias * np.einsum("ij,ij->i", spins, spins),
+        }
+    checks = [(what, values, np.isfinite(values) & (values > 0.0))
+              for what, values in (("mass (kg)", masses), ("moment of inertia (kg m^2)", inertias))]
+    checks += [(what, values, np.isfinite(values)) for what, values in energies.items()]
+    for what, values, good in checks:
+        if not good.all():
+            k = int(np.argmin(good))
+            raise table.error_at(keys[k].rsplit(".", 1)[0], f"the {what} of ball {ids[k]} is {float(values[k])!r}: "
+                                                          "its mass, radius and velocities must keep it a finite "
+                                                          "float64 (masses and inertias above 0)")
+
+
+def _grid_balls(grid, last_id, made):
+    """A rectangular grid of equal balls, numbered with x fastest, then y, then z; refused
+    before it is made if `made` balls and these will not fit in memory."""
     first_id = grid.integer("first_id", last_id + 1, minimum=1)
     xs = grid.numbers("x", required=True)
     ys = grid.numbers("y", required=True)
     zs = grid.numbers("z", required=True)
+    _check_ball_memory(made + len(xs) * len(ys) * len(zs), grid, "x")
     velocity = grid.vector("velocity", [0.0, 0.0, 0.0])
     radius = grid.number("radius", required=True, positive=True)
     mass = grid.number("mass", required=True, positive=True)
@@ -486,14 +598,16 @@ def _grid_balls(grid, last_id):
     return rows
 
 
-def _random_balls(cloud, last_id):
+def _random_balls(cloud, last_id, made):
     """A loose random cloud, reproducible from its seed: `count` balls with radii uniform
     in `radius` ([min, max] or one value, m) and mass from `density` (kg/m^3), each in its
     own cell of a lattice of spacing 2.2 R_max filling `box` ([[x0, y0, z0], [x1, y1, z1]],
     m), at a random place in the cell, so no two touch. Cells are drawn at random; ids run
-    from the lowest cell up (z, then y, then x)."""
+    from the lowest cell up (z, then y, then x). Refused before it is made if `made` balls
+    and these will not fit in memory, or if the lattice has more than 2**53 cells."""
     first_id = cloud.integer("first_id", last_id + 1, minimum=1)
     count = cloud.integer("count", required=True, minimum=1)
+    _check_ball_memory(made + count, cloud, "count")
     box = np.array(cloud.vectors("box", 2, required=True), dtype=float)
     radius = cloud.raw("radius", required=True)
     sizes = cloud.numbers("radius", required=True, minimum=0.0)
@@ -505,10 +619,16 @@ def _random_balls(cloud, last_id):
     cloud.finish()
     low, high = sizes[0], sizes[-1]
     cell = 2.2 * high
-    shape = np.floor((box[1] - box[0]) / cell).astype(int)
-    if np.any(shape < 1) or int(np.prod(shape)) < count:
+    with np.errstate(over="ignore"):
+        lattice = np.floor((box[1] - box[0]) / cell)  # cells along x, y, z (inf where that overflows)
+    room = math.prod(lattice.tolist()) if np.all(lattice >= 1.0) else 0.0  # cells in the box
+    if room > MAX_INTEGER:
+        raise cloud.error("box", f"{box.tolist()} holds more than 2**53 cells of 2.2 R_max = {cell!r} m "
+                                 "(the most the random draw can number): make it smaller or the balls bigger")
+    if room < count:
         raise cloud.error("count", f"{count} balls of radius up to {high!r} m do not fit loosely in the box "
-                                   f"{box.tolist()}: it holds at most {int(np.prod(np.maximum(shape, 0)))}")
+                                   f"{box.tolist()}: it holds at most {int(room)}")
+    shape = lattice.astype(int)
     rng = np.random.default_rng(seed)
     cells = np.sort(rng.choice(int(np.prod(shape)), size=count, replace=False))
     index = np.stack(np.unravel_index(cells, shape[::-1]), axis=1)[:, ::-1]  # (x, y, z) cell indices
@@ -522,12 +642,22 @@ def _random_balls(cloud, last_id):
 
 
 def _read_wall(table):
+    """A wall from three points; its normal is computed on the points' differences scaled
+    by a power of two (exact), so that planes of any finite size neither overflow nor
+    underflow and the normal has the same bits as unscaled."""
     name = table.name("name", required=True)
     p = np.array(table.vectors("points", count=3, required=True))
-    normal = np.cross(p[1] - p[0], p[2] - p[0])
+    with np.errstate(over="ignore", invalid="ignore"):
+        edges = p[1:] - p[0]
+    span = float(np.abs(edges).max())
+    if not math.isfinite(span):
+        raise table.error("points", f"the points {p.tolist()} lie further apart than a float64 can hold")
+    if span == 0.0:
+        raise table.error("points", f"the three points {p.tolist()} coincide: they do not define a plane")
+    edges = np.ldexp(edges, -math.frexp(span)[1])  # the largest component now in [0.5, 1)
+    normal = np.cross(edges[0], edges[1])
     size = np.linalg.norm(normal)
-    span = max(np.linalg.norm(p[1] - p[0]), np.linalg.norm(p[2] - p[0]), 1e-300)
-    if size <= 1e-12 * span * span:
+    if size <= 1e-12 * max(np.linalg.norm(edges[0]), np.linalg.norm(edges[1])) ** 2:
         raise table.error("points", f"the three points {p.tolist()} are collinear: they do not define a plane")
     table.finish()
     normal = normal / size
@@ -629,8 +759,9 @@ def _read_bonds(table, case):
         pairs, walls = _touching(case)
     else:
         if not isinstance(listed, list) or not listed:
-            raise table.error("pairs", f"must be a non-empty list of [ball id, ball id or wall name], got {listed!r}")
-        bonded = [_read_pair(Table(table.path, table.key(f"pairs[{k}]"), {"pair": p}), case.ids, case.walls)
+            raise table.error("pairs", "must be a non-empty list of [ball id, ball id or wall name], "
+                                       f"got {shown(listed)}")
+        bonded = [_read_pair(table.child(table.key(f"pairs[{k}]"), {"pair": p}), case.ids, case.walls)
                   for k, p in enumerate(listed)]
         pairs, walls = _bond_indices(case, bonded, table.key("pairs"))
     if len(pairs) + len(walls) == 0:
@@ -780,17 +911,26 @@ def _read_reference(table, ids, walls):
 
 
 def _read_pair(table, ids, walls):
+    """`pair = [ball id, ball id or wall name]` of `table`, checked to exist."""
     pair = table.raw("pair", required=True)
     names = {w.name for w in walls}
-    if not (isinstance(pair, list) and len(pair) == 2 and isinstance(pair[0], int)):
-        raise table.error("pair", f"must be [ball id, ball id or wall name], got {pair!r}")
+    shape_ok = isinstance(pair, list) and len(pair) == 2 and _is_id(pair[0]) and (
+        _is_id(pair[1]) or isinstance(pair[1], str))
+    if not shape_ok:
+        raise table.error("pair", f"must be [ball id, ball id or wall name], got {shown(pair)}")
+    table.check_integer_size("pair[0]", pair[0])
     _check_ids_exist([pair[0]], ids, table, "pair")
     if isinstance(pair[1], str):
         if pair[1] not in names:
-            raise table.error("pair", f"wall {pair[1]!r} does not exist; walls: {sorted(names)}")
+            raise table.error("pair", f"wall {shown(pair[1])} does not exist; walls: {sorted(names)}")
     else:
+        table.check_integer_size("pair[1]", pair[1])
         _check_ids_exist([pair[1]], ids, table, "pair")
     return tuple(pair)
+
+
+def _is_id(value):
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 def _check_ids_exist(balls, ids, table, key):
@@ -799,15 +939,80 @@ def _check_ids_exist(balls, ids, table, key):
         raise table.error(key, f"ball id(s) {missing} do not exist; ids run from {ids.min()} to {ids.max()}")
 
 
-def _check_unique(names, key, what, path):
+def _check_unique(names, key, what, error):
     seen = set()
     for name in names:
         if name in seen:
-            raise CaseError(path, key, f"duplicate {what} {name!r}")
+            raise error(key, f"duplicate {what} {name!r}")
         seen.add(name)
 
 
-def _check_geometry(case):
+def _check_spread(case, error):
+    """The neighbour search (scarab/_kernel.c) grids the balls' bounding box in cells of at
+    least their largest diameter and numbers the cells with 64-bit integers: fewer than
+    2**62 of them."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        spread = np.ptp(case.positions, axis=0)
+        cells = spread / (2.0 * float(case.radii.max())) + 1.0
+    if not math.prod(cells.tolist()) < 2.0**62:
+        raise error("balls", f"the balls' centres spread over {spread.tolist()} m, {cells.tolist()} of their largest "
+                             "diameter: a grid of such cells would have more than 2**62, the most the neighbour "
+                             "search can number")
+
+
+def _check_rates(case, error):
+    """Each single contact's w^2 = k (1/m_i + 1/m_j) and damping rate at most MAX_RATE, the
+    products of stiffness or dashpot and inverse mass the time-step estimate can hold."""
+    from .timestep import MAX_RATE, single_contact_rates
+
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        rates = single_contact_rates(case)
+    for kind, (squared, gamma) in rates.items():
+        key = "contact.ball_ball" if case.ball_wall is case.ball_ball else f"contact.{kind}"
+        for what, value, unit in (("w^2 = k (1/m_i + 1/m_j)", squared, "1/s^2"),
+                                  ("the damping rate c (1/m_i + 1/m_j) / 2", gamma, "1/s")):
+            if not value <= MAX_RATE:
+                raise error(key, f"{what} of a {kind.replace('_', '-')} contact with the lightest ball is "
+                                 f"{value:.3g} {unit} (k, c: normal plus tangential and bond coefficients), "
+                                 f"above the {MAX_RATE:g} the time-step estimate can hold")
+
+
+def _check_steps(end_time, dt, ramps, error):
+    """The run's steps end_time / dt, and the steps to the end of each ramp (key -> ramp
+    time, s), at most MAX_STEPS: n dt must hold n exactly."""
+    for key, span in {"control.end_time": end_time, **ramps}.items():
+        steps = span / dt
+        if steps > MAX_STEPS:
+            raise error(key, f"{span!r} s is {steps:.3g} steps of dt = {dt!r} s, more than the 2**53 a run can count")
+
+
+def _ramps(gravity, loads):
+    """Dotted key -> ramp time (s) of gravity and of each load."""
+    return {"gravity.ramp_time": gravity.ramp_time, **{f"loads[{i}].ramp_time": load.ramp_time
+                                                       for i, load in enumerate(loads)}}
+
+
+def _check_resources(case, error):
+    """Refuse a case whose balls and recorded rows (ledger, traces) will not fit in memory,
+    or whose rows beyond the in-memory buffers will not fit on the temporary disk
+    (scarab.limits)."""
+    steps = case.n_steps
+    ledger = (steps // case.energy_every + 2, WIDEST_LEDGER)  # (rows, values a row) at the most
+    trace = ((steps // case.trace_every + 2) * len(case.trace_balls), len(TRACE_COLUMNS))
+    parts = {"balls": ball_part(case.n_balls), "output.energy_every": rows_part("ledger", *ledger),
+             "output.trace_every": rows_part("trace", *trace)}
+    fewer = "; record fewer rows (output.energy_every, output.trace_every) or run fewer steps"
+    problem = memory_problem(list(parts.values()))
+    if problem is not None:
+        key = max(parts, key=lambda name: parts[name][1])
+        raise error(key, f"the run ({steps} steps) {problem}" + (fewer if key != "balls" else ""))
+    problem = disk_problem([ledger, trace])
+    if problem is not None:
+        key = "output.energy_every" if ledger[0] * ledger[1] >= trace[0] * trace[1] else "output.trace_every"
+        raise error(key, f"the run ({steps} steps) {problem}{fewer}")
+
+
+def _check_geometry(case, error):
     """Balls must start inside every wall and not overlap beyond max_initial_overlap."""
     from .neighbours import close_pairs
 
@@ -816,8 +1021,8 @@ def _check_geometry(case):
         gap = (case.positions - wall.point) @ wall.normal - case.radii
         worst = int(np.argmin(gap))
         if gap[worst] < -tol:
-            raise CaseError(
-                case.path, "walls",
+            raise error(
+                "walls",
                 f"ball {case.ids[worst]} overlaps wall {wall.name!r} by {-gap[worst]:.6g} m "
                 f"(its centre is {'outside' if gap[worst] < -case.radii[worst] else 'too close'}); "
                 f"the allowed initial overlap is control.max_initial_overlap = {tol:.6g} m",
@@ -829,8 +1034,8 @@ def _check_geometry(case):
         worst = int(np.argmin(gap))
         if gap[worst] < -tol:
             a, b = case.ids[i[worst]], case.ids[j[worst]]
-            raise CaseError(
-                case.path, "balls",
+            raise error(
+                "balls",
                 f"balls {a} and {b} overlap by {-gap[worst]:.6g} m at the start; "
                 f"the allowed initial overlap is control.max_initial_overlap = {tol:.6g} m",
             )

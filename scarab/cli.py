@@ -199,6 +199,9 @@ def main(argv=None):
     except ScarabError as exc:
         print(f"scarab: error: {exc}", file=sys.stderr)
         return 1
+    except MemoryError as exc:  # beyond what the case's estimate foresaw (scarab.limits)
+        print(f"scarab: error: out of memory, although the case's estimate fit: {exc or 'no detail'}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -26,10 +26,13 @@ import math
 
 import numpy as np
 
-from .errors import TimeStepError
+from .errors import CaseError, TimeStepError
+from .limits import memory_problem, network_part
 from .neighbours import close_pairs
 
 NEAR_GAP = 0.05  # balls closer than this fraction of the smaller radius count as neighbours
+MAX_RATE = 1e150  # the largest w^2 (1/s^2) and damping rate (1/s) of a contact: the eigensolvers
+#                   square sums of them, which must stay finite
 DENSE_SIZE = 300  # degrees of freedom up to which the eigenvalue is found with a dense solver
 
 
@@ -37,7 +40,7 @@ def oscillator_limit(omega, gamma):
     """Largest stable leapfrog step (s) of an oscillator with frequency omega (rad/s)
     and damping rate gamma (1/s)."""
     zeta = gamma / omega
-    return 2.0 / omega * (np.sqrt(1.0 + zeta * zeta) - zeta)
+    return 2.0 / omega / (np.hypot(1.0, zeta) + zeta)  # = (2 / w)(sqrt(1 + z^2) - z), without cancellation
 
 
 MODES = 8  # highest modes whose damped limits are compared (sparse solver)
@@ -110,8 +113,12 @@ def network_limit(case):
     at the start (inf without contacts): each mode's damping rate is half its Rayleigh
     quotient in the damping matrix, g = v^T C v / 2 (v the mass-normalised mode)."""
     network = _network(case)
-    if len(network[0]) + len(network[3]) == 0:
+    pairs = len(network[0]) + len(network[3])
+    if pairs == 0:
         return math.inf
+    problem = memory_problem([network_part(pairs)])
+    if problem is not None:
+        raise CaseError(case.path, "balls", f"the time-step estimate {problem}")
     size = 3 * case.n_balls
     stiffness, damping = _assemble(case, network, 0), _assemble(case, network, 1)
     if size <= DENSE_SIZE:
@@ -135,18 +142,29 @@ def network_limit(case):
     return float(np.min(oscillator_limit(omega, np.maximum(gamma, 0.0))))
 
 
+def single_contact_rates(case):
+    """Contact kind ("ball_ball", "ball_wall", where the case can have one) -> (w^2 (1/s^2),
+    g (1/s)) of a single contact between a ball and the lightest ball or a wall:
+    w^2 = k (1/m_i + 1/m_j), g = c (1/m_i + 1/m_j) / 2, k and c the normal plus the
+    tangential coefficients (with bonds and turning)."""
+    m = case.masses
+    (pair_k, pair_c), (wall_k, wall_c) = _coefficients(case)
+    kinds = {}
+    if case.n_balls > 1:
+        kinds["ball_ball"] = (pair_k, pair_c, float(np.max(1.0 / m + 1.0 / m.min())))
+    if case.walls:
+        kinds["ball_wall"] = (wall_k, wall_c, float(1.0 / m.min()))
+    return {kind: ((k[0] + k[1]) * inverse_mass, 0.5 * (c[0] + c[1]) * inverse_mass)
+            for kind, (k, c, inverse_mass) in kinds.items()}
+
+
 def critical_time_step(case):
     """Estimated critical step (s) of the case: the contact network's highest modes and a
     single new contact between a ball and the lightest ball or a wall, each damped as its
     dashpots damp it."""
     limits = [network_limit(case)]
-    m = case.masses
-    (pair_k, pair_c), (wall_k, wall_c) = _coefficients(case)
-    for k, c, inverse_mass in ((pair_k, pair_c, float(np.max(1.0 / m + 1.0 / m.min()))),
-                               (wall_k, wall_c, float(1.0 / m.min()))):
-        if (inverse_mass and case.n_balls > 1) if k is pair_k else case.walls:
-            omega = math.sqrt((k[0] + k[1]) * inverse_mass)
-            limits.append(float(oscillator_limit(omega, 0.5 * (c[0] + c[1]) * inverse_mass)))
+    for squared, gamma in single_contact_rates(case).values():
+        limits.append(float(oscillator_limit(math.sqrt(squared), gamma)))
     return min(limits)
 
 
