@@ -184,13 +184,18 @@ def baseline_of(comparison):
     }
 
 
-def build_comparison(case, runs, equilibrium=None, baseline=None):
-    """The comparison of `runs` (CodeRun list) of `case`; equilibrium: a RunResult or None."""
+def build_comparison(case, runs, equilibrium=None, baseline=None, reference_failure=None):
+    """The comparison of `runs` (CodeRun list) of `case`; equilibrium: a RunResult or None;
+    reference_failure: why the exact equilibrium the case calls for could not be found (a
+    failed check; the native run is then the reference)."""
     ran = [r for r in runs if r.status == "ran"]
     native = next((r.result for r in ran if r.code == "scarab"), None)
     reference = equilibrium if equilibrium is not None else native
     reference_name = "exact equilibrium" if equilibrium is not None else "scarab"
     checks = []
+    if reference_failure is not None:
+        checks.append(Check("exact", "the exact equilibrium was found", "reference", math.nan, 0.0, FAIL,
+                            reference_failure))
     for run in runs:
         if run.status == "failed":
             checks.append(Check(run.code, "the run finished", "reference", math.nan, 0.0, FAIL, run.reason))

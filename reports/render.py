@@ -102,6 +102,7 @@ def as_dict(cmp):
         "costs": plain(cmp.costs),
         "provenance": cmp.provenance,
         **({"sweep": plain(sweep_dict(cmp.extras["sweep"]))} if cmp.extras.get("sweep") is not None else {}),
+        **({"sweep_failure": cmp.extras["sweep_failure"]} if "sweep_failure" in cmp.extras else {}),
     }
 
 
