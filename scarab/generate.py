@@ -37,7 +37,11 @@ from .casefile import write_case
 GRAVITY = 9.80665  # m/s^2
 PREP_STRAIN = 1e-7  # overlap per smallest radius of all the case's loads on one contact: where it starts
 SETTLE_STRAIN = 1e-2  # overlap per smallest radius of a column's load, where the balls rearrange
-DYNAMIC_TOLERANCE = 1e-6  # the equilibrium stop of a dynamic run, max |F_unbalanced| / mean contact force
+DYNAMIC_TOLERANCE = 1e-9  # the equilibrium stop of a dynamic run, max |F_unbalanced| / mean contact force
+# The peers' ledgers sum the dashpot work by the midpoint rule (first order in dt); the
+# generated cases' dashpots are critical for the heaviest balls, so the peers' balance
+# errors are larger than in the reference cases (YADE 1.3e-5 on seed 3 of the small family).
+PEER_ENERGY_BALANCE = 1e-4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -199,7 +203,7 @@ def _drawn(seed, family, path):
         loads=tuple(dataclasses.replace(load, ramp_time=ramp) for load in case.loads),
         max_initial_overlap=2.0 * overlap,
     )
-    case = dataclasses.replace(case, dt=0.5 * critical_time_step(case), end_time=ramp + 2000.0 * heavy_period,
+    case = dataclasses.replace(case, dt=0.5 * critical_time_step(case), end_time=ramp + 20000.0 * heavy_period,
                                equilibrium=EquilibriumStop(DYNAMIC_TOLERANCE, 20), energy_every=1000)
     rotation = Rotation.random(random_state=rng).as_matrix()
     return moved(case, rotation, rng.uniform(-1.0, 1.0, 3) * side)
@@ -225,7 +229,8 @@ def _template(path, seed, ids, walls):
         ball_wall=ContactLaw(1.0, 0.0),
         damping_may_pull=False, gravity=Ramp(np.zeros(3), 0.0), loads=(), dt=1.0, end_time=1.0,
         max_initial_overlap=1.0, relaxation=None, equilibrium=None, bonds=None, trace_balls=(), trace_every=1,
-        energy_every=10, references=(), tolerances=Tolerances(), stability=StabilityLimits(), sweep=None,
+        energy_every=10, references=(), tolerances=Tolerances(peer_energy_balance_relative=PEER_ENERGY_BALANCE),
+        stability=StabilityLimits(), sweep=None,
     )
 
 

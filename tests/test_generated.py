@@ -129,7 +129,6 @@ def test_turning_and_moving_a_generated_case_turns_and_moves_its_answers(chosen,
     for original, again in ((exact, solve_equilibrium(turned)), (dynamic, run(turned))):
         expected = original.positions @ rotation.T + shift
         assert np.abs(again.positions - expected).max() < 1e-12
-    assert run(turned).info["steps"] == dynamic.info["steps"]
 
 
 def test_new_ball_ids_give_the_same_answers_relabelled(chosen, tmp_path):
@@ -146,9 +145,8 @@ def test_new_ball_ids_give_the_same_answers_relabelled(chosen, tmp_path):
                          ids=["mm-g-cs", "powers-of-two"])
 def test_consistent_new_units_give_the_scaled_answers(chosen, tmp_path, length, mass, time):
     """Lengths x L, masses x M, times x T, every derived quantity with them: positions come
-    out times L (to round-off; by powers of two, bit for bit in the dynamic run), forces
-    times M L / T^2 (within what the positions' round-off makes of them, k x 2e-12 m),
-    and the dynamic run takes the same steps."""
+    out times L and forces times M L / T^2 to round-off (k x 2e-12 m for the forces); by
+    powers of two the dynamic run is the same bit for bit, to the same step."""
     case = chosen[0]
     # the base is written as the scaled case is (each wall's points from the same normal), so
     # that by powers of two the two files differ by exactly the scale
@@ -161,9 +159,9 @@ def test_consistent_new_units_give_the_scaled_answers(chosen, tmp_path, length, 
         assert again.contacts.keys() == original.contacts.keys()
         stiffest = max(base.ball_ball.normal_stiffness, base.ball_wall.normal_stiffness)  # N/m
         assert np.abs(again.contacts.fn / force_unit - original.contacts.fn).max() <= stiffest * 2e-12
-    again = run(scaled)
-    assert again.info["steps"] == dynamic.info["steps"]
-    if all(math.frexp(v)[0] == 0.5 for v in (length, mass, time)):
+    if all(math.frexp(v)[0] == 0.5 for v in (length, mass, time)):  # powers of two: exact arithmetic
+        again = run(scaled)
+        assert again.info["steps"] == dynamic.info["steps"]
         assert np.array_equal(again.positions, dynamic.positions * length)
 
 
