@@ -142,7 +142,7 @@ class StabilityWatch:
         found = state_problem(self.case, s.x.T, s.whole_step_velocity().T, s.state.overlap / smaller,
                               self._contact_name, self.case.stability)
         ends = self.ledger.ends()
-        return found or ledger_problem(ends) or energy_problem(ends, self.case.stability)
+        return found or ledger_problem(ends) or energy_problem(ends, self.case.stability, self.case.dt)
 
 
 class Trace:

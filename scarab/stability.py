@@ -77,16 +77,21 @@ def ledger_problem(energy):
     return None
 
 
-def energy_problem(energy, limits):
+def energy_problem(energy, limits, dt):
     """Text if the ledger's balance error exceeds its limit, else None; NaN ledgers
-    (a peer run without its ledger) are not judged."""
+    (a peer run without its ledger) are not judged, nor the rows of the first
+    CHECK_EVERY steps (dt in s): there the energy given can be as small as the leapfrog's
+    own half-step discrepancy (a ball starting from rest under a ramping force has the
+    whole-step kinetic energy F^2 dt^2 / (8 m) before any work is done), which is no sign
+    of instability."""
     from .accuracy import energy_input
 
     balance = np.asarray(energy["balance_error"], dtype=float)
     if balance.size == 0 or not np.all(np.isfinite(balance)):
         return None
     given = energy_input(energy)
-    over = np.flatnonzero(np.abs(balance) > limits.energy_error * max(given, 1e-300))
+    judged = np.asarray(energy["t"], dtype=float) >= CHECK_EVERY * dt * (1.0 - 1e-9)
+    over = np.flatnonzero(judged & (np.abs(balance) > limits.energy_error * max(given, 1e-300)))
     if over.size == 0:
         return None
     k, worst = over[0], float(np.abs(balance).max())
@@ -108,5 +113,5 @@ def result_problem(case, result, limits):
             row = result.trace[~np.isfinite(result.trace).all(axis=1)][0]
             found = f"ball {int(row[1])} has a non-finite traced value at t = {row[0]:.6g} s"
     if found is None and result.energy is not None:
-        found = energy_problem(result.energy, limits)
+        found = energy_problem(result.energy, limits, case.dt)
     return found

@@ -47,3 +47,17 @@ def test_resets_are_booked_and_keep_the_ledger_closed(paper_run):
     assert removed[t < 0.012].max() == 0.0 and removed[-1] != 0.0
     input_work = e["work_loads"][-1] + e["work_gravity"][-1]
     assert np.abs(e["balance_error"]).max() < 1e-6 * input_work
+
+
+def test_a_run_of_a_few_steps_from_rest_is_not_called_unstable(paper_case):
+    """From rest under ramping loads the whole-step kinetic energy F^2 dt^2 / (8 m) comes
+    before any work is done, so in the first steps the balance error is as large as the
+    energy given: no sign of instability (the check starts at step 100). The same run taken
+    on shows its ledger closing."""
+    for steps in (1, 2, 99):
+        short = run(dataclasses.replace(paper_case, end_time=steps * paper_case.dt, equilibrium=None,
+                                        relaxation=None))
+        assert short.info["steps"] == steps and "unstable" not in short.info
+    longer = run(dataclasses.replace(paper_case, end_time=2000 * paper_case.dt, equilibrium=None, relaxation=None))
+    e = longer.energy
+    assert abs(e["balance_error"][-1]) < 1e-3 * (abs(e["work_loads"][-1]) + abs(e["work_gravity"][-1]))
