@@ -5,13 +5,16 @@ agree with the native dynamic run to that run's own accuracy, and what does it c
 
 For each seed (scarab.generate): the case is generated, solved statically from its start
 (iterations, residual against its round-off, wall clock), run dynamically to its
-equilibrium stop (steps, wall clock), and solved statically again from the dynamic run's
-end, which tells how far that end was from an equilibrium (the dynamic run's own error).
+equilibrium stop or to a budget of --ball-steps (steps times balls: frictionless packings
+with masses over decades settle slowly, their dashpots damping a mode in proportion to its
+frequency), and solved statically again from the dynamic run's end, which tells how far
+that end was from an equilibrium (the dynamic run's own error).
 Agreement in positions and contact forces, "same", "zero mode" or "different", as
 `scarab.equilibrium.agreement` defines them. Runs go to local processes, one per core.
 """
 
 import argparse
+import dataclasses
 import os
 import statistics
 import time
@@ -22,13 +25,15 @@ from scarab.generate import Family, generated_case
 from scarab.solver import run
 
 
-def measure(seed, balls):
-    """One seed's figures, as a dict."""
+def measure(seed, balls, ball_steps):
+    """One seed's figures, as a dict; the dynamic run stops at its equilibrium stop or after
+    `ball_steps` ball-steps (steps times balls), whichever comes first."""
     started = time.perf_counter()
     case = generated_case(seed, Family(balls=balls))
     generated = time.perf_counter() - started
     exact = solve_equilibrium(case)
-    dynamic = run(case)
+    steps = min(case.n_steps, max(1000, int(ball_steps // case.n_balls)))
+    dynamic = run(dataclasses.replace(case, end_time=steps * case.dt))
     return dict(seed=seed, balls=case.n_balls, generate_s=generated, iterations=exact.info["newton_iterations"],
                 relaxation_steps=exact.info["relaxation_steps"], round_off=exact.info["residual_per_round_off"],
                 static_s=exact.info["wall_clock_s"], dynamic_s=dynamic.info["wall_clock_s"],
@@ -41,6 +46,7 @@ def main():
     parser.add_argument("--cases", type=int, default=200)
     parser.add_argument("--balls", default="10:2000", help="MIN:MAX balls (log-uniform)")
     parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--ball-steps", type=float, default=2e8, help="budget of a dynamic run, steps x balls")
     args = parser.parse_args()
     balls = tuple(int(v) for v in args.balls.split(":"))
     seeds = range(args.first_seed, args.first_seed + args.cases)
@@ -48,7 +54,7 @@ def main():
     print(f"{'seed':>5} {'balls':>5} {'iter':>4} {'FIRE':>6} {'res/rnd':>7} {'static s':>8} {'dyn s':>7} {'steps':>8} "
           f"{'dx m':>8} {'own dx':>8} {'df':>8} {'own df':>8}  verdict", flush=True)
     with ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        for r in pool.map(measure, seeds, [balls] * len(seeds)):
+        for r in pool.map(measure, seeds, [balls] * len(seeds), [args.ball_steps] * len(seeds)):
             rows.append(r)
             print(f"{r['seed']:5d} {r['balls']:5d} {r['iterations']:4d} {r['relaxation_steps']:6d} {r['round_off']:7.2g} "
                   f"{r['static_s']:8.3f} {r['dynamic_s']:7.2f} {r['steps']:8d} {r['position_m']:8.1e} {r['own_position_m']:8.1e} "
@@ -60,7 +66,8 @@ def main():
     print(f"\n{len(rows)} cases, {min(r['balls'] for r in rows)}-{max(r['balls'] for r in rows)} balls: all converged")
     print(f"Newton iterations: median {statistics.median(iterations):g}, max {max(iterations)}; "
           f"FIRE fallback in {sum(r['relaxation_steps'] > 0 for r in rows)} cases")
-    print(f"static / dynamic wall clock: median {statistics.median(ratio):.3g}, max {max(ratio):.3g}")
+    print(f"static / dynamic wall clock: median {statistics.median(ratio):.3g}, max {max(ratio):.3g}; "
+          f"the dynamic run reached its stop in {sum(r['reached'] for r in rows)} cases")
     print("agreement with the dynamic run: " + ", ".join(f"{k} {v}" for k, v in verdicts.items()))
 
 
