@@ -20,6 +20,7 @@
  */
 #include <Python.h>
 #include <math.h>
+#include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -56,6 +57,37 @@ typedef struct {
     int64_t threads;                                        /* OpenMP threads for the contacts and balls */
     double *thread_buffer;                                  /* (threads - 1, 9 n): their sums */
 } Scene;
+
+/* Every field of Scene, in order (for scarab_scene_layout). */
+#define SCENE_FIELDS(X) \
+    X(n) X(m_pairs) X(m_walls) X(n_groups) X(dt) X(damped) X(may_pull) X(x) \
+    X(vh) X(dx) X(dt_over_m) X(mass) X(pi) X(pj) X(wb) X(rsum) \
+    X(wn) X(woff) X(wrad) X(stiffness) X(damping) X(forces) X(damp) X(damp_prev) \
+    X(fn) X(overlap) X(dir) X(gravity) X(gravity_ramp) X(has_gravity) X(load_full) X(load_ramp) \
+    X(built_at) X(quarter_skin_sq) X(work_gravity) X(work_loads) X(dissipated) X(rotation) X(wh) X(dt_over_inertia) \
+    X(moments) X(radii) X(history) X(sliding) X(shear_stiffness) X(friction) X(static_friction) X(shear_energy) \
+    X(friction_loss) X(threads) X(thread_buffer)
+
+/* The layout of Scene as this compiler lays it out: sizeof(Scene), then the name, offset
+ * and size of every field in declaration order. scarab/stepping.py checks its ctypes
+ * mirror against it when the library loads (a field added on one side only would
+ * otherwise shift every later one and corrupt memory silently). */
+#define SCENE_FIELD(name) {#name, offsetof(Scene, name), sizeof(((Scene *)0)->name)},
+static const struct { const char *name; size_t offset, size; } scene_fields[] = {SCENE_FIELDS(SCENE_FIELD)};
+
+/* Writes up to `capacity` field names, offsets and sizes (offsets and sizes interleaved);
+ * returns sizeof(Scene), and the field count in *count. */
+int64_t scarab_scene_layout(const char **names, int64_t *offsets_sizes, int64_t capacity, int64_t *count)
+{
+    const int64_t fields = (int64_t)(sizeof(scene_fields) / sizeof(scene_fields[0]));
+    for (int64_t f = 0; f < fields && f < capacity; f++) {
+        names[f] = scene_fields[f].name;
+        offsets_sizes[2 * f] = (int64_t)scene_fields[f].offset;
+        offsets_sizes[2 * f + 1] = (int64_t)scene_fields[f].size;
+    }
+    *count = fields;
+    return (int64_t)sizeof(Scene);
+}
 
 /* Where one thread adds its contacts' forces, dashpot forces and moments ((3, n) each),
  * and its sums of shear energy and friction loss. */

@@ -22,10 +22,21 @@ def _library():
     lib.scarab_pairs.restype = ctypes.c_int64
     lib.scarab_pairs.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_int64, ctypes.c_void_p,
                                  ctypes.c_int64]
+    lib.scarab_scene_layout.restype = ctypes.c_int64
+    lib.scarab_scene_layout.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p]
     return lib
 
 
 LIBRARY = _library()
+
+
+def scene_layout(library):
+    """(sizeof(Scene), [(field name, offset, size)]) of the C struct Scene as the library was
+    compiled (scarab_scene_layout), in bytes."""
+    capacity = 128
+    names, numbers, count = (ctypes.c_char_p * capacity)(), (ctypes.c_int64 * (2 * capacity))(), ctypes.c_int64()
+    size = library.scarab_scene_layout(names, numbers, capacity, ctypes.byref(count))
+    return size, [(names[f].decode(), numbers[2 * f], numbers[2 * f + 1]) for f in range(min(count.value, capacity))]
 
 
 def cell_list_pairs(points, reach, pad):

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from .bonds import bond_forces, glue
-from .compiled import LIBRARY
+from .compiled import LIBRARY, scene_layout
 from .errors import UsageError
 from .forces import ContactState, normal_contacts, spring_force
 from .rolling import rolling_torques
@@ -231,6 +231,25 @@ class _Scene(ctypes.Structure):
         ("shear_energy", ctypes.c_double), ("friction_loss", ctypes.c_double),
         ("threads", ctypes.c_int64), ("thread_buffer", _P),
     ]
+
+
+def check_layout(structure, layout):
+    """Raise RuntimeError unless the ctypes `structure` has the fields, in order, offsets,
+    sizes and total size of `layout` ((size, [(name, offset, size)]), the C struct's, from
+    scene_layout)."""
+    size, fields = layout
+    mirror = [(name, getattr(structure, name).offset, getattr(structure, name).size) for name, _ in structure._fields_]
+    if mirror == fields and ctypes.sizeof(structure) == size:
+        return
+    differ = next((f"{theirs} in C against {mine} in ctypes" for mine, theirs in zip(mirror, fields)
+                   if mine != theirs), f"{len(fields)} fields in C against {len(mirror)} in ctypes")
+    raise RuntimeError(f"the ctypes mirror {structure.__name__} (scarab/stepping.py) does not match the C struct "
+                       f"Scene of scarab/_kernel.c: field (name, offset, size) {differ}; sizes {size} (C) and "
+                       f"{ctypes.sizeof(structure)} (ctypes). Change both sides alike and rebuild the kernel")
+
+
+if LIBRARY is not None:
+    check_layout(_Scene, scene_layout(LIBRARY))
 
 
 def _ptr(array, kind=_P):

@@ -71,3 +71,21 @@ def test_kernel_options_it_cannot_honour_are_one_line_errors(tmp_path, capsys):
     assert main(["run", bonded, "--procs", "2", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "the NumPy kernel runs on one thread" in err and "Traceback" not in err
+
+
+def test_the_ctypes_mirror_of_the_scene_matches_the_compiled_struct_and_a_wrong_one_is_refused():
+    """The C struct's sizes and offsets (scarab_scene_layout) against the ctypes mirror; a
+    mirror with a field missing, or a field of another size, is a clear error."""
+    import ctypes
+
+    from scarab.compiled import scene_layout
+    from scarab.stepping import _Scene, check_layout
+
+    layout = scene_layout(LIBRARY)
+    assert [field[0] for field in layout[1]] == [name for name, _ in _Scene._fields_]
+    check_layout(_Scene, layout)
+    for fields in (_Scene._fields_[:3] + _Scene._fields_[4:],  # n_groups dropped
+                   [(name, ctypes.c_int32 if name == "m_walls" else kind) for name, kind in _Scene._fields_]):
+        wrong = type("_Scene", (ctypes.Structure,), {"_fields_": fields})
+        with pytest.raises(RuntimeError, match="does not match the C struct Scene"):
+            check_layout(wrong, layout)
