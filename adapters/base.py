@@ -4,15 +4,24 @@ to launch one program (executable, version, extra options).
 """
 
 import importlib
+import math
+import os
 import shutil
+import signal
 import subprocess
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from scarab.errors import NotSupportedError, RunError
+from scarab.errors import NotSupportedError, RunError, ScarabError, UsageError
+from scarab.interrupts import Interrupted
 from scarab.results import write_result
+from scarab.runfolder import claim, write_manifest
 from scarab.stability import InstabilityError, result_problem
+
+
+STOP_GRACE_S = 2.0  # s a stopped program's process group has between SIGTERM and SIGKILL
 
 
 @dataclass(frozen=True)
@@ -31,20 +40,58 @@ class Profile:
             raise RunError(f"{self.executable} is not installed (not found on PATH)")
         return found
 
-    def version(self):
-        """First line the program prints for its version arguments."""
-        done = subprocess.run(
-            [self.path(), *self.version_args], capture_output=True, text=True, timeout=60
-        )
-        lines = [line for line in (done.stdout + done.stderr).splitlines() if line.strip()]
+    def version(self, timeout):
+        """First line the program prints for its version arguments, within `timeout` s."""
+        argv = [self.path(), *self.version_args]
+        with tempfile.TemporaryFile("w+") as out:
+            try:
+                run_process(argv, None, timeout, out, subprocess.STDOUT)
+            except subprocess.TimeoutExpired:
+                raise RunError(f"{argv[0]} {' '.join(self.version_args)} did not answer within {timeout:g} s "
+                               "and was stopped") from None
+            out.seek(0)
+            lines = [line for line in out.read().splitlines() if line.strip()]
         return lines[0].strip() if lines else "unknown"
+
+
+def checked_timeout(timeout):
+    """`timeout` (s) if it is a positive, finite number; UsageError (exit 2) otherwise."""
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not (0.0 < timeout < math.inf):
+        raise UsageError(f"--timeout must be a positive, finite number of seconds, got {timeout!r}")
+    return float(timeout)
+
+
+def run_process(argv, cwd, timeout, stdout, stderr, env=None):
+    """Run argv in a process group of its own and return its exit code. If it runs past
+    `timeout` seconds (TimeoutExpired) or this process is interrupted, the whole group is
+    stopped (SIGTERM, then SIGKILL after STOP_GRACE_S), so no child of it keeps running."""
+    process = subprocess.Popen(argv, cwd=cwd, stdout=stdout, stderr=stderr, env=env, start_new_session=True)
+    try:
+        return process.wait(timeout=timeout)
+    except BaseException:
+        _stop_group(process)
+        raise
+
+
+def _stop_group(process):
+    for number, grace in ((signal.SIGTERM, STOP_GRACE_S), (signal.SIGKILL, None)):
+        try:
+            os.killpg(process.pid, number)
+        except ProcessLookupError:
+            return
+        try:
+            process.wait(timeout=grace)
+            return
+        except subprocess.TimeoutExpired:
+            continue
 
 
 def execute(argv, folder, timeout, env=None, label="the program"):
     """Run argv in folder; keep command.txt, stdout.log and stderr.log there.
 
     Raises RunError naming the logs if the program is missing, exits non-zero
-    or runs past `timeout` seconds. Returns the wall-clock seconds taken.
+    or runs past `timeout` seconds (its whole process group is then stopped).
+    Returns the wall-clock seconds taken.
     """
     folder = Path(folder)
     (folder / "command.txt").write_text(" ".join(str(a) for a in argv) + "\n")
@@ -52,7 +99,7 @@ def execute(argv, folder, timeout, env=None, label="the program"):
     started = time.perf_counter()
     with open(stdout, "w") as out, open(stderr, "w") as err:
         try:
-            process = subprocess.run(argv, cwd=folder, stdout=out, stderr=err, timeout=timeout, env=env)
+            code = run_process(argv, folder, checked_timeout(timeout), out, err, env)
         except FileNotFoundError:
             raise RunError(f"{label}: {argv[0]} is not installed") from None
         except subprocess.TimeoutExpired:
@@ -60,10 +107,8 @@ def execute(argv, folder, timeout, env=None, label="the program"):
                 f"{label} did not finish within {timeout:g} s and was stopped; "
                 f"partial output and logs are kept in {folder} (see {stderr.name}, {stdout.name})"
             ) from None
-    if process.returncode != 0:
-        raise RunError(
-            f"{label} failed with exit code {process.returncode}; see {stderr} and {stdout}"
-        )
+    if code != 0:
+        raise RunError(f"{label} failed with exit code {code}; see {stderr} and {stdout}")
     return time.perf_counter() - started
 
 
@@ -112,11 +157,7 @@ class NativeAdapter(Adapter):
 
         if precision not in (None, "double"):
             raise NotSupportedError(f"not supported by scarab: precision {precision!r} (it computes in double)")
-        try:
-            result = run(case, progress=progress, unsafe_dt=unsafe_dt, kernel=kernel, threads=procs)
-        except InstabilityError as exc:  # keep what was computed up to the step it was found
-            write_result(exc.partial, folder)
-            raise InstabilityError(f"{exc}; results up to that step are in {folder}", exc.partial) from None
+        result = run(case, progress=progress, unsafe_dt=unsafe_dt, kernel=kernel, threads=procs)
         write_result(result, folder)
         return result
 
@@ -136,16 +177,44 @@ def get_adapter(code):
     return getattr(importlib.import_module(module), name)()
 
 
-def run_case(case, code, folder, **options):
-    """Run `case` with `code` into `folder`; return its RunResult. A peer code's results
-    get the same instability checks the native solver makes while it runs."""
+def run_case(case, code, folder, overwrite=False, **options):
+    """Run `case` with `code` into `folder` (scarab.runfolder: the folder becomes this run's;
+    one holding files no run wrote is refused unless `overwrite`); return its RunResult. A
+    peer code's results get the same instability checks the native solver makes while it
+    runs. Whatever ends the run, its folder keeps what it had and run.json says how it
+    ended: a failure or an instability (status failed), an interrupt (status interrupted,
+    the results up to the step it stopped at)."""
     adapter = get_adapter(code)
     adapter.check_supported(case)
-    Path(folder).mkdir(parents=True, exist_ok=True)
-    result = adapter.run(case, folder, **options)
-    problem = None if code == "scarab" else result_problem(case, result, case.stability)
-    if problem is not None:
-        raise InstabilityError(
-            f"{code} ran case {case.name} but its results show it became unstable: {problem}; "
-            f"its results and logs are kept in {folder}", result)
+    if "timeout" in options:
+        checked_timeout(options["timeout"])
+    folder = claim(folder, overwrite)
+    identity = {"code": code, "case": case.name, "case_file": str(case.path), "case_sha256": case.sha256}
+    try:
+        result = adapter.run(case, folder, **options)
+        problem = None if code == "scarab" else result_problem(case, result, case.stability)
+        if problem is not None:
+            raise InstabilityError(
+                f"{code} ran case {case.name} but its results show it became unstable: {problem}; "
+                f"its results and logs are kept in {folder}", result)
+    except InstabilityError as exc:  # keep what was computed up to the step it was found
+        _keep(exc.partial, folder, identity, "failed", str(exc))
+        raise InstabilityError(f"{exc}; results up to that step are in {folder}", exc.partial) from None
+    except ScarabError as exc:
+        _keep(None, folder, identity, "failed", str(exc))
+        raise
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM (scarab.interrupts)
+        partial = exc.partial if isinstance(exc, Interrupted) else None
+        _keep(partial, folder, identity, "interrupted", str(exc) or "interrupted")
+        step = f" at step {exc.step}" if isinstance(exc, Interrupted) and exc.step is not None else ""
+        raise Interrupted(f"{code} run of case {case.name} interrupted{step}: results up to there are in {folder}",
+                          partial, getattr(exc, "step", None)) from None
     return result
+
+
+def _keep(partial, folder, identity, status, reason):
+    """Write what a run that did not complete had: its partial results where there are any."""
+    if partial is not None:
+        write_result(partial, folder, status, reason)
+    else:
+        write_manifest(folder, identity, status, reason)

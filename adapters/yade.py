@@ -38,7 +38,7 @@ import numpy as np
 
 from scarab.case import Wall
 from scarab.errors import NotSupportedError, RunError
-from scarab.results import attach_contact_points, read_result, write_result
+from scarab.results import attach_contact_points, check_against, read_result, write_result
 from scarab.transform import moved
 
 from .base import Adapter, Profile, execute, provenance
@@ -238,7 +238,7 @@ class YadeAdapter(Adapter):
             (raw / name).unlink(missing_ok=True)
         (folder / "script.py").write_text(render_script(case))
         executable = profile.path()
-        version = profile.version()
+        version = profile.version(timeout)
         (folder / "version.txt").write_text(version + "\n")
         started = time.perf_counter()
         options = [] if ledger else ["--no-energy"]  # no per-step contact loop: work terms NaN
@@ -250,6 +250,7 @@ class YadeAdapter(Adapter):
             raise RunError(f"YADE exited 0 but did not write {', '.join(missing)} in {raw}; see {folder / 'stdout.log'}")
         try:
             result = read_result(raw)
+            check_against(case, result)
         except (ValueError, IndexError, OSError) as exc:
             raise RunError(f"YADE's output in {raw} is unreadable ({exc}); see {folder / 'stdout.log'}") from None
         stop, steps, t_end, ratio, loop_s = summary

@@ -28,7 +28,7 @@ class CodeRun:
     """What one code gave: a result, or the reason it has none."""
 
     code: str
-    status: str               # "ran", "failed", "not available"
+    status: str               # "ran", "failed", "interrupted", "not available"
     reason: str = ""
     result: object = None     # RunResult
     folder: str = ""
@@ -197,7 +197,7 @@ def build_comparison(case, runs, equilibrium=None, baseline=None, reference_fail
         checks.append(Check("exact", "the exact equilibrium was found", "reference", math.nan, 0.0, FAIL,
                             reference_failure))
     for run in runs:
-        if run.status == "failed":
+        if run.status in ("failed", "interrupted"):
             checks.append(Check(run.code, "the run finished", "reference", math.nan, 0.0, FAIL, run.reason))
         elif run.status == "ran":
             checks.extend(_code_checks(case, run, equilibrium, native, baseline))

@@ -6,16 +6,24 @@
     scarab sweep CASE --dt LIST [--codes LIST] (error against cost over time steps)
     scarab check CASE            (validate a case file and print its critical step)
 
-Exit codes: 0 success, 1 a run failed, 2 bad input. Errors print as one
-message, never a traceback.
+Exit codes: 0 success, 1 a run failed, 2 bad input, 3 a bug (the traceback goes to a
+log file the message names), 130 interrupted (Ctrl-C or SIGTERM: what ran is kept).
+Errors print as one message, never a traceback.
 """
 
 import argparse
+import os
 import sys
+import tempfile
+import time
+import traceback
 from pathlib import Path
 
 from .compare import ComparisonError
 from .errors import CaseError, ScarabError, SweepError, TimeStepError, UsageError
+from .interrupts import EXIT_CODE, Interrupted, terminate_as_interrupt
+
+INTERNAL_ERROR = 3  # exit code of a bug: never an answer, the test suite fails on it
 
 
 def _progress(step, n_steps, t):
@@ -98,6 +106,8 @@ def _parser():
     run.add_argument("--code", default="scarab", help="scarab (default), yade or liggghts")
     run.add_argument("--unsafe-dt", action="store_true", help="skip the critical time step guard")
     run.add_argument("--timeout", type=float, default=3600.0, help="seconds an external code may run")
+    run.add_argument("--overwrite", action="store_true",
+                     help="run into a folder that holds files no run of it wrote (they are left as they are)")
     run.add_argument("--precision", default=None, help="YADE precision: double, longdouble, float128")
     run.add_argument("--no-ledger", action="store_true",
                      help="YADE and LIGGGHTS: skip the per-step energy sums (much faster; the energy "
@@ -109,6 +119,7 @@ def _parser():
     eq = commands.add_parser("equilibrium", help="exact static equilibrium under the final loads")
     eq.add_argument("case", type=Path)
     eq.add_argument("--out", type=Path, required=True)
+    eq.add_argument("--overwrite", action="store_true", help="as for run")
     cmp = commands.add_parser("compare", help="run a case through every code and write a comparison report")
     cmp.add_argument("case", type=Path)
     cmp.add_argument("--codes", default="scarab,yade,liggghts", help="comma-separated codes to run")
@@ -121,6 +132,8 @@ def _parser():
     cmp.add_argument("--scheduler", default=None,
                      help="dask.distributed scheduler address to run the codes on (default: local processes)")
     cmp.add_argument("--no-sweep", action="store_true", help="skip the case's [sweep] (what accuracy costs)")
+    cmp.add_argument("--timeout", type=float, default=3600.0, help="seconds each peer code may run")
+    cmp.add_argument("--overwrite", action="store_true", help="as for run, for every code's folder")
     sweep = commands.add_parser("sweep", help="run a case over a grid of time steps in each code: error against cost")
     sweep.add_argument("case", type=Path)
     sweep.add_argument("--codes", default="scarab,yade,liggghts", help="comma-separated codes to run")
@@ -147,6 +160,26 @@ def _parser():
 
 def main(argv=None):
     args = _parser().parse_args(argv)
+    terminate_as_interrupt()
+    try:
+        return _command(args)
+    except Interrupted as exc:
+        print(f"scarab: {exc}", file=sys.stderr)
+        return EXIT_CODE
+    except KeyboardInterrupt:
+        print("scarab: interrupted", file=sys.stderr)
+        return EXIT_CODE
+    except Exception as exc:  # a bug: one line, the traceback in a log, exit 3
+        log = Path(tempfile.gettempdir()) / f"scarab-internal-error-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.log"
+        log.write_text(f"scarab {' '.join(sys.argv[1:] if argv is None else argv)}\n"
+                       + "".join(traceback.format_exception(exc)))
+        print(f"scarab: internal error ({type(exc).__name__}: {exc}); the traceback is in {log}; "
+              "please report it", file=sys.stderr)
+        return INTERNAL_ERROR
+
+
+def _command(args):
+    """Carry out one parsed command; its exit code (errors a user can act on are one line)."""
     try:
         from .case import load_case
 
@@ -165,11 +198,12 @@ def main(argv=None):
             comparison, code = compare(
                 case, codes, args.out, args.report, args.require, args.update_baseline, args.junit,
                 ledger=not args.no_ledger, sweep=not args.no_sweep, scheduler=args.scheduler,
+                timeout=args.timeout, overwrite=args.overwrite,
             )
             failed = [c for c in comparison.checks if c.status == "fail"]
             for c in failed:
                 print(f"  FAIL {c.code}: {c.name}: measured {c.measured:.4g}, tolerance {c.tolerance:.4g} {c.detail}")
-            verdict = "PASS" if comparison.passed else f"FAIL ({len(failed)} checks)"
+            verdict = "INTERRUPTED" if code == EXIT_CODE else "PASS" if comparison.passed else f"FAIL ({len(failed)} checks)"
             report = args.report or (args.out or Path("runs") / case.name) / "report.html"
             print(f"{verdict}: {len(comparison.checks)} checks; report: {report}")
             return code
@@ -178,16 +212,23 @@ def main(argv=None):
         if args.command == "equilibrium":
             from .equilibrium import solve_equilibrium
             from .results import write_result
+            from .runfolder import claim, write_manifest
 
-            result = solve_equilibrium(case)
-            write_result(result, args.out)
+            folder = claim(args.out, args.overwrite)
+            try:
+                result = solve_equilibrium(case)
+            except ScarabError as exc:
+                write_manifest(folder, {"code": "scarab-equilibrium", "case": case.name}, "failed", str(exc))
+                raise
+            write_result(result, folder)
         else:
             from .adapters import run_case
 
             native = {"kernel": args.kernel} if args.code == "scarab" else {}
             result = run_case(
                 case, args.code, args.out, progress=_progress, unsafe_dt=args.unsafe_dt,
-                timeout=args.timeout, precision=args.precision, ledger=not args.no_ledger, procs=args.procs, **native,
+                timeout=args.timeout, precision=args.precision, ledger=not args.no_ledger, procs=args.procs,
+                overwrite=args.overwrite, **native,
             )
             if sys.stderr.isatty():
                 sys.stderr.write("\n")

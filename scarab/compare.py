@@ -16,13 +16,16 @@ could not run (bad input).
 import json
 import os
 import shutil
+import signal
 import time
 import traceback
-from concurrent.futures import as_completed
+from concurrent.futures import BrokenExecutor, CancelledError, as_completed
 from pathlib import Path
 
 from .errors import NotSupportedError, ScarabError
 from .executors import executor
+from .interrupts import EXIT_CODE
+from .runfolder import claim, usable_file, usable_folder, write_manifest
 
 CODES = ("scarab", "yade", "liggghts")
 EXECUTABLES = {"yade": "yade", "liggghts": "liggghts"}
@@ -32,13 +35,30 @@ class ComparisonError(ScarabError):
     """The comparison could not run (exit code 2)."""
 
 
-def _run_one(case_path, code, folder, ledger, timeout):
+_RUNNING = []  # in a worker process: non-empty while it runs a code
+
+
+def _worker_signals():
+    """A local worker's SIGINT: an interrupt while it runs a code (the run stops and keeps what
+    it had), nothing while it waits for work (Ctrl-C reaches the whole process group)."""
+    def interrupt(number, frame):
+        if _RUNNING:
+            raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, interrupt)
+
+
+def _run_one(case_path, code, folder, ledger, timeout, overwrite):
     """In a worker process: load the case, run one code, return (code, RunResult)."""
     from scarab.adapters import run_case
     from scarab.case import load_case
 
     options = {} if code == "scarab" else {"ledger": ledger, "timeout": timeout}
-    return code, run_case(load_case(case_path), code, folder, **options)
+    _RUNNING.append(code)
+    try:
+        return code, run_case(load_case(case_path), code, folder, overwrite=overwrite, **options)
+    finally:
+        _RUNNING.remove(code)
 
 
 def _internal_failure(code, folder, exc):
@@ -70,23 +90,28 @@ def availability(code, case):
 
 
 def compare(case, codes=CODES, out=None, report=None, require=False, update_baseline=False,
-            junit=None, ledger=True, sweep=True, progress=print, scheduler=None, timeout=3600.0):
+            junit=None, ledger=True, sweep=True, progress=print, scheduler=None, timeout=3600.0, overwrite=False):
     """Run the comparison, write the run folders, the report and its tables; return
     (Comparison, exit code). Where the case has a [sweep] table (and `sweep`), the report
     also shows what accuracy costs: the sweep over its time steps (`scarab.sweep`), run
     into OUT/sweep/; it informs, it is not part of the verdict. The codes run in local
     processes, or on the dask.distributed cluster at `scheduler` (an address); a peer code
-    that runs longer than `timeout` seconds is stopped and fails."""
-    from scarab.equilibrium import has_exact_equilibrium, solve_equilibrium
+    that runs longer than `timeout` seconds is stopped and fails. Interrupted (Ctrl-C,
+    SIGTERM), it stops the runs still going, writes the report of what finished and
+    returns the exit code 130."""
+    from scarab.adapters.base import checked_timeout
+    from scarab.equilibrium import has_exact_equilibrium
     from scarab.reports.comparison import CodeRun, baseline_of, build_comparison
     from scarab.reports.render import render_html, write_junit, write_tables
-    from scarab.results import write_result
 
     unknown = [code for code in codes if code not in CODES]
     if unknown:
         raise ComparisonError(f"unknown code(s) {unknown}; available: {', '.join(CODES)}")
-    out = Path(out if out is not None else Path("runs") / case.name)
-    report = Path(report if report is not None else out / "report.html")
+    out = usable_folder(out if out is not None else Path("runs") / case.name, "--out")
+    report = usable_file(report if report is not None else out / "report.html", "--report")
+    if junit is not None:
+        usable_file(junit, "--junit")
+    checked_timeout(timeout)
     out.mkdir(parents=True, exist_ok=True)
     report.parent.mkdir(parents=True, exist_ok=True)
 
@@ -100,35 +125,24 @@ def compare(case, codes=CODES, out=None, report=None, require=False, update_base
             runs[code] = CodeRun(code, "not available", reason)
     todo = [code for code in codes if code not in runs]
     started = time.perf_counter()
-    equilibrium, reference_failure = None, None
-    with executor(scheduler, workers=max(1, min(len(todo), os.cpu_count() or 1))) as pool:
-        futures = {pool.submit(_run_one, str(case.path), code, str(out / code), ledger, timeout): code
+    equilibrium, reference_failure, interrupted = None, None, False
+    with executor(scheduler, max(1, min(len(todo), os.cpu_count() or 1)), _worker_signals) as pool:
+        futures = {pool.submit(_run_one, str(case.path), code, str(out / code), ledger, timeout, overwrite): code
                    for code in todo}
-        # frictional and bonded statics depend on the loading path: the exact solver is no
-        # reference for them, so such a case is judged against the native solver
-        if has_exact_equilibrium(case):
-            try:
-                equilibrium = solve_equilibrium(case)
-            except ScarabError as exc:
-                reference_failure = str(exc)
-                progress(f"  exact equilibrium: FAILED ({exc})")
-            else:
-                write_result(equilibrium, out / "equilibrium")
-                progress(f"  exact equilibrium: residual {equilibrium.info['max_residual_force_N']:.2g} N")
-        for future in as_completed(futures):
-            code = futures[future]
-            try:
-                _, result = future.result()
-            except ScarabError as exc:
-                runs[code] = CodeRun(code, "failed", str(exc), folder=str(out / code))
-                progress(f"  {code}: FAILED ({exc})")
-            except Exception as exc:  # a bug in a worker: the comparison goes on, the report names it
-                runs[code] = CodeRun(code, "failed", _internal_failure(code, out / code, exc), folder=str(out / code))
-                progress(f"  {code}: FAILED ({runs[code].reason})")
-            else:
-                runs[code] = CodeRun(code, "ran", result=result, folder=str(out / code))
-                progress(f"  {code}: done in {time.perf_counter() - started:.1f} s "
-                         f"({result.info.get('steps')} steps)")
+        try:
+            # frictional and bonded statics depend on the loading path: the exact solver is no
+            # reference for them, so such a case is judged against the native solver
+            if has_exact_equilibrium(case):
+                equilibrium, reference_failure = _exact_reference(case, out / "equilibrium", overwrite, progress)
+            for future in as_completed(futures):
+                runs[futures[future]] = _outcome(futures[future], future, out, started, progress)
+        except KeyboardInterrupt:
+            interrupted = True
+            progress("  interrupted: stopping the runs still going; the report shows what finished")
+            _stop(pool, futures)
+            for future, code in futures.items():
+                if code not in runs:
+                    runs[code] = _outcome(code, future, out, started, progress)
     ordered = [runs[code] for code in codes]
 
     path = baseline_path(case)
@@ -139,7 +153,7 @@ def compare(case, codes=CODES, out=None, report=None, require=False, update_base
         path.write_text(json.dumps(baseline_of(result), indent=1) + "\n")
         progress(f"  baseline written: {path}")
         result = build_comparison(case, ordered, equilibrium, json.loads(path.read_text()), reference_failure)
-    if sweep and case.sweep is not None:
+    if sweep and case.sweep is not None and not interrupted:
         from scarab.sweep import run_sweep
 
         progress(f"  what accuracy costs: the sweep over dt = {', '.join(f'{dt:.6g}' for dt in case.sweep.dt)} s")
@@ -152,4 +166,56 @@ def compare(case, codes=CODES, out=None, report=None, require=False, update_base
     write_tables(result, report.with_suffix(""))
     if junit is not None:
         write_junit(result, junit)
-    return result, 0 if result.passed else 1
+    return result, EXIT_CODE if interrupted else 0 if result.passed else 1
+
+
+def _exact_reference(case, folder, overwrite, progress):
+    """(the exact equilibrium, written to `folder`, None), or (None, why it cannot be found)."""
+    from scarab.equilibrium import solve_equilibrium
+    from scarab.results import write_result
+
+    claim(folder, overwrite)
+    try:
+        equilibrium = solve_equilibrium(case)
+    except ScarabError as exc:
+        write_manifest(folder, {"code": "scarab-equilibrium", "case": case.name}, "failed", str(exc))
+        progress(f"  exact equilibrium: FAILED ({exc})")
+        return None, str(exc)
+    write_result(equilibrium, folder)
+    progress(f"  exact equilibrium: residual {equilibrium.info['max_residual_force_N']:.2g} N")
+    return equilibrium, None
+
+
+def _outcome(code, future, out, started, progress):
+    """The CodeRun of one code's finished, failed or stopped run."""
+    from scarab.reports.comparison import CodeRun
+
+    folder = str(out / code)
+    try:
+        _, result = future.result()
+    except ScarabError as exc:
+        progress(f"  {code}: FAILED ({exc})")
+        return CodeRun(code, "failed", str(exc), folder=folder)
+    except (KeyboardInterrupt, CancelledError, BrokenExecutor) as exc:
+        reason = str(exc) or f"stopped before it finished ({type(exc).__name__})"
+        progress(f"  {code}: interrupted ({reason})")
+        return CodeRun(code, "interrupted", reason, folder=folder)
+    except Exception as exc:  # a bug in a worker: the comparison goes on, the report names it
+        reason = _internal_failure(code, out / code, exc)
+        progress(f"  {code}: FAILED ({reason})")
+        return CodeRun(code, "failed", reason, folder=folder)
+    progress(f"  {code}: done in {time.perf_counter() - started:.1f} s ({result.info.get('steps')} steps)")
+    return CodeRun(code, "ran", result=result, folder=folder)
+
+
+def _stop(pool, futures):
+    """Cancel the runs not started and interrupt the ones going: their worker processes get
+    SIGINT, so a native run stops at a whole step and keeps it and a peer's process group is
+    stopped, each leaving its folder with what it had (a dask cluster cancels its own)."""
+    for future in futures:
+        future.cancel()
+    for process in getattr(pool, "_processes", {}).values():
+        try:
+            os.kill(process.pid, signal.SIGINT)
+        except ProcessLookupError:
+            pass

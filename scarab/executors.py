@@ -17,9 +17,10 @@ CONNECT_TIMEOUT_S = 10.0  # s a scheduler has to answer
 
 
 @contextmanager
-def local(workers=None):
-    """A pool of `workers` processes (default: one per core)."""
-    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+def local(workers=None, initializer=None):
+    """A pool of `workers` processes (default: one per core), each starting with
+    `initializer()` if given."""
+    with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1, initializer=initializer) as pool:
         yield pool
 
 
@@ -39,6 +40,7 @@ def cluster(address):
         yield client.get_executor()
 
 
-def executor(scheduler=None, workers=None):
-    """`cluster(scheduler)` when a scheduler address is given, else `local(workers)`."""
-    return local(workers) if scheduler is None else cluster(scheduler)
+def executor(scheduler=None, workers=None, initializer=None):
+    """`cluster(scheduler)` when a scheduler address is given, else `local(workers,
+    initializer)` (a cluster's workers start as the cluster starts them)."""
+    return local(workers, initializer) if scheduler is None else cluster(scheduler)

@@ -10,7 +10,8 @@ A run folder holds
                  shear springs the shear force on a (N)
 - energy.csv     t and the ledger terms (J), see `scarab.energy.LEDGER_COLUMNS`
 - trace.csv      t,id,x,y,z,vx,vy,vz,fx,fy,fz   traced balls over time
-- run.json       code, version, case hash, dt, steps, times, equilibrium reached, ...
+- run.json       code, version, case hash, dt, steps, times, equilibrium reached, ...; and
+                 how the run ended (status, reason) and the files it left (scarab.runfolder)
 Floats are written with 17 significant digits (round-trip exact for float64).
 """
 
@@ -20,6 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .runfolder import open_atomic, write_manifest
 
 TRACE_COLUMNS = ["t", "id", "x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz"]
 
@@ -86,7 +89,8 @@ def _fmt(value):
 
 
 def _write_csv(path, header, rows):
-    with open(path, "w", newline="") as handle:
+    """A CSV file written atomically, its rows streamed from an iterable."""
+    with open_atomic(path) as handle:
         writer = csv.writer(handle)
         writer.writerow(header)
         writer.writerows(rows)
@@ -102,18 +106,17 @@ def attach_contact_points(case, result):
     return result
 
 
-def write_result(result, folder):
-    """Write the run folder files of `result` into `folder` (created if needed)."""
+def write_result(result, folder, status="completed", reason=None):
+    """Write the run folder files of `result` into `folder` (created if needed), each
+    atomically, then run.json with the run's `status` and the files it left
+    (scarab.runfolder)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     header = ["id", "x", "y", "z"] + (["vx", "vy", "vz"] if result.velocities is not None else [])
     header += ["wx", "wy", "wz"] if result.spins is not None else []
-    rows = []
-    for k, ball in enumerate(result.ids.tolist()):
-        values = list(result.positions[k]) + (list(result.velocities[k]) if result.velocities is not None else [])
-        values += list(result.spins[k]) if result.spins is not None else []
-        rows.append([ball] + [_fmt(v) for v in values])
-    _write_csv(folder / "positions.csv", header, rows)
+    columns = [result.positions] + [a for a in (result.velocities, result.spins) if a is not None]
+    _write_csv(folder / "positions.csv", header,
+               ([ball] + [_fmt(v) for v in values] for ball, values in zip(result.ids.tolist(), np.hstack(columns))))
     c = result.contacts
     empty = np.zeros((len(c.fn), 0))
     shear = c.shear if c.shear is not None else empty
@@ -122,28 +125,57 @@ def write_result(result, folder):
         folder / "contacts.csv",
         ["a", "b", "fn", "overlap", "nx", "ny", "nz"] + (["px", "py", "pz"] if c.point is not None else [])
         + (["ft", "ftx", "fty", "ftz"] if c.shear is not None else []),
-        [[a, b, _fmt(f), _fmt(o)] + [_fmt(v) for v in n] + [_fmt(v) for v in q]
+        ([a, b, _fmt(f), _fmt(o)] + [_fmt(v) for v in n] + [_fmt(v) for v in q]
          + ([_fmt(np.linalg.norm(t))] + [_fmt(v) for v in t] if c.shear is not None else [])
-         for a, b, f, o, n, q, t in zip(c.a.tolist(), c.b.tolist(), c.fn, c.overlap, c.normal, point, shear)],
+         for a, b, f, o, n, q, t in zip(c.a.tolist(), c.b.tolist(), c.fn, c.overlap, c.normal, point, shear)),
     )
     if result.energy is not None:
         names = list(result.energy)
         columns = [result.energy[name] for name in names]
-        _write_csv(folder / "energy.csv", names, [[_fmt(v) for v in row] for row in zip(*columns)])
+        _write_csv(folder / "energy.csv", names, ([_fmt(v) for v in row] for row in zip(*columns)))
     if result.trace is not None:
         _write_csv(
             folder / "trace.csv", TRACE_COLUMNS,
-            [[_fmt(row[0]), int(row[1])] + [_fmt(v) for v in row[2:]] for row in result.trace],
+            ([_fmt(row[0]), int(row[1])] + [_fmt(v) for v in row[2:]] for row in result.trace),
         )
-    (folder / "run.json").write_text(json.dumps(result.info, indent=2, sort_keys=True) + "\n")
+    write_manifest(folder, result.info, status, reason)
 
 
 def _read_table(path):
-    with open(path, newline="") as handle:
-        rows = list(csv.reader(handle))
-    if not rows:
+    """(header, rows) of a CSV file that is whole: it ends with a line end (a file cut off in
+    the middle of a number would still parse) and every row has the header's fields."""
+    text = Path(path).read_text()
+    if not text:
         raise ValueError(f"{path} is empty")
+    if not text.endswith("\n"):
+        raise ValueError(f"{path} is truncated: its last line has no end")
+    rows = list(csv.reader(text.splitlines()))
+    for number, row in enumerate(rows[1:], 2):
+        if len(row) != len(rows[0]):
+            raise ValueError(f"{path} line {number} has {len(row)} fields, its header {len(rows[0])}")
     return rows[0], rows[1:]
+
+
+def check_against(case, result):
+    """ValueError unless a peer's `result` is of `case`: every ball once, contacts between
+    its balls and walls, traced balls sampled together, ledger rows in time order."""
+    ids = result.ids.tolist()
+    if sorted(ids) != case.ids.tolist():
+        unknown, missing = sorted(set(ids) - set(case.ids.tolist())), sorted(set(case.ids.tolist()) - set(ids))
+        raise ValueError(f"positions.csv holds {len(ids)} rows for the case's {case.n_balls} balls "
+                         f"(ids not in the case: {unknown[:5]}, missing: {missing[:5]})")
+    names = set(case.ids.astype(str).tolist()) | set(case.wall_names())
+    strangers = sorted({str(b) for b in result.contacts.b} - names) + sorted(
+        {str(a) for a in result.contacts.a} - set(case.ids.astype(str).tolist()))
+    if strangers:
+        raise ValueError(f"contacts.csv names bodies the case does not have: {strangers[:5]}")
+    if result.trace is not None and len(result.trace):
+        times, counts = np.unique(result.trace[:, 0], return_counts=True)
+        traced = set(case.trace_balls)
+        if set(result.trace[:, 1].astype(int).tolist()) - traced or np.any(counts != len(traced)):
+            raise ValueError(f"trace.csv does not hold each of the traced balls {sorted(traced)} once a sample")
+    if result.energy is not None and np.any(np.diff(result.energy["t"]) <= 0.0):
+        raise ValueError("energy.csv's times do not increase")
 
 
 def read_result(folder):

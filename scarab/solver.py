@@ -25,6 +25,7 @@ from .neighbours import build
 from .ordering import numbering_for
 from .results import TRACE_COLUMNS, Contacts, RunResult, attach_contact_points
 from .stepping import stepper_for
+from .interrupts import Interrupted, deferred
 from .stability import CHECK_EVERY, InstabilityError, energy_problem, ledger_problem, state_problem, suggested_step
 from .timestep import time_step_limit
 
@@ -142,7 +143,11 @@ class StabilityWatch:
         found = state_problem(self.case, s.x.T, s.whole_step_velocity().T, s.state.overlap / smaller,
                               self._contact_name, self.case.stability)
         ends = self.ledger.ends()
-        return found or ledger_problem(ends) or energy_problem(ends, self.case.stability, self.case.dt)
+        s, dt = self.stepper, self.case.dt
+        half_kick = 0.125 * dt * dt * float(np.add.reduce(s.forces * s.forces, 0) @ (1.0 / self.case.masses))
+        if s.scene.rotation:
+            half_kick += 0.125 * dt * dt * float(np.add.reduce(s.moments * s.moments, 0) @ (1.0 / self.case.inertias))
+        return found or ledger_problem(ends) or energy_problem(ends, self.case.stability, half_kick)
 
 
 class Trace:
@@ -232,6 +237,58 @@ def contacts_in_touch(case, contacts, state, shear=None):
     )
 
 
+def _relaxation_reset(scene, stepper, ledger, mean, t):
+    """The paper's reset at time t (s): every ball to its mean position `mean` ((3, n), m),
+    velocities to zero. The energy taken out is kinetic + elastic + potential of the
+    external forces (held at their value at t), before minus after the jump."""
+    before = kinetic_energy(scene.masses, stepper.whole_step_velocity()) + sum(stepper.state.elastic_energy())
+    before += sum(v for k, v in stepper.extra_ledger().items() if k in STORED)
+    jump = mean - stepper.x
+    stepper.move(jump)
+    stepper.start(np.zeros_like(jump), t)
+    jump_gravity, jump_loads = scene.external_work(t, t, jump)
+    stepper.add_work(jump_gravity, jump_loads)
+    after = sum(stepper.state.elastic_energy())
+    after += sum(v for k, v in stepper.extra_ledger().items() if k in STORED)
+    ledger.remove(before - after + jump_gravity + jump_loads)
+
+
+def _loop(case, scene, stepper, ledger, record, watch, resets, progress, interrupt, ramp_end_step):
+    """The time loop of `_run`, to the end time, the equilibrium stop, the first sign of
+    instability or an interrupt (`interrupt.requested`, read once a step); returns the last
+    step, the last unbalanced ratio, whether equilibrium was reached and the problem found."""
+    dt, n_steps, stop = case.dt, case.n_steps, case.equilibrium
+    step, every_energy, every_trace = stepper.step, case.energy_every, case.trace_every
+    ratio, reached, problem, n = np.inf, False, None, 0
+    last_report = time.perf_counter()
+    for n in range(1, n_steps + 1):
+        t = n * dt
+        step(t - dt, t)
+        if resets.steps and resets.due(n, stepper.x):
+            _relaxation_reset(scene, stepper, ledger, resets.take_mean(), t)
+        if stop is not None and n >= ramp_end_step and n % stop.check_every == 0:
+            ratio = unbalanced_ratio(stepper.forces, stepper.state)
+            reached = ratio < stop.tolerance
+        final = reached or n == n_steps
+        if final or n % every_energy == 0 or n % every_trace == 0:
+            record(t, n, final)
+        problem = watch.problem() if final or n % CHECK_EVERY == 0 else None
+        if problem is not None:
+            record(t, n, True)  # the state it was found in ends the files
+            break
+        if reached:
+            break
+        if interrupt.requested:
+            record(t, n, True)  # the files end at this whole step
+            break
+        if progress is not None and n % 256 == 0:
+            now = time.perf_counter()
+            if now - last_report > 0.5:
+                progress(n, n_steps, t)
+                last_report = now
+    return n, ratio, reached, problem
+
+
 def run(case, progress=None, unsafe_dt=False, kernel="auto", threads=1):
     """Integrate `case` to its end time or to equilibrium; return a RunResult.
 
@@ -255,7 +312,7 @@ def _run(case, progress, unsafe_dt, kernel, threads):
         case = case.renumbered(order)
     dt_limit = time_step_limit(case, unsafe_dt)
     scene = Scene.of(case)
-    dt, n_steps = case.dt, case.n_steps
+    dt = case.dt
     stepper = stepper_for(case, scene, kernel, threads)
     stepper.start(np.array(case.velocities.T, order="C"), 0.0, np.array(case.angular_velocities.T, order="C"))
     extra_columns = (ROTATION_COLUMNS if scene.rotation else []) + (ROLLING_COLUMNS if scene.rolling else [])
@@ -277,56 +334,26 @@ def _run(case, progress, unsafe_dt, kernel, threads):
 
     record(0.0, 0, False)
     resets = ResetSchedule(case.relaxation, dt, stepper.x.shape)
-    stop = case.equilibrium
     ramp_end_step = int(np.ceil(case.ramp_end / dt - 1e-9))
-    ratio, reached, problem = np.inf, False, None
     loop_started = time.perf_counter()
-    last_report = loop_started
-
-    n = 0
-    step, every_energy, every_trace = stepper.step, case.energy_every, case.trace_every
     watch = StabilityWatch(case, stepper, ledger)
-    for n in range(1, n_steps + 1):
-        t = n * dt
-        step(t - dt, t)
-        if resets.steps and resets.due(n, stepper.x):
-            # Energy taken out: kinetic + elastic + potential of the external
-            # forces (held at their value at t) before minus after the jump.
-            before = kinetic_energy(scene.masses, stepper.whole_step_velocity()) + sum(stepper.state.elastic_energy())
-            before += sum(v for k, v in stepper.extra_ledger().items() if k in STORED)
-            jump = resets.take_mean() - stepper.x
-            stepper.move(jump)
-            stepper.start(np.zeros_like(jump), t)
-            jump_gravity, jump_loads = scene.external_work(t, t, jump)
-            stepper.add_work(jump_gravity, jump_loads)
-            after = sum(stepper.state.elastic_energy())
-            after += sum(v for k, v in stepper.extra_ledger().items() if k in STORED)
-            ledger.remove(before - after + jump_gravity + jump_loads)
-        if stop is not None and n >= ramp_end_step and n % stop.check_every == 0:
-            ratio = unbalanced_ratio(stepper.forces, stepper.state)
-            reached = ratio < stop.tolerance
-        final = reached or n == n_steps
-        if final or n % every_energy == 0 or n % every_trace == 0:
-            record(t, n, final)
-        problem = watch.problem() if final or n % CHECK_EVERY == 0 else None
-        if problem is not None:
-            record(t, n, True)  # the state it was found in ends the files
-            break
-        if reached:
-            break
-        if progress is not None and n % 256 == 0:
-            now = time.perf_counter()
-            if now - last_report > 0.5:
-                progress(n, n_steps, t)
-                last_report = now
-    loop_seconds = time.perf_counter() - loop_started
+    with deferred() as interrupt:
+        outcome = _loop(case, scene, stepper, ledger, record, watch, resets, progress, interrupt, ramp_end_step)
+    return _finish(case, original, order, scene, stepper, ledger, trace, started,
+                   time.perf_counter() - loop_started, dt_limit, threads, outcome, interrupt)
+
+
+def _finish(case, original, order, scene, stepper, ledger, trace, started, loop_seconds, dt_limit, threads, outcome,
+            interrupt):
+    """The RunResult of a run that ended as `outcome` (last step, ratio, reached, problem)
+    says; InstabilityError or Interrupted, carrying it, where the run did not end well."""
+    n, ratio, reached, problem = outcome
+    dt, stop = case.dt, case.equilibrium
     if stop is not None and not reached:
         ratio = unbalanced_ratio(stepper.forces, stepper.state)
     unstable = None
     if problem is not None:
-        suggestion = suggested_step(case, dt_limit)
-        unstable = {"step": n, "t": n * dt, "problem": problem, "suggested_dt": suggestion}
-
+        unstable = {"step": n, "t": n * dt, "problem": problem, "suggested_dt": suggested_step(case, dt_limit)}
     info = {
         "code": "scarab",
         "version": __version__,
@@ -350,6 +377,7 @@ def _run(case, progress, unsafe_dt, kernel, threads):
         "active_effects": list(scene.effects),
         "n_balls": case.n_balls,
         **({"unstable": unstable} if unstable else {}),
+        **({"interrupted": {"step": n, "t": n * dt, "signal": interrupt.signal_name}} if interrupt.requested else {}),
     }
     back = slice(None) if order is None else np.argsort(order)  # the case's balls in the run's numbering
     result = attach_contact_points(original, RunResult(
@@ -369,4 +397,7 @@ def _run(case, progress, unsafe_dt, kernel, threads):
             f"dt = {dt:.4g} s, estimated critical step {dt_limit:.4g} s: try dt <= {unstable['suggested_dt']:.3g} s",
             result,
         )
+    if interrupt.requested:
+        raise Interrupted(f"{case.path}: interrupted by {interrupt.signal_name} at step {n} (t = {n * dt:.6g} s)",
+                          result, n)
     return result

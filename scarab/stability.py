@@ -77,21 +77,20 @@ def ledger_problem(energy):
     return None
 
 
-def energy_problem(energy, limits, dt):
+def energy_problem(energy, limits, half_kick=0.0):
     """Text if the ledger's balance error exceeds its limit, else None; NaN ledgers
-    (a peer run without its ledger) are not judged, nor the rows of the first
-    CHECK_EVERY steps (dt in s): there the energy given can be as small as the leapfrog's
-    own half-step discrepancy (a ball starting from rest under a ramping force has the
-    whole-step kinetic energy F^2 dt^2 / (8 m) before any work is done), which is no sign
-    of instability."""
+    (a peer run without its ledger) are not judged. `half_kick` (J), where known (the
+    native run's current state), is sum F^2 dt^2 / (8 m) over the balls: the whole-step
+    kinetic energy the leapfrog adds to the half-step velocities before any work is done,
+    so that a run a step from rest under a ramping force has a balance error as large as
+    the energy given; the error is judged beyond it."""
     from .accuracy import energy_input
 
     balance = np.asarray(energy["balance_error"], dtype=float)
     if balance.size == 0 or not np.all(np.isfinite(balance)):
         return None
     given = energy_input(energy)
-    judged = np.asarray(energy["t"], dtype=float) >= CHECK_EVERY * dt * (1.0 - 1e-9)
-    over = np.flatnonzero(judged & (np.abs(balance) > limits.energy_error * max(given, 1e-300)))
+    over = np.flatnonzero(np.abs(balance) - half_kick > limits.energy_error * max(given, 1e-300))
     if over.size == 0:
         return None
     k, worst = over[0], float(np.abs(balance).max())
@@ -113,5 +112,5 @@ def result_problem(case, result, limits):
             row = result.trace[~np.isfinite(result.trace).all(axis=1)][0]
             found = f"ball {int(row[1])} has a non-finite traced value at t = {row[0]:.6g} s"
     if found is None and result.energy is not None:
-        found = energy_problem(result.energy, limits, case.dt)
+        found = energy_problem(result.energy, limits)
     return found

@@ -157,7 +157,7 @@ def test_garbled_output_is_a_clear_error_and_kept(code, paper_case, tmp_path, mo
     monkeypatch.setattr(base, "execute", _garbage)
     monkeypatch.setattr(f"scarab.adapters.{code}.execute", _garbage, raising=False)
     monkeypatch.setattr(shutil, "which", lambda name: f"/usr/bin/{name}")
-    monkeypatch.setattr(base.Profile, "version", lambda self: "fake 0.0")
+    monkeypatch.setattr(base.Profile, "version", lambda self, timeout: "fake 0.0")
     folder = tmp_path / "garbled"
     with pytest.raises(RunError, match=r"(unreadable|summary line|did not write)") as info:
         run_case(paper_case, code, folder)
