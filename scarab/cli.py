@@ -22,6 +22,7 @@ from pathlib import Path
 from .compare import ComparisonError
 from .errors import CaseError, ScarabError, SweepError, TimeStepError, UsageError
 from .interrupts import EXIT_CODE, Interrupted, terminate_as_interrupt
+from .runfolder import usable_file, usable_folder
 
 INTERNAL_ERROR = 3  # exit code of a bug: never an answer, the test suite fails on it
 
@@ -67,11 +68,11 @@ def _sweep(case, args):
     dampings = parse_dampings(args.damping) if args.damping is not None else None
     accuracy = parse_positive(args.accuracy, "--accuracy", "in the unit of the headline error") \
         if args.accuracy is not None else None
-    out = args.out or Path("runs") / case.name / "sweep"
+    out = usable_folder(args.out or Path("runs") / case.name / "sweep", "--out")
+    report = usable_file(args.report or out / "sweep.html", "--report")
     print(f"scarab sweep {case.name}: {', '.join(codes)}")
     sweep = run_sweep(case, codes, steps, precisions, out, args.metric, accuracy, args.scheduler,
                       args.unsafe_dt, args.peer_ledger, dampings=dampings)
-    report = args.report or out / "sweep.html"
     write_sweep_report(sweep, report)
     unit = METRICS[sweep.metric][1].replace("-", "(relative)")
     orders = ", ".join(f"{series} {'-' if o[sweep.metric] is None else format(o[sweep.metric], '.2f')}"

@@ -236,3 +236,10 @@ def test_an_internal_error_is_one_line_naming_the_log_with_its_traceback(monkeyp
     log = Path(err.split("the traceback is in ")[1].split(";")[0])
     assert "ZeroDivisionError" in log.read_text() and "Traceback" in log.read_text()
     log.unlink()
+
+
+def test_a_sweep_out_that_cannot_be_a_folder_is_refused_before_any_run(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    assert main(["sweep", str(case_path("free_fall")), "--codes", "scarab", "--dt", "1e-4",
+                 "--out", str(tmp_path / "file")]) == 2
+    assert "is a file" in capsys.readouterr().err
