@@ -2,21 +2,30 @@
  * reference (scarab/forces.py, scarab/stepping.py NumpyStepper), one C call per step.
  *
  * Layout: vectors by component, x[c * n + i] for ball i, dir[c * m + k] for contact k,
- * contacts = ball pairs first (m_pairs), then ball-wall contacts (m_walls). From some
- * 1e5 balls on, a step is bound by memory traffic, so a contact keeps only what the next
- * step needs or the ledger cannot rebuild: its balls (32-bit), fn, overlap, the shear
- * stretch and sliding flag; the two contact laws are numbers, the normals are computed
- * when asked (scarab_directions), the spring part of fn and the shear force in Python.
- * (Ball vectors stored ball by ball, (n, 3), were measured slower here at 1e4 and 1e5.)
- * Loaded through ctypes (scarab/stepping.py); the Python module below is empty and
- * only makes this file an ordinary extension that setuptools builds and installs.
+ * contacts = ball pairs first (m_pairs, sorted by their first ball i, then j), then
+ * ball-wall contacts (m_walls, sorted by ball). From some 1e5 balls on, a step is bound by
+ * memory traffic, so a contact keeps only what the next step needs or the ledger cannot
+ * rebuild: its balls (32-bit), fn, overlap, the shear stretch and sliding flag; the two
+ * contact laws are numbers, radii sums and wall radii come from the balls' radii, the
+ * normals are computed when asked (scarab_directions), the spring part of fn and the shear
+ * force in Python. (Ball vectors stored ball by ball, (n, 3), were measured slower here at
+ * 1e4 and 1e5.) Loaded through ctypes (scarab/stepping.py); the Python module below is
+ * empty and only makes this file an ordinary extension that setuptools builds and installs.
  *
- * Threads (OpenMP, `threads` > 1, loops of at least PARALLEL_MIN contacts or balls): the
- * contacts are split in fixed chunks; each thread sums its forces into a buffer of its
- * own, and the buffers are added in thread order; the kick and drift and the external
- * forces are split by ball; the ledger's sums over balls stay serial. So a run is
- * reproducible for a given thread count (other counts differ from it by round-off in the
- * order of the sums).
+ * A step is three passes: over the balls (kick, drift, and clearing the force sums), over
+ * the contacts (each run of pairs that share their first ball sums that ball's force,
+ * dashpot force and moment in registers, in the order the contacts come, so the sums are
+ * those of adding each contact to memory in turn), and over the balls again (gravity,
+ * loads, the ledger's sums).
+ *
+ * Threads (OpenMP, `threads` > 1, from PARALLEL_MIN contacts or balls on): the balls are cut
+ * into one range per thread (scarab_partition, at each new contact list), each with about
+ * as many pairs; a thread owns its balls: it moves them, evaluates the contacts whose first
+ * ball is its own and adds to its own balls directly, while a contact whose second ball
+ * belongs to a later thread leaves that ball's share in a record, which the owner adds
+ * after a barrier, in the order of the records. The ledger's sums are summed per thread
+ * and then in thread order. So a run is reproducible for a given thread count (other
+ * counts differ from it by round-off in the order of the sums).
  */
 #include <Python.h>
 #include <math.h>
@@ -29,16 +38,19 @@
 #endif
 
 #define PARALLEL_MIN 4096
+#define MAX_THREADS 64
+/* the pieces of the contact loops: inlined into each specialised loop (see CONTACT_LOOPS) */
+#define INLINE static inline __attribute__((always_inline))
 
 typedef struct {
     int64_t n, m_pairs, m_walls, n_groups;
     double dt;
     int64_t damped, may_pull;
-    double *x, *vh, *dx, *dt_over_m, *mass;                 /* (3, n), (3, n), (3, n), (n), (n) */
+    double *x, *vh, *dx, *dt_over_m, *mass, *radii;         /* (3, n), (3, n), (3, n), (n), (n), (n) */
     int32_t *pi, *pj, *wb;                                  /* contact index arrays (32 bits: less to read) */
-    double *rsum, *wn, *woff, *wrad;                        /* per contact */
+    double *wn, *woff;                                      /* per ball-wall contact: inward normal (3, m_walls), p . n */
     double stiffness[2], damping[2];                        /* k_n, c_n of ball pairs [0] and ball-wall contacts [1] */
-    double *forces, *damp, *damp_prev;                      /* (3, n): net force, dashpot part */
+    double *forces, *damp, *damp_prev;                      /* (3, n): net force, dashpot part (now, last step) */
     double *fn, *overlap, *dir;                             /* per contact; dir (3, m) */
     double gravity[3];
     double gravity_ramp;
@@ -49,24 +61,32 @@ typedef struct {
     double work_gravity, work_loads, dissipated;
     /* shear springs and rotation (rotation != 0 only): see scarab/tangential.py */
     int64_t rotation;
-    double *wh, *dt_over_inertia, *moments, *radii;          /* (3, n), (n), (3, n), (n) */
+    double *wh, *dt_over_inertia, *moments;                 /* (3, n), (n), (3, n) */
     double *history;                                        /* (3, m): xi, the shear spring's stretch */
-    unsigned char *sliding;                                 /* (m) */
+    uint16_t *sliding;                                      /* (m), 0 or 1; 16 bits: a character type's stores
+                                                             * may alias anything, which keeps the compiler
+                                                             * reloading every pointer */
     double shear_stiffness[2], friction[2], static_friction[2];  /* of ball pairs [0], ball-wall contacts [1] */
     double shear_energy, friction_loss;
-    int64_t threads;                                        /* OpenMP threads for the contacts and balls */
-    double *thread_buffer;                                  /* (threads - 1, 9 n): their sums */
+    int64_t threads;                                        /* OpenMP threads asked for */
+    /* set by scarab_partition for the bound contact list: the threads used, where each
+     * one's balls, pairs, wall contacts and records begin (entries 0 .. team) */
+    int64_t team;
+    int64_t ball_split[MAX_THREADS + 1], pair_split[MAX_THREADS + 1], wall_split[MAX_THREADS + 1];
+    int64_t record_split[MAX_THREADS + 1];
+    double *records;                                        /* (record_split[team], 10): see Record */
+    int64_t cleared;                                        /* the kick pass has cleared the force sums */
 } Scene;
 
 /* Every field of Scene, in order (for scarab_scene_layout). */
 #define SCENE_FIELDS(X) \
     X(n) X(m_pairs) X(m_walls) X(n_groups) X(dt) X(damped) X(may_pull) X(x) \
-    X(vh) X(dx) X(dt_over_m) X(mass) X(pi) X(pj) X(wb) X(rsum) \
-    X(wn) X(woff) X(wrad) X(stiffness) X(damping) X(forces) X(damp) X(damp_prev) \
-    X(fn) X(overlap) X(dir) X(gravity) X(gravity_ramp) X(has_gravity) X(load_full) X(load_ramp) \
-    X(built_at) X(quarter_skin_sq) X(work_gravity) X(work_loads) X(dissipated) X(rotation) X(wh) X(dt_over_inertia) \
-    X(moments) X(radii) X(history) X(sliding) X(shear_stiffness) X(friction) X(static_friction) X(shear_energy) \
-    X(friction_loss) X(threads) X(thread_buffer)
+    X(vh) X(dx) X(dt_over_m) X(mass) X(radii) X(pi) X(pj) X(wb) \
+    X(wn) X(woff) X(stiffness) X(damping) X(forces) X(damp) X(damp_prev) X(fn) \
+    X(overlap) X(dir) X(gravity) X(gravity_ramp) X(has_gravity) X(load_full) X(load_ramp) X(built_at) \
+    X(quarter_skin_sq) X(work_gravity) X(work_loads) X(dissipated) X(rotation) X(wh) X(dt_over_inertia) X(moments) \
+    X(history) X(sliding) X(shear_stiffness) X(friction) X(static_friction) X(shear_energy) X(friction_loss) X(threads) \
+    X(team) X(ball_split) X(pair_split) X(wall_split) X(record_split) X(records) X(cleared)
 
 /* The layout of Scene as this compiler lays it out: sizeof(Scene), then the name, offset
  * and size of every field in declaration order. scarab/stepping.py checks its ctypes
@@ -89,12 +109,52 @@ int64_t scarab_scene_layout(const char **names, int64_t *offsets_sizes, int64_t 
     return (int64_t)sizeof(Scene);
 }
 
-/* Where one thread adds its contacts' forces, dashpot forces and moments ((3, n) each),
- * and its sums of shear energy and friction loss. */
+/* A vector of three components, passed by value: the compiler keeps its parts in
+ * registers (arrays of three in structures it kept on the stack). */
 typedef struct {
-    double *forces, *damp, *moments;
-    double shear_energy, friction_loss;
-} Sink;
+    double x, y, z;
+} V3;
+
+INLINE V3 v3(double x, double y, double z) { return (V3){x, y, z}; }
+INLINE V3 plus(V3 a, V3 b) { return v3(a.x + b.x, a.y + b.y, a.z + b.z); }
+INLINE V3 minus(V3 a, V3 b) { return v3(a.x - b.x, a.y - b.y, a.z - b.z); }
+INLINE V3 times(V3 a, double f) { return v3(a.x * f, a.y * f, a.z * f); }
+INLINE double dot(V3 a, V3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+INLINE V3 cross(V3 a, V3 b) { return v3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x); }
+INLINE V3 load(const double *a, int64_t n, int64_t i) { return v3(a[i], a[n + i], a[2 * n + i]); }
+INLINE void store(double *a, int64_t n, int64_t i, V3 v) { a[i] = v.x; a[n + i] = v.y; a[2 * n + i] = v.z; }
+
+/* The share of a pair contact's second ball that belongs to a later thread: its ball, and
+ * what it adds to that ball's force, dashpot force and moment. 10 doubles. */
+typedef struct {
+    int64_t ball;
+    V3 force, damp, moment;
+} Record;
+
+/* One ball's position, velocity, spin and radius. */
+typedef struct {
+    V3 x, v, w;
+    double r;
+} Body;
+
+/* What contacts add to one ball: force, dashpot force, moment. */
+typedef struct {
+    V3 force, damp, moment;
+} Sums;
+
+/* What one contact gives: the normal force fn along the normal and its dashpot part, the
+ * shear force (on the second body) and its cross product u x F_t, which the lever arms of
+ * the two bodies turn into their moments. */
+typedef struct {
+    V3 normal, dashpot, shear, turn;
+    double lever_a, lever_b;
+} Push;
+
+/* The contact laws of one kind of contact, and the step's constants, as locals. */
+typedef struct {
+    double kn, cn, kt, mu, mu_s, dt;
+    int damped, may_pull, rotation, advance;
+} Law;
 
 static double ramp(double t, double ramp_time)
 {
@@ -103,266 +163,386 @@ static double ramp(double t, double ramp_time)
     return f < 1.0 ? f : 1.0;
 }
 
-static void shear_spring(Scene *s, Sink *o, int64_t k, double ov, double *u, int64_t a, int64_t b, int64_t advance)
+/* The law of one kind of contact; damped, rotation and advance are given (constants of the
+ * loop that is specialised for them, see CONTACT_LOOPS). */
+INLINE Law law_of(const Scene *s, int kind, int damped, int rotation, int advance)
 {
-    /* incremental shear spring with Coulomb slip of contact k (a < 0: a wall); its force
-     * on b is -k_t xi (scarab/stepping.py reads it from the history) */
-    const int kind = a < 0;
-    const int64_t n = s->n, m = s->m_pairs + s->m_walls;
-    const double *v = s->vh, *w = s->wh;
-    double lb = s->radii[b] - 0.5 * ov, la = a >= 0 ? s->radii[a] - 0.5 * ov : 0.0;
-    double xi[3], old2 = 0.0;
-    for (int c = 0; c < 3; c++) { xi[c] = s->history[c * m + k]; old2 += xi[c] * xi[c]; }
-    double kt = s->shear_stiffness[kind];
-    if (advance) {
-        double wb[3] = {w[b], w[n + b], w[2 * n + b]};
-        double rb[3] = {-u[0] * lb, -u[1] * lb, -u[2] * lb};
-        double rel[3] = {
-            v[b] + wb[1] * rb[2] - wb[2] * rb[1],
-            v[n + b] + wb[2] * rb[0] - wb[0] * rb[2],
-            v[2 * n + b] + wb[0] * rb[1] - wb[1] * rb[0],
-        };
-        if (a >= 0) {
-            double wa[3] = {w[a], w[n + a], w[2 * n + a]};
-            double ra[3] = {u[0] * la, u[1] * la, u[2] * la};
-            rel[0] -= v[a] + wa[1] * ra[2] - wa[2] * ra[1];
-            rel[1] -= v[n + a] + wa[2] * ra[0] - wa[0] * ra[2];
-            rel[2] -= v[2 * n + a] + wa[0] * ra[1] - wa[1] * ra[0];
-        }
-        for (int c = 0; c < 3; c++) xi[c] += rel[c] * s->dt;
+    return (Law){s->stiffness[kind], s->damping[kind], s->shear_stiffness[kind], s->friction[kind],
+                 s->static_friction[kind], s->dt, damped, (int)s->may_pull, rotation, advance};
+}
+
+INLINE Body body_at(const double *x, const double *v, const double *w, const double *radii, int64_t n, int64_t i,
+                    int rotation)
+{
+    return (Body){load(x, n, i), load(v, n, i), rotation ? load(w, n, i) : v3(0.0, 0.0, 0.0), radii[i]};
+}
+
+/* The arrays contacts add to: forces, dashpot forces, moments ((3, n) each). */
+typedef struct {
+    double *force, *damp, *moment;
+} Totals;
+
+INLINE Sums sums_at(Totals t, int64_t n, int64_t i, const Law *law)
+{
+    const V3 zero = v3(0.0, 0.0, 0.0);
+    return (Sums){load(t.force, n, i), law->damped ? load(t.damp, n, i) : zero,
+                  law->rotation ? load(t.moment, n, i) : zero};
+}
+
+INLINE void store_sums(Totals t, int64_t n, int64_t i, Sums o, const Law *law)
+{
+    store(t.force, n, i, o.force);
+    if (law->damped) store(t.damp, n, i, o.damp);
+    if (law->rotation) store(t.moment, n, i, o.moment);
+}
+
+/* A contact's share of one of its bodies: the second body (side +1) gets +F and
+ * -lever_b turn, the first (side -1) -F and -lever_a turn (normal then shear force: the
+ * order of adding them to memory; adding -F is subtracting F, to the bit). */
+INLINE Sums push(Sums o, const Push *p, const Law *law, double side)
+{
+    o.force = plus(o.force, times(p->normal, side));
+    if (law->damped) o.damp = plus(o.damp, times(p->dashpot, side));
+    if (law->rotation) {
+        o.force = plus(o.force, times(p->shear, side));
+        o.moment = minus(o.moment, times(p->turn, side > 0.0 ? p->lever_b : p->lever_a));
     }
-    double along = xi[0] * u[0] + xi[1] * u[1] + xi[2] * u[2];
-    for (int c = 0; c < 3; c++) xi[c] = ov > 0.0 ? xi[c] - along * u[c] : 0.0;
-    double f[3], size2 = 0.0;
-    for (int c = 0; c < 3; c++) { f[c] = -kt * xi[c]; size2 += f[c] * f[c]; }
-    double size = sqrt(size2), fn = s->fn[k] > 0.0 ? s->fn[k] : 0.0;
-    double limit = s->friction[kind] * fn;
-    double threshold = s->sliding[k] ? limit : s->static_friction[kind] * fn;
+    return o;
+}
+
+/* Normal force of a touching contact (overlap ov > 0) along the unit normal e, its dashpot
+ * on the approach speed, clamped at 0 unless it may pull; returns fn. */
+INLINE double normal_push(Push *p, const Law *law, double ov, double approach, V3 e)
+{
+    double el = law->kn * ov, total = el;
+    if (law->damped) {
+        total = el + law->cn * approach;
+        if (!law->may_pull && total < 0.0) total = 0.0;
+    }
+    p->normal = times(e, total);
+    p->dashpot = times(e, total - el);
+    return total;
+}
+
+/* Incremental shear spring with Coulomb slip of a touching contact (see
+ * scarab/tangential.py): the stretch xi (updated in place) grows by the contact points'
+ * relative velocity `rel` times dt where the step advances, is turned onto the tangent plane
+ * of the unit normal u and capped at the friction limit of fn; the shear force on the
+ * second body is -k_t xi. Adds the slip's friction loss to *loss; returns 1/2 k_t |xi|^2. */
+INLINE double shear_push(Push *p, const Law *law, V3 *stretch, V3 u, V3 rel, double fn, uint16_t *sliding,
+                         double *loss)
+{
+    V3 xi = *stretch;
+    const double old2 = dot(xi, xi);
+    if (law->advance) xi = plus(xi, times(rel, law->dt));
+    xi = minus(xi, times(u, dot(xi, u)));
+    V3 f = times(xi, -law->kt);
+    double size = sqrt(dot(f, f)), pushing = fn > 0.0 ? fn : 0.0;
+    double limit = law->mu * pushing;
+    double threshold = *sliding ? limit : law->mu_s * pushing;
     int slipping = size > threshold;
     double scale = 1.0;
     if (slipping) {  /* the slip |xi_trial - xi| at the mean of the force before and after */
         scale = limit / (size > 0.0 ? size : 1.0);
-        double xi_size = sqrt(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2]);
-        o->friction_loss += 0.5 * (kt * sqrt(old2) + limit) * xi_size * (1.0 - scale);
+        *loss += 0.5 * (law->kt * sqrt(old2) + limit) * sqrt(dot(xi, xi)) * (1.0 - scale);
     }
-    s->sliding[k] = (unsigned char)slipping;
-    double kept2 = 0.0;
-    for (int c = 0; c < 3; c++) {
-        xi[c] *= scale; f[c] *= scale; kept2 += xi[c] * xi[c];
-        s->history[c * m + k] = xi[c];
-        o->forces[c * n + b] += f[c];
-        if (a >= 0) o->forces[c * n + a] -= f[c];
-    }
-    o->shear_energy += 0.5 * kt * kept2;
-    double turn[3] = {u[1] * f[2] - u[2] * f[1], u[2] * f[0] - u[0] * f[2], u[0] * f[1] - u[1] * f[0]};
-    for (int c = 0; c < 3; c++) {
-        o->moments[c * n + b] -= lb * turn[c];
-        if (a >= 0) o->moments[c * n + a] -= la * turn[c];
+    *sliding = (uint16_t)slipping;
+    xi = times(xi, scale);
+    p->shear = times(f, scale);
+    p->turn = cross(u, p->shear);
+    *stretch = xi;
+    return 0.5 * law->kt * dot(xi, xi);
+}
+
+/* Velocity of the second body's contact point (lever lb along -u) relative to the first
+ * body's (lever la along u); a = NULL: the first body is a wall, at rest. */
+INLINE V3 moving_point(const Body *body, V3 arm)
+{
+    const V3 v = body->v, w = body->w;  /* v + w x arm, summed in this order */
+    return v3(v.x + w.y * arm.z - w.z * arm.y, v.y + w.z * arm.x - w.x * arm.z, v.z + w.x * arm.y - w.y * arm.x);
+}
+
+INLINE V3 point_velocity(const Body *a, const Body *b, V3 u, double la, double lb)
+{
+    V3 rel = moving_point(b, v3(-u.x * lb, -u.y * lb, -u.z * lb));
+    return a != NULL ? minus(rel, moving_point(a, times(u, la))) : rel;
+}
+
+/* Where a thread's contacts go: its sums of shear energy and friction loss, its records of
+ * later threads' balls, and the first ball that is not its own. */
+typedef struct {
+    double shear_energy, friction_loss;
+    Record *records;
+    int64_t n_records, own_end;
+} Sink;
+
+/* The per-contact arrays a step writes, and their running sums, as locals of one loop. */
+typedef struct {
+    double *fn, *overlap, *history;
+    uint16_t *sliding;
+    int64_t m;
+    double shear_energy, friction_loss;
+} Kept;
+
+static Kept kept_of(const Scene *s, const Sink *o)
+{
+    return (Kept){s->fn, s->overlap, s->history, s->sliding, s->m_pairs + s->m_walls, o->shear_energy,
+                  o->friction_loss};
+}
+
+static void keep_sums(Sink *o, const Kept *kept)
+{
+    o->shear_energy = kept->shear_energy;
+    o->friction_loss = kept->friction_loss;
+}
+
+/* Contact k is open (no overlap): no force, and its shear spring is gone. Exactly what the
+ * full arithmetic gives there (zero forces and moments), at a fraction of the cost. */
+INLINE void open_contact(Kept *kept, const Law *law, int64_t k, double ov)
+{
+    kept->fn[k] = 0.0;
+    kept->overlap[k] = ov;
+    if (law->rotation) {
+        store(kept->history, kept->m, k, v3(0.0, 0.0, 0.0));
+        kept->sliding[k] = 0;
     }
 }
 
-static void contact(Scene *s, Sink *o, int64_t k, double ov, double approach, double *e, int64_t a, int64_t b)
+/* One touching contact k: its normal force and shear spring; a = NULL: a wall, whose
+ * normal e points from the wall to b. */
+INLINE Push contact_push(Kept *kept, const Law *law, int64_t k, double ov, V3 e, const Body *a, const Body *b)
 {
-    /* normal force of contact k; pushes b along e (+), a against it (a < 0: a wall) */
-    const int64_t n = s->n;
-    const int kind = a < 0;
-    double el = ov > 0.0 ? s->stiffness[kind] * ov : 0.0;
-    double total = el;
-    if (s->damped) {
-        total = ov > 0.0 ? el + s->damping[kind] * approach : 0.0;
-        if (!s->may_pull && total < 0.0) total = 0.0;
+    Push p;
+    V3 closing = a != NULL ? minus(b->v, a->v) : b->v;
+    double approach = 0.0 - closing.x * e.x - closing.y * e.y - closing.z * e.z;
+    double fn = normal_push(&p, law, ov, approach, e);
+    kept->fn[k] = fn;
+    kept->overlap[k] = ov;
+    if (law->rotation) {
+        p.lever_b = b->r - 0.5 * ov;
+        p.lever_a = a != NULL ? a->r - 0.5 * ov : 0.0;
+        V3 rel = law->advance ? point_velocity(a, b, e, p.lever_a, p.lever_b) : v3(0.0, 0.0, 0.0);
+        V3 xi = load(kept->history, kept->m, k);
+        kept->shear_energy += shear_push(&p, law, &xi, e, rel, fn, &kept->sliding[k], &kept->friction_loss);
+        store(kept->history, kept->m, k, xi);
     }
-    s->fn[k] = total;
-    s->overlap[k] = ov;
-    for (int c = 0; c < 3; c++) {
-        double f = total * e[c];
-        o->forces[c * n + b] += f;
-        if (a >= 0) o->forces[c * n + a] -= f;
-        if (s->damped) {
-            double d = (total - el) * e[c];
-            o->damp[c * n + b] += d;
-            if (a >= 0) o->damp[c * n + a] -= d;
+    return p;
+}
+
+/* Pairs first <= k < last, all with a first ball of this thread: each run of pairs of one
+ * first ball sums it in registers; a second ball from o->own_end on gets a record. The
+ * pair's normal is e = l / |l|, l = x_j - x_i (as in scarab_directions). */
+INLINE void pairs_loop(const Scene *s, Sink *o, int64_t first, int64_t last, int damped, int rotation, int advance)
+{
+    const int64_t n = s->n, own_end = o->own_end;
+    const double *x = s->x, *v = s->vh, *w = s->wh, *radii = s->radii;
+    const Totals totals = {s->forces, s->damp, s->moments};
+    const int32_t *pi = s->pi, *pj = s->pj;
+    const Law law = law_of(s, 0, damped, rotation, advance);
+    Kept kept = kept_of(s, o);
+    Record *records = o->records + o->n_records;
+    for (int64_t k = first; k < last;) {
+        const int64_t i = pi[k];
+        const Body a = body_at(x, v, w, radii, n, i, law.rotation);
+        Sums own = sums_at(totals, n, i, &law);
+        for (; k < last && pi[k] == i; k++) {
+            const int64_t j = pj[k];
+            const V3 l = minus(load(x, n, j), a.x);
+            const double dist = sqrt(dot(l, l)), ov = (a.r + radii[j]) - dist;
+            if (!(ov > 0.0)) {
+                open_contact(&kept, &law, k, ov);
+                continue;
+            }
+            const Body b = body_at(x, v, w, radii, n, j, law.rotation);
+            const Push p = contact_push(&kept, &law, k, ov, v3(l.x / dist, l.y / dist, l.z / dist), &a, &b);
+            own = push(own, &p, &law, -1.0);
+            if (j < own_end) {
+                store_sums(totals, n, j, push(sums_at(totals, n, j, &law), &p, &law, 1.0), &law);
+            } else {
+                const Sums share = push((Sums){{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}}, &p, &law, 1.0);
+                *records++ = (Record){j, share.force, share.damp, share.moment};
+            }
         }
+        store_sums(totals, n, i, own, &law);
     }
+    o->n_records = records - o->records;
+    keep_sums(o, &kept);
 }
 
-/* Contact k is open (no overlap): no force, and its shear spring is gone. Exactly what
- * the full arithmetic gives there (zero forces and moments), at a fraction of the cost. */
-static void open_contact(Scene *s, int64_t k, double ov)
-{
-    const int64_t m = s->m_pairs + s->m_walls;
-    s->fn[k] = 0.0;
-    s->overlap[k] = ov;
-    if (s->rotation) {
-        for (int c = 0; c < 3; c++) s->history[c * m + k] = 0.0;
-        s->sliding[k] = 0;
-    }
-}
-
-/* Unit normal e = l / |l| (l = x_j - x_i) of ball pair k; returns |l| (m). The one
- * formula of the step and of scarab_directions, so both give the same bits. */
-static double pair_normal(const Scene *s, int64_t k, double *e)
-{
-    const int64_t n = s->n, i = s->pi[k], j = s->pj[k];
-    double l[3], dist2 = 0.0;
-    for (int c = 0; c < 3; c++) { l[c] = s->x[c * n + j] - s->x[c * n + i]; dist2 += l[c] * l[c]; }
-    double dist = sqrt(dist2);
-    for (int c = 0; c < 3; c++) e[c] = l[c] / dist;
-    return dist;
-}
-
-/* Normal forces and shear springs of contacts first <= k < last, into the sink out
- * (its sums kept in a local copy meanwhile: threads must not share a cache line). */
-static void contacts_range(Scene *s, Sink *out, int64_t first, int64_t last, int64_t accumulate)
+/* Ball-wall contacts first <= w < last (sorted by ball; each ball's run summed in registers). */
+INLINE void walls_loop(const Scene *s, Sink *o, int64_t first, int64_t last, int damped, int rotation, int advance)
 {
     const int64_t n = s->n, mp = s->m_pairs, mw = s->m_walls;
-    const double *x = s->x, *v = s->vh;
-    Sink local = *out, *o = &local;
-    for (int64_t k = first; k < last && k < mp; k++) {
-        int64_t i = s->pi[k], j = s->pj[k];
-        double e[3], approach = 0.0, ov = s->rsum[k] - pair_normal(s, k, e);
-        if (!(ov > 0.0)) {
-            open_contact(s, k, ov);
-            continue;
-        }
-        for (int c = 0; c < 3; c++) approach -= (v[c * n + j] - v[c * n + i]) * e[c];
-        contact(s, o, k, ov, approach, e, i, j);
-        if (s->rotation) shear_spring(s, o, k, ov, e, i, j, accumulate);
-    }
-    for (int64_t k = first > mp ? first : mp; k < last; k++) {
-        int64_t w = k - mp, i = s->wb[w];
-        double e[3], along = 0.0, approach = 0.0;
-        for (int c = 0; c < 3; c++) {
-            e[c] = s->wn[c * mw + w];
-            along += x[c * n + i] * e[c];
-        }
-        double ov = s->wrad[w] + s->woff[w] - along;
-        if (!(ov > 0.0)) {
-            open_contact(s, k, ov);
-            continue;
-        }
-        for (int c = 0; c < 3; c++) approach -= v[c * n + i] * e[c];
-        contact(s, o, k, ov, approach, e, -1, i);
-        if (s->rotation) shear_spring(s, o, k, ov, e, -1, i, accumulate);
-    }
-    *out = local;
-}
-
-/* Threads for a loop over `count` items (balls or contacts): s->threads from
- * PARALLEL_MIN items up, else 1 (waking threads costs more than a small loop's work). */
-static int threads_for(const Scene *s, int64_t count)
-{
-#ifdef _OPENMP
-    return s->threads > 1 && count >= PARALLEL_MIN ? (int)s->threads : 1;
-#else
-    (void)s; (void)count;
-    return 1;
-#endif
-}
-
-/* All contacts: in this thread, or split over s->threads threads with a buffer each. */
-static void contacts_all(Scene *s, int64_t accumulate)
-{
-    const int64_t n = s->n, m = s->m_pairs + s->m_walls;
-    Sink main = {s->forces, s->damp, s->moments, 0.0, 0.0};
-    int64_t threads = threads_for(s, m);
-    if (threads <= 1) {
-        contacts_range(s, &main, 0, m, accumulate);
-    } else {
-        double *buffer = s->thread_buffer;
-        Sink sinks[threads];
-        sinks[0] = main;
-        for (int64_t t = 1; t < threads; t++) {
-            double *base = buffer + (t - 1) * 9 * n;
-            sinks[t] = (Sink){base, base + 3 * n, base + 6 * n, 0.0, 0.0};
-        }
-        int64_t chunk = (m + threads - 1) / threads;
-        /* one parallel region a call (waking threads costs more than a light step's work):
-         * each thread clears its buffer and sums its chunk; then all add the buffers */
-#pragma omp parallel num_threads(threads)
-        {
-            int64_t t = omp_get_thread_num();
-            if (t > 0) {  /* only the sums this scene has */
-                memset(sinks[t].forces, 0, 3 * n * sizeof(double));
-                if (s->damped) memset(sinks[t].damp, 0, 3 * n * sizeof(double));
-                if (s->rotation) memset(sinks[t].moments, 0, 3 * n * sizeof(double));
+    const double *x = s->x, *v = s->vh, *wh = s->wh, *radii = s->radii, *wn = s->wn, *woff = s->woff;
+    const Totals totals = {s->forces, s->damp, s->moments};
+    const int32_t *wb = s->wb;
+    const Law law = law_of(s, 1, damped, rotation, advance);
+    Kept kept = kept_of(s, o);
+    for (int64_t w = first; w < last;) {
+        const int64_t i = wb[w];
+        const Body b = body_at(x, v, wh, radii, n, i, law.rotation);
+        Sums own = sums_at(totals, n, i, &law);
+        for (; w < last && wb[w] == i; w++) {
+            const V3 e = load(wn, mw, w);
+            double ov = b.r + woff[w] - (0.0 + b.x.x * e.x + b.x.y * e.y + b.x.z * e.z);
+            if (!(ov > 0.0)) {
+                open_contact(&kept, &law, mp + w, ov);
+                continue;
             }
-            contacts_range(s, &sinks[t], t * chunk, (t + 1) * chunk < m ? (t + 1) * chunk : m, accumulate);
-#pragma omp barrier
-#pragma omp for schedule(static)
-            for (int64_t q = 0; q < 3 * n; q++) {
-                for (int64_t u = 1; u < threads; u++) {
-                    s->forces[q] += sinks[u].forces[q];
-                    if (s->damped) s->damp[q] += sinks[u].damp[q];
-                    if (s->rotation) s->moments[q] += sinks[u].moments[q];
-                }
-            }
+            const Push p = contact_push(&kept, &law, mp + w, ov, e, NULL, &b);
+            own = push(own, &p, &law, 1.0);
         }
-        for (int64_t t = 1; t < threads; t++) {
-            main.shear_energy += sinks[t].shear_energy;
-            main.friction_loss += sinks[t].friction_loss;
-        }
-        main.shear_energy += sinks[0].shear_energy;
-        main.friction_loss += sinks[0].friction_loss;
+        store_sums(totals, n, i, own, &law);
     }
-    s->shear_energy += main.shear_energy;
-    s->friction_loss += main.friction_loss;
+    keep_sums(o, &kept);
 }
 
-/* The unit normal of every contact into dir ((3, m)): e = l / |l| of ball pairs, as the
- * step computes it (it keeps none: a step's memory traffic is the cost at scale), and the
- * walls' normals. */
-void scarab_directions(Scene *s)
+/* The contact loops compiled once for each combination of dashpots, rotation and advancing
+ * the shear springs, so that each has no tests of them and no arithmetic it does not use. */
+#define CONTACT_LOOPS(name, loop)                                                                      \
+    static void name(const Scene *s, Sink *o, int64_t first, int64_t last, int64_t advance)            \
+    {                                                                                                 \
+        const int damped = s->damped != 0, rotation = s->rotation != 0;                               \
+        if (damped && rotation && advance) loop(s, o, first, last, 1, 1, 1);                          \
+        else if (damped && rotation) loop(s, o, first, last, 1, 1, 0);                                \
+        else if (rotation && advance) loop(s, o, first, last, 0, 1, 1);                               \
+        else if (rotation) loop(s, o, first, last, 0, 1, 0);                                          \
+        else if (damped) loop(s, o, first, last, 1, 0, 0);                                            \
+        else loop(s, o, first, last, 0, 0, 0);                                                        \
+    }
+CONTACT_LOOPS(pairs_range, pairs_loop)
+CONTACT_LOOPS(walls_range, walls_loop)
+
+/* Add the records of threads before `team_member` whose balls are its own. */
+static void add_records(Scene *s, const int64_t *counts, int64_t team_member)
 {
-    const int64_t mp = s->m_pairs, mw = s->m_walls, m = mp + mw;
-    for (int64_t k = 0; k < mp; k++) {
-        double e[3];
-        pair_normal(s, k, e);
-        for (int c = 0; c < 3; c++) s->dir[c * m + k] = e[c];
-    }
-    for (int64_t w = 0; w < mw; w++)
-        for (int c = 0; c < 3; c++) s->dir[c * m + mp + w] = s->wn[c * mw + w];
+    const int64_t n = s->n, lo = s->ball_split[team_member], hi = s->ball_split[team_member + 1];
+    const Record *records = (const Record *)s->records;
+    for (int64_t t = 0; t < team_member; t++)
+        for (int64_t q = s->record_split[t]; q < s->record_split[t] + counts[t]; q++) {
+            const Record *r = &records[q];
+            if (r->ball < lo || r->ball >= hi) continue;
+            store(s->forces, n, r->ball, plus(load(s->forces, n, r->ball), r->force));
+            if (s->damped) store(s->damp, n, r->ball, plus(load(s->damp, n, r->ball), r->damp));
+            if (s->rotation) store(s->moments, n, r->ball, plus(load(s->moments, n, r->ball), r->moment));
+        }
 }
 
-/* Forces at the current x, dashpots on vh, external forces at time t. With
- * accumulate, adds the trapezoidal work of the step t_prev -> t over dx. */
-void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
+/* Clear the sums the contacts add to, of balls lo <= i < hi; the dashpot forces of the
+ * last step are kept for the ledger. */
+static void clear_sums(Scene *s, int64_t lo, int64_t hi)
 {
     const int64_t n = s->n;
-    if (s->damped) {
-        memcpy(s->damp_prev, s->damp, 3 * n * sizeof(double));
-        memset(s->damp, 0, 3 * n * sizeof(double));
+    for (int c = 0; c < 3; c++) {
+        const int64_t from = c * n + lo, count = hi - lo;
+        if (s->damped) {
+            memcpy(s->damp_prev + from, s->damp + from, (size_t)count * sizeof(double));
+            memset(s->damp + from, 0, (size_t)count * sizeof(double));
+        }
+        memset(s->forces + from, 0, (size_t)count * sizeof(double));
+        if (s->rotation) memset(s->moments + from, 0, (size_t)count * sizeof(double));
     }
-    memset(s->forces, 0, 3 * n * sizeof(double));
+}
+
+/* Kick and drift of balls lo <= i < hi: v(n+1/2) = v(n-1/2) + F dt/m, x += v(n+1/2) dt,
+ * likewise the spins; then their force sums are cleared. Returns the largest squared
+ * distance a ball has moved since the contact list was built. */
+static double kick_drift(Scene *s, int64_t lo, int64_t hi)
+{
+    const int64_t n = s->n;
+    const double dt = s->dt;
+    double *restrict vh = s->vh, *restrict dx = s->dx, *restrict x = s->x;
+    const double *restrict forces = s->forces, *restrict dt_over_m = s->dt_over_m, *restrict built = s->built_at;
+    double worst = 0.0;
+    for (int64_t i = lo; i < hi; i++) {
+        double moved2 = 0.0;
+        for (int c = 0; c < 3; c++) {
+            const int64_t q = c * n + i;
+            vh[q] += forces[q] * dt_over_m[i];
+            dx[q] = vh[q] * dt;
+            x[q] += dx[q];
+            double d = x[q] - built[q];
+            moved2 += d * d;
+        }
+        worst = moved2 > worst ? moved2 : worst;
+    }
     if (s->rotation) {
-        memset(s->moments, 0, 3 * n * sizeof(double));
-        s->shear_energy = 0.0;
+        double *restrict wh = s->wh;
+        const double *restrict moments = s->moments, *restrict dt_over_inertia = s->dt_over_inertia;
+        for (int c = 0; c < 3; c++)
+            for (int64_t i = lo; i < hi; i++) wh[c * n + i] += moments[c * n + i] * dt_over_inertia[i];
     }
-    contacts_all(s, accumulate);
-    const int team = threads_for(s, n);
-    double fg = ramp(t, s->gravity_ramp);
+    clear_sums(s, lo, hi);
+    return worst;
+}
+
+/* Gravity and loads at time t onto balls lo <= i < hi; with `accumulate`, this range's
+ * sums for the ledger: sum m dx per component (sums[0..2]) and the dashpots' trapezoid
+ * sum (F_d(n-1) + F_d(n)) . dx (sums[3]), each in the order of the balls. */
+static void finish_balls(Scene *s, int64_t lo, int64_t hi, double t, int64_t accumulate, double *sums)
+{
+    const int64_t n = s->n;
+    double *restrict forces = s->forces;
+    const double *restrict mass = s->mass, *restrict dx = s->dx;
+    const double fg = ramp(t, s->gravity_ramp);
     if (s->has_gravity)
         for (int c = 0; c < 3; c++) {
             const double weight = fg * s->gravity[c];
-            double *f = s->forces + c * n;
-#pragma omp parallel for schedule(static) num_threads(team) if(team > 1)
-            for (int64_t i = 0; i < n; i++) f[i] += weight * s->mass[i];
+            for (int64_t i = lo; i < hi; i++) forces[c * n + i] += weight * mass[i];
         }
     for (int64_t g = 0; g < s->n_groups; g++) {
-        double f = ramp(t, s->load_ramp[g]);
-        const double *full = s->load_full + g * 3 * n;
-#pragma omp parallel for schedule(static) num_threads(team) if(team > 1)
-        for (int64_t q = 0; q < 3 * n; q++) s->forces[q] += f * full[q];
+        const double f = ramp(t, s->load_ramp[g]);
+        const double *restrict full = s->load_full + g * 3 * n;
+        for (int c = 0; c < 3; c++)
+            for (int64_t i = lo; i < hi; i++) forces[c * n + i] += f * full[c * n + i];
     }
+    for (int c = 0; c < 4; c++) sums[c] = 0.0;
+    if (!accumulate) return;
+    if (s->has_gravity)
+        for (int c = 0; c < 3; c++)
+            for (int64_t i = lo; i < hi; i++) sums[c] += dx[c * n + i] * mass[i];
+    if (s->damped) {
+        const double *restrict damp = s->damp, *restrict damp_prev = s->damp_prev;
+        for (int c = 0; c < 3; c++)
+            for (int64_t i = lo; i < hi; i++) sums[3] += (damp_prev[c * n + i] + damp[c * n + i]) * dx[c * n + i];
+    }
+}
+
+/* The contacts and balls of thread `t` of the team: its pairs and wall contacts, then
+ * (after every thread's contacts) the records of its balls, then its balls' external
+ * forces and ledger sums (into sums[4 t ..]). */
+static void forces_of_member(Scene *s, Sink *sinks, int64_t *counts, double *sums, int64_t t, double time,
+                             int64_t accumulate)
+{
+    Sink *o = &sinks[t];
+    pairs_range(s, o, s->pair_split[t], s->pair_split[t + 1], accumulate);
+    walls_range(s, o, s->wall_split[t], s->wall_split[t + 1], accumulate);
+    counts[t] = o->n_records;
+    if (s->team > 1) {
+#pragma omp barrier
+        add_records(s, counts, t);
+    }
+    finish_balls(s, s->ball_split[t], s->ball_split[t + 1], time, accumulate, sums + 4 * t);
+}
+
+/* After every member's forces: the step's shear energy, friction loss and the ledger's
+ * work sums (the members' sums added in thread order; the loads' work over all balls). */
+static void book_forces(Scene *s, const Sink *sinks, const double *sums, double t_prev, double t, int64_t accumulate)
+{
+    const int64_t n = s->n;
+    double shear_energy = 0.0, friction_loss = 0.0, mdx[3] = {0.0, 0.0, 0.0}, damped = 0.0;
+    for (int64_t u = 0; u < s->team; u++) {
+        shear_energy += sinks[u].shear_energy;
+        friction_loss += sinks[u].friction_loss;
+        for (int c = 0; c < 3; c++) mdx[c] += sums[4 * u + c];
+        damped += sums[4 * u + 3];
+    }
+    s->shear_energy = shear_energy;
+    s->friction_loss += friction_loss;
     if (!accumulate) return;
     if (s->has_gravity) {
-        double mean = 0.5 * (ramp(t_prev, s->gravity_ramp) + fg), w = 0.0;
-        for (int c = 0; c < 3; c++) {
-            double mdx = 0.0;
-            const double *d = s->dx + c * n;
-            for (int64_t i = 0; i < n; i++) mdx += d[i] * s->mass[i];
-            w += mean * s->gravity[c] * mdx;
-        }
+        double mean = 0.5 * (ramp(t_prev, s->gravity_ramp) + ramp(t, s->gravity_ramp)), w = 0.0;
+        for (int c = 0; c < 3; c++) w += mean * s->gravity[c] * mdx[c];
         s->work_gravity += w;
     }
     for (int64_t g = 0; g < s->n_groups; g++) {
@@ -371,38 +551,131 @@ void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
         for (int64_t q = 0; q < 3 * n; q++) w += full[q] * s->dx[q];
         s->work_loads += mean * w;
     }
-    if (s->damped) {
-        double w = 0.0;
-        for (int64_t q = 0; q < 3 * n; q++) w += (s->damp_prev[q] + s->damp[q]) * s->dx[q];
-        s->dissipated -= 0.5 * w;
-    }
+    if (s->damped) s->dissipated -= 0.5 * damped;
 }
 
-/* Kick and drift: v(n+1/2) = v(n-1/2) + F dt/m, x += v(n+1/2) dt. Returns 1 if some ball
- * moved more than half the skin since the contact list was built (the caller rebuilds it
- * and then calls scarab_forces), else computes the forces of the new step and returns 0. */
+static void init_sinks(const Scene *s, Sink *sinks)
+{
+    for (int64_t t = 0; t < s->team; t++)
+        sinks[t] = (Sink){0.0, 0.0, (Record *)s->records + s->record_split[t], 0, s->ball_split[t + 1]};
+}
+
+/* Forces at the current x, dashpots on vh, external forces at time t. With
+ * accumulate, adds the trapezoidal work of the step t_prev -> t over dx. */
+void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
+{
+    const int64_t team = s->team;
+    Sink sinks[MAX_THREADS];
+    int64_t counts[MAX_THREADS];
+    double sums[4 * MAX_THREADS];
+    init_sinks(s, sinks);
+    if (!s->cleared) clear_sums(s, 0, s->n);
+    s->cleared = 0;
+    if (team <= 1) {
+        forces_of_member(s, sinks, counts, sums, 0, t, accumulate);
+    } else {
+#pragma omp parallel num_threads(team)
+        forces_of_member(s, sinks, counts, sums, omp_get_thread_num(), t, accumulate);
+    }
+    book_forces(s, sinks, sums, t_prev, t, accumulate);
+}
+
+/* Kick and drift, then the forces of the new step (in one parallel region where the team
+ * has more than one thread). Returns 1 if some ball moved more than half the skin since
+ * the contact list was built: the caller rebuilds it and then calls scarab_forces (the
+ * sums are cleared already); else 0. */
 int64_t scarab_step(Scene *s, double t_prev, double t)
 {
-    const int64_t n = s->n;
-    const int team = threads_for(s, n);
-    double worst = 0.0;
-#pragma omp parallel for schedule(static) reduction(max:worst) num_threads(team) if(team > 1)
-    for (int64_t i = 0; i < n; i++) {
-        double moved2 = 0.0;
-        for (int c = 0; c < 3; c++) {
-            int64_t q = c * n + i;
-            s->vh[q] += s->forces[q] * s->dt_over_m[i];
-            s->dx[q] = s->vh[q] * s->dt;
-            s->x[q] += s->dx[q];
-            if (s->rotation) s->wh[q] += s->moments[q] * s->dt_over_inertia[i];
-            double d = s->x[q] - s->built_at[q];
-            moved2 += d * d;
-        }
-        if (moved2 > worst) worst = moved2;
+    const int64_t team = s->team;
+    if (team <= 1) {
+        s->cleared = 1;
+        if (kick_drift(s, 0, s->n) > s->quarter_skin_sq) return 1;
+        scarab_forces(s, t_prev, t, 1);
+        return 0;
     }
-    if (worst > s->quarter_skin_sq) return 1;
-    scarab_forces(s, t_prev, t, 1);
+    Sink sinks[MAX_THREADS];
+    int64_t counts[MAX_THREADS], rebuild = 0;
+    double sums[4 * MAX_THREADS], worst[MAX_THREADS];
+    init_sinks(s, sinks);
+#pragma omp parallel num_threads(team)
+    {
+        const int64_t u = omp_get_thread_num();
+        worst[u] = kick_drift(s, s->ball_split[u], s->ball_split[u + 1]);
+#pragma omp barrier
+#pragma omp single
+        for (int64_t v = 0; v < team; v++) rebuild |= worst[v] > s->quarter_skin_sq;
+        if (!rebuild) forces_of_member(s, sinks, counts, sums, u, t, 1);
+    }
+    s->cleared = rebuild;
+    if (rebuild) return 1;
+    book_forces(s, sinks, sums, t_prev, t, 1);
     return 0;
+}
+
+/* The threads for a contact list of m contacts and n balls: s->threads from PARALLEL_MIN
+ * contacts or balls on, else 1 (waking threads costs more than a small loop's work). */
+static int64_t team_size(const Scene *s)
+{
+#ifdef _OPENMP
+    int64_t count = s->m_pairs + s->m_walls > s->n ? s->m_pairs + s->m_walls : s->n;
+    int64_t threads = s->threads < MAX_THREADS ? s->threads : MAX_THREADS;
+    return threads > 1 && count >= PARALLEL_MIN && s->n >= threads ? threads : 1;
+#else
+    (void)s;
+    return 1;
+#endif
+}
+
+/* First index from lo on of the sorted ball indices `balls` (count) that is at least `ball`. */
+static int64_t first_from(const int32_t *balls, int64_t count, int64_t ball)
+{
+    int64_t lo = 0, hi = count;
+    while (lo < hi) {
+        int64_t mid = lo + (hi - lo) / 2;
+        if (balls[mid] < ball) lo = mid + 1; else hi = mid;
+    }
+    return lo;
+}
+
+/* Cut the bound contact list among the team: ball ranges with about as many pairs each,
+ * their pairs and wall contacts, and room for the records of each thread's pairs whose
+ * second ball is a later thread's. Returns the records needed (the caller provides
+ * `records` for that many before the next step). */
+int64_t scarab_partition(Scene *s)
+{
+    const int64_t team = team_size(s), mp = s->m_pairs;
+    s->team = team;
+    s->ball_split[0] = 0;
+    for (int64_t t = 1; t < team; t++) {
+        int64_t at = t * mp / team, ball = at < mp ? s->pi[at] : s->n;
+        s->ball_split[t] = ball > s->ball_split[t - 1] ? ball : s->ball_split[t - 1];
+    }
+    s->ball_split[team] = s->n;
+    s->record_split[0] = 0;
+    for (int64_t t = 0; t <= team; t++) {
+        s->pair_split[t] = first_from(s->pi, mp, s->ball_split[t]);
+        s->wall_split[t] = first_from(s->wb, s->m_walls, s->ball_split[t]);
+    }
+    for (int64_t t = 0; t < team; t++) {
+        int64_t crossing = 0;
+        for (int64_t k = s->pair_split[t]; k < s->pair_split[t + 1]; k++) crossing += s->pj[k] >= s->ball_split[t + 1];
+        s->record_split[t + 1] = s->record_split[t] + crossing;
+    }
+    return s->record_split[team];
+}
+
+/* The unit normal of every contact into dir ((3, m)): e = l / |l| of ball pairs, as the
+ * step computes it (it keeps none: a step's memory traffic is the cost at scale), and the
+ * walls' normals. */
+void scarab_directions(Scene *s)
+{
+    const int64_t n = s->n, mp = s->m_pairs, mw = s->m_walls, m = mp + mw;
+    for (int64_t k = 0; k < mp; k++) {
+        const V3 l = minus(load(s->x, n, s->pj[k]), load(s->x, n, s->pi[k]));
+        const double dist = sqrt(dot(l, l));
+        store(s->dir, m, k, v3(l.x / dist, l.y / dist, l.z / dist));
+    }
+    for (int64_t w = 0; w < mw; w++) store(s->dir, m, mp + w, load(s->wn, mw, w));
 }
 
 /* Index pairs (i < j) of the n points x (row-major (n, 3), m) with

@@ -204,6 +204,8 @@ def _add(a, b):
 
 _P = ctypes.POINTER(ctypes.c_double)
 _I = ctypes.POINTER(ctypes.c_int32)
+MAX_THREADS = 64  # the kernel's most threads (MAX_THREADS in _kernel.c)
+RECORD = 10       # doubles a record of a second ball's share from another thread takes (Record)
 
 
 class _Scene(ctypes.Structure):
@@ -213,9 +215,9 @@ class _Scene(ctypes.Structure):
         ("n", ctypes.c_int64), ("m_pairs", ctypes.c_int64), ("m_walls", ctypes.c_int64),
         ("n_groups", ctypes.c_int64), ("dt", ctypes.c_double),
         ("damped", ctypes.c_int64), ("may_pull", ctypes.c_int64),
-        ("x", _P), ("vh", _P), ("dx", _P), ("dt_over_m", _P), ("mass", _P),
+        ("x", _P), ("vh", _P), ("dx", _P), ("dt_over_m", _P), ("mass", _P), ("radii", _P),
         ("pi", _I), ("pj", _I), ("wb", _I),
-        ("rsum", _P), ("wn", _P), ("woff", _P), ("wrad", _P),
+        ("wn", _P), ("woff", _P),
         ("stiffness", ctypes.c_double * 2), ("damping", ctypes.c_double * 2),
         ("forces", _P), ("damp", _P), ("damp_prev", _P),
         ("fn", _P), ("overlap", _P), ("dir", _P),
@@ -224,12 +226,15 @@ class _Scene(ctypes.Structure):
         ("built_at", _P), ("quarter_skin_sq", ctypes.c_double),
         ("work_gravity", ctypes.c_double), ("work_loads", ctypes.c_double), ("dissipated", ctypes.c_double),
         ("rotation", ctypes.c_int64),
-        ("wh", _P), ("dt_over_inertia", _P), ("moments", _P), ("radii", _P),
-        ("history", _P), ("sliding", ctypes.POINTER(ctypes.c_ubyte)),
+        ("wh", _P), ("dt_over_inertia", _P), ("moments", _P),
+        ("history", _P), ("sliding", ctypes.POINTER(ctypes.c_uint16)),
         ("shear_stiffness", ctypes.c_double * 2), ("friction", ctypes.c_double * 2),
         ("static_friction", ctypes.c_double * 2),
         ("shear_energy", ctypes.c_double), ("friction_loss", ctypes.c_double),
-        ("threads", ctypes.c_int64), ("thread_buffer", _P),
+        ("threads", ctypes.c_int64), ("team", ctypes.c_int64),
+        ("ball_split", ctypes.c_int64 * (MAX_THREADS + 1)), ("pair_split", ctypes.c_int64 * (MAX_THREADS + 1)),
+        ("wall_split", ctypes.c_int64 * (MAX_THREADS + 1)), ("record_split", ctypes.c_int64 * (MAX_THREADS + 1)),
+        ("records", _P), ("cleared", ctypes.c_int64),
     ]
 
 
@@ -289,16 +294,15 @@ class CompiledStepper(NumpyStepper):
         s.shear_stiffness[:] = [law.shear_stiffness for law in laws]
         s.friction[:] = [law.friction for law in laws]
         s.static_friction[:] = [law.static_limit for law in laws]
-        s.threads = threads
-        self.thread_buffer = np.zeros(max(threads - 1, 1) * 9 * n)  # each extra thread's sums
-        s.thread_buffer = _ptr(self.thread_buffer)
+        s.threads = min(threads, MAX_THREADS)
+        self.radii = np.ascontiguousarray(scene.radii)
+        s.radii = _ptr(self.radii)
         if scene.rotation:
             s.rotation = 1
             self.wh, self.moments = np.zeros((3, n)), np.zeros((3, n))
-            self.radii = np.ascontiguousarray(scene.radii)
             s.wh, s.moments = _ptr(self.wh), _ptr(self.moments)
-            s.dt_over_inertia, s.radii = _ptr(self.dt_over_inertia), _ptr(self.radii)
-            self.sliding = self.sliding.astype(np.uint8)
+            s.dt_over_inertia = _ptr(self.dt_over_inertia)
+            self.sliding = self.sliding.astype(np.uint16)
         self._ref = ctypes.byref(s)
         self._bind_contacts()
 
@@ -307,19 +311,20 @@ class CompiledStepper(NumpyStepper):
         cl, s = self.contacts, self.c
         m = cl.n_pairs + len(cl.wall_ball)
         self._held = [np.ascontiguousarray(a, dtype=np.int32) for a in (cl.i, cl.j, cl.wall_ball)]
-        self._held += [np.ascontiguousarray(a, dtype=float) for a in (
-            cl.radius_sum, cl.wall_normal, cl.wall_offset, cl.wall_radius, cl.built_at)]
-        pi, pj, wb, rsum, wn, woff, wrad, built = self._held
+        self._held += [np.ascontiguousarray(a, dtype=float) for a in (cl.wall_normal, cl.wall_offset, cl.built_at)]
+        pi, pj, wb, wn, woff, built = self._held
         self.fn, self.overlap, self.dir = np.zeros(m), np.zeros(m), np.zeros((3, m))
         s.m_pairs, s.m_walls = cl.n_pairs, len(cl.wall_ball)
         s.pi, s.pj, s.wb = _ptr(pi, _I), _ptr(pj, _I), _ptr(wb, _I)
-        s.rsum, s.wn, s.woff, s.wrad = _ptr(rsum), _ptr(wn), _ptr(woff), _ptr(wrad)
+        s.wn, s.woff = _ptr(wn), _ptr(woff)
         s.built_at = _ptr(built)
         s.fn, s.overlap, s.dir = _ptr(self.fn), _ptr(self.overlap), _ptr(self.dir)
         if self.scene.rotation:  # the stored displacements were carried over by refresh_contacts
             self.history = np.ascontiguousarray(self.history)
             s.history = _ptr(self.history)
-            s.sliding = self.sliding.ctypes.data_as(ctypes.POINTER(ctypes.c_ubyte))
+            s.sliding = self.sliding.ctypes.data_as(ctypes.POINTER(ctypes.c_uint16))
+        self.records = np.zeros(max(LIBRARY.scarab_partition(self._ref), 1) * RECORD)  # the threads' split
+        s.records = _ptr(self.records)
 
     def refresh_contacts(self):
         before = self.contacts
