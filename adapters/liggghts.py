@@ -71,7 +71,7 @@ from pathlib import Path
 import numpy as np
 
 from scarab.errors import NotSupportedError, RunError
-from scarab.results import Contacts, RunResult, attach_contact_points, write_result
+from scarab.results import Contacts, RunResult, attach_contact_points, check_against, write_result
 
 from .base import Adapter, execute, provenance
 from .context import case_context, exact_argument, plane_triangle
@@ -224,12 +224,10 @@ def template_values(case, ledger=True, bare_steps=None):
 
     box = {f"{c}{end}": float(corner[i]) for end, corner in (("lo", low), ("hi", high)) for i, c in enumerate(AXES)}
     data_balls = []
-    for b in balls:
+    for b in balls:  # masses from densities where one gives the mass exactly, else set outright
         density = density_for_mass(b["m"], b["r"])
-        if density is None:
-            raise NotSupportedError(f"not supported by LIGGGHTS: no density gives ball {b['id']} "
-                                    f"its mass {b['m']!r} exactly (LIGGGHTS sets masses from densities)")
-        data_balls.append(dict(b, diameter=2.0 * b["r"], density=density))
+        data_balls.append(dict(b, diameter=2.0 * b["r"], set_mass=density is None,
+                               density=b["m"] / (4.0 / 3.0 * math.pi * b["r"] ** 3) if density is None else density))
     mesh_walls = [w for w in walls if w["mesh"]]
     laws = [values[law] for law in ("ball_ball", "ball_wall")]
     shear = any(law["kt"] > 0.0 for law in laws)
@@ -342,7 +340,10 @@ def explain_lost_ball(error, box):
 
 
 def log_version(folder):
+    """LIGGGHTS' version from the head of its log ("unknown" without a log)."""
     path = Path(folder) / LOG
+    if not path.exists():
+        return "unknown"
     for line in path.read_text(errors="replace").splitlines()[:5]:
         match = VERSION_LINE.match(line)
         if match:
@@ -491,11 +492,7 @@ class LiggghtsAdapter(Adapter):
         if precision not in (None, "double"):
             raise NotSupportedError(f"not supported by LIGGGHTS: precision {precision!r} (it computes in double)")
         values = template_values(case, ledger)
-        folder = Path(folder).resolve()
-        folder.mkdir(parents=True, exist_ok=True)
-        for old in list(folder.glob("*.dump")) + [folder / n for n in (
-                "positions.csv", "contacts.csv", "energy.csv", "trace.csv", "run.json", LOG)]:
-            old.unlink(missing_ok=True)
+        folder = Path(folder).resolve()  # a run folder of this run alone (scarab.runfolder)
         write_inputs(folder, case, values)
         executable = shutil.which(EXECUTABLE)
         if executable is None:
@@ -514,6 +511,7 @@ class LiggghtsAdapter(Adapter):
             raise RunError(f"LIGGGHTS exited 0 but did not write {', '.join(missing)}; see {folder / LOG}")
         try:
             result = self._convert(case, values, folder)
+            check_against(case, result)
         except (ValueError, IndexError, KeyError, OSError) as exc:
             raise RunError(f"LIGGGHTS' output in {folder} is unreadable ({exc}); "
                            f"see the *.dump files and {folder / LOG}") from None

@@ -234,8 +234,6 @@ class YadeAdapter(Adapter):
         folder = Path(folder).resolve()
         raw = folder / "yade_output"  # the script's own files, at the precision YADE computed in
         raw.mkdir(exist_ok=True)
-        for name in OUTPUTS:
-            (raw / name).unlink(missing_ok=True)
         (folder / "script.py").write_text(render_script(case))
         executable = profile.path()
         version = profile.version(timeout)

@@ -243,3 +243,31 @@ def test_a_sweep_out_that_cannot_be_a_folder_is_refused_before_any_run(tmp_path,
     assert main(["sweep", str(case_path("free_fall")), "--codes", "scarab", "--dt", "1e-4",
                  "--out", str(tmp_path / "file")]) == 2
     assert "is a file" in capsys.readouterr().err
+
+
+def test_a_liggghts_that_exits_0_and_writes_nothing_is_a_failed_run_naming_its_log(tmp_path):
+    env = _fake(tmp_path / "bin", "liggghts", "exit 0")
+    folder = tmp_path / "run"
+    done = _scarab("run", case_path("free_fall"), "--code", "liggghts", "--out", folder, env=env)
+    assert done.returncode == 1 and "LIGGGHTS exited 0 but did not write positions.dump" in done.stderr
+    assert done.stderr.count("\n") == 1 and _manifest(folder)["status"] == "failed"
+
+
+def test_liggghts_runs_a_case_whose_masses_no_density_gives(tmp_path):
+    """LIGGGHTS sets masses from densities; where no double density gives a ball its mass
+    bit for bit, the deck sets that mass outright, and LIGGGHTS follows the native solver."""
+    from scarab.adapters.liggghts import density_for_mass
+
+    text = case_path("head_on_undamped").read_text()
+    case = load_case(case_path("head_on_undamped"))
+    odd = next(m for m in (0.4607990657554417, 0.3008087004820545, 0.123456789012345)
+               if density_for_mass(m, float(case.radii[0])) is None)
+    path = tmp_path / "odd.toml"
+    path.write_text(text.replace("mass = 0.02", f"mass = {odd!r}", 1))
+    done = _scarab("run", path, "--code", "liggghts", "--out", tmp_path / "lg")
+    assert done.returncode == 0, done.stderr
+    native = run(load_case(path))
+    from scarab.results import read_result
+
+    peer = read_result(tmp_path / "lg")
+    assert abs(peer.positions - native.positions).max() < 1e-15
