@@ -174,3 +174,48 @@ def test_the_generator_is_reproducible_and_draws_valid_cases(tmp_path):
     assert np.array_equal(again.positions, first.positions) and np.array_equal(again.masses, first.masses)
     assert all(wall.axis is None for wall in again.walls)
     assert again.equilibrium is not None and again.name == first.name
+
+
+PEERS = ("yade", "liggghts")
+
+
+@pytest.fixture(scope="module")
+def peer_runs(chosen, tmp_path_factory):
+    """The chosen member through each peer, from its file."""
+    from scarab.adapters import run_case
+
+    case = chosen[0]
+    folder = tmp_path_factory.mktemp("generated_peers")
+    return {code: run_case(case, code, folder / code) for code in PEERS}
+
+
+def test_a_generated_case_passes_the_comparison_in_every_code(chosen, tmp_path):
+    """The member, as a user would bring it, through the exact solver, the native solver,
+    YADE and LIGGGHTS: every check of `scarab compare` passes at the case's tolerances."""
+    from scarab.compare import compare
+
+    comparison, code = compare(chosen[0], ("scarab",) + PEERS, tmp_path / "out", progress=lambda message: None)
+    failed = [(c.code, c.name, c.measured, c.tolerance) for c in comparison.checks if c.status == "fail"]
+    assert code == 0 and not failed
+    assert [run.status for run in comparison.runs] == ["ran"] * 3
+
+
+@pytest.mark.parametrize("peer", PEERS)
+@pytest.mark.parametrize("change", ["turned", "relabelled", "rescaled"])
+def test_every_peer_keeps_the_invariances(chosen, peer_runs, tmp_path, peer, change):
+    """The same transformations through YADE and LIGGGHTS: the transformed answer to 1e-12 m
+    (in the original units)."""
+    from scarab.adapters import run_case
+
+    case, original = chosen[0], peer_runs[peer]
+    if change == "turned":
+        rotation, shift = _turn()
+        other, expected, scale = moved(case, rotation, shift), original.positions @ rotation.T + shift, 1.0
+    elif change == "relabelled":
+        new_ids = np.random.default_rng(5).permutation(case.n_balls) * 7 + 1000
+        order = np.argsort(new_ids)
+        other, expected, scale = relabelled(case, new_ids), original.positions[order], 1.0
+    else:
+        other, expected, scale = rescaled(case, 1e3, 1e-3, 1e-2), original.positions * 1e3, 1e3
+    again = run_case(load_case(write_case(other, tmp_path / f"{change}.toml")), peer, tmp_path / "run")
+    assert np.abs(again.positions - expected).max() / scale < 1e-12
