@@ -47,13 +47,14 @@ def main():
     parser.add_argument("--balls", default="10:2000", help="MIN:MAX balls (log-uniform)")
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--ball-steps", type=float, default=2e8, help="budget of a dynamic run, steps x balls")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: one per core)")
     args = parser.parse_args()
     balls = tuple(int(v) for v in args.balls.split(":"))
     seeds = range(args.first_seed, args.first_seed + args.cases)
     rows = []
     print(f"{'seed':>5} {'balls':>5} {'iter':>4} {'FIRE':>6} {'res/rnd':>7} {'static s':>8} {'dyn s':>7} {'steps':>8} "
           f"{'dx m':>8} {'own dx':>8} {'df':>8} {'own df':>8}  verdict", flush=True)
-    with ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for r in pool.map(measure, seeds, [balls] * len(seeds), [args.ball_steps] * len(seeds)):
             rows.append(r)
             print(f"{r['seed']:5d} {r['balls']:5d} {r['iterations']:4d} {r['relaxation_steps']:6d} {r['round_off']:7.2g} "
