@@ -20,6 +20,21 @@ the highest modes counts. Contacts that form later are covered by one more bound
 contact between a ball and the lightest ball or a wall, w^2 = k (1/m_i + 1/m_j). On the paper's case the estimate (5.10e-6 s) is
 within 1 % of the step at which it measurably goes unstable (between 5.15e-6 and
 5.21e-6 s, tests/test_time_step.py).
+
+The highest modes of a big packing are localised: a light ball with many stiff contacts
+rattles between its neighbours while the rest hardly moves, and many such modes, each in
+its own corner, sit within a fraction of a percent of each other, so a Krylov solver needs
+hundreds of products with the whole matrix to tell them apart. Above SPARSE_EXACT degrees of
+freedom the estimate therefore looks where those modes live: around the PATCHES balls of
+the largest stiffness per mass and the PATCHES balls of the smallest damped limit of their
+own (the diagonals of the two matrices), the balls within RINGS contacts make a patch, whose
+modes (a dense eigenproblem of some 100 degrees of freedom) have frequencies no higher than
+the whole packing's (Cauchy's interlacing) and their own damping rates. The highest patch
+mode, put into the whole packing, is refined by power iteration until its residual
+|K v - theta v| is below POWER_TOLERANCE theta, and counts with theta + |K v - theta v|
+(some eigenvalue lies within the residual of theta). The smallest damped limit of all these
+modes is the estimate: it weighs the most damped modes of every patch, where ARPACK's MODES
+highest may not reach one.
 """
 
 import math
@@ -44,6 +59,11 @@ def oscillator_limit(omega, gamma):
 
 
 MODES = 8  # highest modes whose damped limits are compared (sparse solver)
+SPARSE_EXACT = 30000  # degrees of freedom up to which ARPACK finds the highest modes
+PATCHES = 16  # balls around which the localised search looks (above SPARSE_EXACT)
+RINGS = 2  # contacts from such a ball to the edge of its patch
+POWER_TOLERANCE = 1e-6  # the residual, relative to the Rayleigh quotient, that ends the refinement
+POWER_STEPS = 500  # the refinement's most products with the matrix
 
 
 def _coefficients(case):
@@ -135,11 +155,73 @@ def network_limit(case):
 
         k_matrix, damping_matrix = (scipy.sparse.csr_matrix((v, (r, c)), shape=(size, size))
                                     for r, c, v in (stiffness, damping))
+        if size > SPARSE_EXACT:
+            return localised_limit(k_matrix, damping_matrix, network, case.n_balls)
         squares, modes = scipy.sparse.linalg.eigsh(k_matrix, k=min(MODES, size - 2), which="LA", tol=1e-8)
+    return float(np.min(damped_limits(squares, modes, damping_matrix)))
+
+
+def damped_limits(squares, modes, damping_matrix):
+    """The damped leapfrog limit (s) of each vibrating mode (columns of `modes`, unit length,
+    squared frequencies `squares`), its damping rate half its Rayleigh quotient in the
+    damping matrix."""
     vibrating = squares > 0.0
-    omega = np.sqrt(squares[vibrating])
     gamma = 0.5 * np.einsum("ik,ik->k", modes[:, vibrating], damping_matrix @ modes[:, vibrating])
-    return float(np.min(oscillator_limit(omega, np.maximum(gamma, 0.0))))
+    return oscillator_limit(np.sqrt(squares[vibrating]), np.maximum(gamma, 0.0))
+
+
+def patch_centres(k_matrix, damping_matrix):
+    """The balls around which the highest or most damped modes are sought: the PATCHES of the
+    largest stiffness per mass, and the PATCHES of the smallest damped limit of their own
+    diagonal (the ball shaken alone)."""
+    stiffness = k_matrix.diagonal().reshape(-1, 3).max(1)
+    damping = damping_matrix.diagonal().reshape(-1, 3).max(1)
+    alone = oscillator_limit(np.sqrt(np.maximum(stiffness, 1e-300)), 0.5 * damping)
+    return np.union1d(np.argsort(stiffness)[::-1][:PATCHES], np.argsort(alone)[:PATCHES])
+
+
+def patch_limits(k_matrix, damping_matrix, network, n_balls):
+    """(smallest damped limit (s) of every mode of every patch, the highest patch mode as a
+    vector of the whole packing): a patch is the balls within RINGS contacts of a centre."""
+    import scipy.sparse
+
+    i, j = network[0], network[1]
+    neighbours = scipy.sparse.csr_matrix((np.ones(2 * len(i)), (np.r_[i, j], np.r_[j, i])), shape=(n_balls, n_balls))
+    smallest, highest, best = math.inf, -math.inf, np.zeros(3 * n_balls)
+    for ball in patch_centres(k_matrix, damping_matrix):
+        members = np.array([ball])
+        for _ in range(RINGS):
+            members = np.union1d(members, neighbours[members].indices)
+        dofs = (3 * members[:, None] + np.arange(3)).ravel()
+        squares, modes = np.linalg.eigh(k_matrix[dofs][:, dofs].toarray())
+        smallest = min(smallest, float(np.min(damped_limits(squares, modes, damping_matrix[dofs][:, dofs].toarray()),
+                                              initial=math.inf)))
+        if squares[-1] > highest:
+            highest, best = squares[-1], np.zeros(3 * n_balls)
+            best[dofs] = modes[:, -1]
+    return smallest, best
+
+
+def refined(k_matrix, mode):
+    """(theta + |K v - theta v|, v): the mode `mode` refined by power iteration (theta its
+    Rayleigh quotient, v of unit length) until the residual is below POWER_TOLERANCE theta."""
+    v = mode / np.linalg.norm(mode)
+    for _ in range(POWER_STEPS):
+        product = k_matrix @ v
+        theta = float(v @ product)
+        residual = float(np.linalg.norm(product - theta * v))
+        if residual < POWER_TOLERANCE * theta:
+            break
+        v = product / np.linalg.norm(product)
+    return theta + residual, v
+
+
+def localised_limit(k_matrix, damping_matrix, network, n_balls):
+    """The smallest damped limit (s) over the modes of the patches and the highest mode of
+    the whole packing, refined from the best patch's (see the module docstring)."""
+    smallest, best = patch_limits(k_matrix, damping_matrix, network, n_balls)
+    square, mode = refined(k_matrix, best)
+    return min(smallest, float(damped_limits(np.array([square]), mode[:, None], damping_matrix)[0]))
 
 
 def single_contact_rates(case):

@@ -60,3 +60,19 @@ def test_the_estimate_is_safe_and_within_a_factor_two_of_the_measured_critical_s
         stable, unstable = (middle, unstable) if _stays_stable(paper_case, middle) else (stable, middle)
     assert estimate <= stable < unstable <= 2.0 * estimate
     assert unstable / estimate < 1.05  # the measured limit, to within 5 % of the estimate
+
+
+def test_the_localised_estimate_of_big_packings_is_safe_and_close_to_the_full_eigensolver(tmp_path, monkeypatch):
+    """Above SPARSE_EXACT degrees of freedom the highest modes are sought in patches around
+    the stiffest and most damped balls and refined in the whole packing: on a 4913-ball
+    block (here treated as big) it is no larger than ARPACK's estimate over the whole
+    matrix, and within 1 % of it."""
+    import scarab.timestep as timestep
+
+    from conftest import block_case
+
+    case = block_case(tmp_path, 17, 17)
+    full = timestep.network_limit(case)
+    monkeypatch.setattr(timestep, "SPARSE_EXACT", 300)
+    localised = timestep.network_limit(case)
+    assert 0.99 * full < localised <= full * (1.0 + 1e-9)
