@@ -33,8 +33,36 @@ LEDGER_COLUMNS = [
 ROTATION_COLUMNS = ["kinetic_rotational", "elastic_shear", "dissipated_friction"]
 BOND_COLUMNS = ["elastic_bonds", "released_by_bonds"]
 ROLLING_COLUMNS = ["dissipated_rolling"]
-WIDEST_LEDGER = len(LEDGER_COLUMNS + ROTATION_COLUMNS + ROLLING_COLUMNS + BOND_COLUMNS)  # every term present
+WIDEST = LEDGER_COLUMNS + ROTATION_COLUMNS + ROLLING_COLUMNS + BOND_COLUMNS  # every term, in the ledger's order
+WIDEST_LEDGER = len(WIDEST)
 STORED = {"kinetic_rotational", "elastic_shear", "elastic_bonds"}
+LOST = ("dissipated_friction", "dissipated_rolling", "released_by_bonds")  # beyond dissipated_damping
+
+
+def ledger_columns(rotation=False, rolling=False, bonds=False):
+    """The ledger's columns, in order, of a scene with those effects: the same in every code."""
+    return (LEDGER_COLUMNS + (ROTATION_COLUMNS if rotation else []) + (ROLLING_COLUMNS if rolling else [])
+            + (BOND_COLUMNS if bonds else []))
+
+
+def stored_energy(terms):
+    """The energy stored (J) in ledger terms `terms` (column -> value or array): kinetic,
+    elastic and, where the scene has them, rotational, shear and bond energy."""
+    return (terms["kinetic"] + terms["elastic_ball_ball"] + terms["elastic_ball_wall"]
+            + sum(terms[name] for name in sorted(STORED, key=WIDEST.index) if name in terms))
+
+
+def balance_error(terms, initial):
+    """The ledger's balance (J), computed in one place for every code: stored + lost +
+    removed - work of gravity and loads - `initial` (the energy stored at t = 0)."""
+    lost = terms["dissipated_damping"] + sum(terms[name] for name in LOST if name in terms)
+    return (stored_energy(terms) + lost + terms["removed_by_relaxation"] - terms["work_gravity"]
+            - terms["work_loads"] - initial)
+
+
+def with_balance(terms):
+    """`terms` (column -> array over records) with its balance_error column (J) computed."""
+    return {**terms, "balance_error": balance_error(terms, stored_energy(terms)[0])}
 
 
 def kinetic_energy(masses, velocities):
@@ -47,8 +75,8 @@ class Ledger:
     are kept in a `scarab.limits.RowTable`, so a run of any length holds a bounded number
     of them in memory."""
 
-    def __init__(self, extra_columns=()):
-        self.columns = LEDGER_COLUMNS + list(extra_columns)
+    def __init__(self, columns=tuple(LEDGER_COLUMNS)):
+        self.columns = list(columns)
         self.rows = RowTable(len(self.columns))
         self.removed = 0.0
         self.initial = None
@@ -59,14 +87,13 @@ class Ledger:
 
     def record(self, t, kinetic, elastic_pairs, elastic_walls, work_gravity, work_loads, dissipated, extras=None):
         """One row; `extras` maps the extra columns to their values (J)."""
-        extras = extras or {}
-        stored = kinetic + elastic_pairs + elastic_walls + sum(v for k, v in extras.items() if k in STORED)
-        lost = dissipated + sum(v for k, v in extras.items() if k not in STORED)
+        terms = dict(t=t, kinetic=kinetic, elastic_ball_ball=elastic_pairs, elastic_ball_wall=elastic_walls,
+                     work_gravity=work_gravity, work_loads=work_loads, dissipated_damping=dissipated,
+                     removed_by_relaxation=self.removed, **(extras or {}))
         if self.initial is None:
-            self.initial = stored
-        balance = stored + lost + self.removed - work_gravity - work_loads - self.initial
-        row = (t, kinetic, elastic_pairs, elastic_walls, work_gravity, work_loads, dissipated, self.removed, balance)
-        self.rows.append(np.array(row + tuple(extras[name] for name in self.columns[len(row):])))
+            self.initial = stored_energy(terms)
+        terms["balance_error"] = balance_error(terms, self.initial)
+        self.rows.append(np.array([terms[name] for name in self.columns]))
 
     def ends(self):
         """Column name -> the first and the last recorded rows."""

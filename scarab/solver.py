@@ -19,13 +19,14 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from . import __version__
-from .energy import BOND_COLUMNS, ROLLING_COLUMNS, ROTATION_COLUMNS, STORED, Ledger, kinetic_energy
+from .energy import STORED, Ledger, kinetic_energy, ledger_columns
 from .limits import RowTable
 from .neighbours import build
 from .ordering import numbering_for
 from .results import TRACE_COLUMNS, Contacts, RunResult, attach_contact_points
 from .stepping import stepper_for
 from .interrupts import Interrupted, deferred
+from .schedule import schedule_of, unbalanced_ratio
 from .stability import CHECK_EVERY, InstabilityError, energy_problem, ledger_problem, state_problem, suggested_step
 from .timestep import time_step_limit
 
@@ -171,39 +172,36 @@ class Trace:
         return rows if self.rows.spilled else rows.copy()
 
 
-class ResetSchedule:
-    """The paper's relaxation: running sums of positions over each averaging
-    window (whole steps after `average_from`, then after each reset) and the
-    steps at which balls are reset to the window's mean."""
+class Relaxation:
+    """The paper's relaxation as it runs: running sums of positions over each averaging
+    window of the case's Schedule, and the mean to reset the balls to at each reset."""
 
-    def __init__(self, relaxation, dt, shape):
-        self.steps = [int(round(t / dt)) for t in relaxation.reset_at] if relaxation else []
-        self.start = int(round(relaxation.average_from / dt)) if relaxation else 0
+    def __init__(self, schedule, shape):
+        self.windows = schedule.windows()
         self.sum, self.count = np.zeros(shape), 0
 
     def due(self, n, x):
         """Add x (positions at step n) to the window; True if step n is a reset."""
-        if not self.steps:
+        if not self.windows:
             return False
-        if n > self.start:
+        first, reset = self.windows[0]
+        if n >= first:
             self.sum += x
             self.count += 1
-        return n == self.steps[0]
+        return n == reset
 
     def take_mean(self):
         """The window's mean positions; the next window starts now."""
         mean = self.sum / self.count
         self.sum[:], self.count = 0.0, 0
-        self.steps.pop(0)
+        self.windows.pop(0)
         return mean
 
 
-def unbalanced_ratio(forces, state):
-    """max |F_net| over balls divided by the mean normal force of contacts in touch."""
-    touching = state.fn[state.fn > 0.0]
-    if touching.size == 0:
-        return np.inf
-    return float(np.sqrt(np.max(np.add.reduce(forces * forces, 0)))) / float(touching.mean())
+def equilibrium_ratio(stepper):
+    """The equilibrium criterion (scarab.schedule.unbalanced_ratio) of the stepper's state."""
+    state = stepper.state
+    return unbalanced_ratio(stepper.forces, state.elastic_fn, state.overlap)
 
 
 def contacts_in_touch(case, contacts, state, shear=None):
@@ -253,7 +251,7 @@ def _relaxation_reset(scene, stepper, ledger, mean, t):
     ledger.remove(before - after + jump_gravity + jump_loads)
 
 
-def _loop(case, scene, stepper, ledger, record, watch, resets, progress, interrupt, ramp_end_step):
+def _loop(case, scene, stepper, ledger, record, watch, resets, progress, interrupt, schedule):
     """The time loop of `_run`, to the end time, the equilibrium stop, the first sign of
     instability or an interrupt (`interrupt.requested`, read once a step); returns the last
     step, the last unbalanced ratio, whether equilibrium was reached and the problem found."""
@@ -264,10 +262,10 @@ def _loop(case, scene, stepper, ledger, record, watch, resets, progress, interru
     for n in range(1, n_steps + 1):
         t = n * dt
         step(t - dt, t)
-        if resets.steps and resets.due(n, stepper.x):
+        if resets.windows and resets.due(n, stepper.x):
             _relaxation_reset(scene, stepper, ledger, resets.take_mean(), t)
-        if stop is not None and n >= ramp_end_step and n % stop.check_every == 0:
-            ratio = unbalanced_ratio(stepper.forces, stepper.state)
+        if schedule.is_check(n):
+            ratio = equilibrium_ratio(stepper)
             reached = ratio < stop.tolerance
         final = reached or n == n_steps
         if final or n % every_energy == 0 or n % every_trace == 0:
@@ -312,12 +310,9 @@ def _run(case, progress, unsafe_dt, kernel, threads):
         case = case.renumbered(order)
     dt_limit = time_step_limit(case, unsafe_dt)
     scene = Scene.of(case)
-    dt = case.dt
     stepper = stepper_for(case, scene, kernel, threads)
     stepper.start(np.array(case.velocities.T, order="C"), 0.0, np.array(case.angular_velocities.T, order="C"))
-    extra_columns = (ROTATION_COLUMNS if scene.rotation else []) + (ROLLING_COLUMNS if scene.rolling else [])
-    extra_columns += BOND_COLUMNS if case.bonds else []
-    ledger = Ledger(extra_columns)
+    ledger = Ledger(ledger_columns(scene.rotation, scene.rolling, case.bonds is not None))
     trace = Trace(case)
 
     recorded = {"energy": -1, "trace": -1}  # the last step written to each
@@ -333,12 +328,12 @@ def _run(case, progress, unsafe_dt, kernel, threads):
             recorded["trace"] = n
 
     record(0.0, 0, False)
-    resets = ResetSchedule(case.relaxation, dt, stepper.x.shape)
-    ramp_end_step = int(np.ceil(case.ramp_end / dt - 1e-9))
+    schedule = schedule_of(case)
+    resets = Relaxation(schedule, stepper.x.shape)
     loop_started = time.perf_counter()
     watch = StabilityWatch(case, stepper, ledger)
     with deferred() as interrupt:
-        outcome = _loop(case, scene, stepper, ledger, record, watch, resets, progress, interrupt, ramp_end_step)
+        outcome = _loop(case, scene, stepper, ledger, record, watch, resets, progress, interrupt, schedule)
     return _finish(case, original, order, scene, stepper, ledger, trace, started,
                    time.perf_counter() - loop_started, dt_limit, threads, outcome, interrupt)
 
@@ -350,7 +345,7 @@ def _finish(case, original, order, scene, stepper, ledger, trace, started, loop_
     n, ratio, reached, problem = outcome
     dt, stop = case.dt, case.equilibrium
     if stop is not None and not reached:
-        ratio = unbalanced_ratio(stepper.forces, stepper.state)
+        ratio = equilibrium_ratio(stepper)
     unstable = None
     if problem is not None:
         unstable = {"step": n, "t": n * dt, "problem": problem, "suggested_dt": suggested_step(case, dt_limit)}
