@@ -1,14 +1,24 @@
-"""Performance at scale: a loosely poured packing settling under gravity in a walled box
-(radii 4-6 mm, frictional or frictionless contacts), run natively and in LIGGGHTS through
-the adapter in the same run, at 1e3 and 1e4 balls (1e5 with --large).
+"""Performance at scale against the bare peers: a loosely poured packing settling under
+gravity in a walled box (radii 4-6 mm, frictional or frictionless contacts), at 1e3 and
+1e4 balls (1e5 with --large).
 
-The packing is first poured from a seeded loose cloud and settled natively (not timed)
-to a mean coordination of about 4-5; then both codes run the same number of steps from
-that state. Prints, per size and contact model, particle-steps per second, time per step,
-peak memory of the process and the native / LIGGGHTS ratios (each the fastest of
---repeat runs below 1e5 balls), the native run's share of
-neighbour search and contact bookkeeping, and the slope of log(time per step) against
-log(balls). Figures, not a test.
+The packing is first poured from a seeded loose cloud and settled natively (not timed) to a
+mean coordination of about 4-5; then every code runs the same number of steps from that
+state, the runs interleaved within each repeat (this machine's timings vary by 40 % from
+run to run):
+- the native solver (compiled kernel, its full ledger) on 1 and 2 threads;
+- LIGGGHTS on the adapter's bare deck of the same packing (the same contact law, walls,
+  gravity, skin and neighbour settings, no harness computes, thermo columns or dumps), on
+  1 and 2 MPI processes: the anchor;
+- LIGGGHTS through the adapter without its ledger (`--no-ledger`: the deck's bookkeeping
+  included), 1 process;
+- YADE's bare script, one thread, up to 1e4 balls.
+Each figure is the median of --repeat runs of the code's own loop timer; the ratios are
+native throughput over each peer's on one core, and each code's 2-core speed-up. It also
+prints the machine's load average around each size, the process CPU time of the one-core
+runs, and the memory-bandwidth bound of a frictional native step: the bytes it must move
+per ball and per contact against this machine's stream bandwidth (a NumPy copy), and the
+step's time as a fraction of that bound. Figures, not a test.
 
     python benchmarks/scale.py [--steps 2000] [--large] [--sizes 1000,10000] [--repeat 3] [--keep DIR]
 """
@@ -17,12 +27,20 @@ import argparse
 import hashlib
 import json
 import math
+import os
 import re
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
+import numpy as np
+
+from scarab.adapters.liggghts import run_deck, template_values, write_inputs
+from scarab.adapters.yade import run_bare_script
 from scarab.scenes import open_box_walls
 
 CASE = """# written by benchmarks/scale.py: {count} balls poured into a box
@@ -51,7 +69,7 @@ energy_every = 100
 CELL = 2.2 * 0.006  # the generator's lattice spacing, m
 
 
-RUNS = (("scarab", 1), ("scarab", 2), ("liggghts", 1), ("liggghts", 2))  # (code, cores)
+YADE_MAX = 10000  # balls: YADE's bare script runs up to here (beyond, one run takes many minutes)
 SETTLE_MIN = 0.4  # s of pouring and settling before the timed steps, at least
 
 
@@ -115,18 +133,121 @@ def settled(count, friction, folder, keep=None):
 
 
 def measured(command, folder):
-    """Run `command` under GNU time; (run.json of the run, peak resident memory in MB)."""
-    Path(folder).mkdir(parents=True, exist_ok=True)
-    log = Path(folder) / "time.log"
+    """Run `command` (which writes into `folder`) under GNU time, whose log goes beside the
+    folder; (peak resident memory in MB, CPU seconds of the process and its children)."""
+    log = Path(f"{folder}.time.log")
     subprocess.run(["/usr/bin/time", "-v", "-o", str(log), *command], check=True, capture_output=True)
-    peak_kb = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", log.read_text()).group(1))
-    return json.loads((Path(folder) / "run.json").read_text()), peak_kb / 1024.0
+    text = log.read_text()
+    peak_kb = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", text).group(1))
+    cpu = sum(float(re.search(rf"{kind} time \(seconds\): ([\d.]+)", text).group(1)) for kind in ("User", "System"))
+    return peak_kb / 1024.0, cpu
 
 
-def run_code(code, path, folder, procs=1):
+def scarab_run(code, path, folder, procs, steps):
+    """(seconds a step of the code's loop, peak MB, CPU s, run.json) of `scarab run`: the
+    native solver, or a peer through the adapter without its ledger."""
     command = [sys.executable, "-m", "scarab.cli", "run", str(path), "--code", code, "--out", str(folder),
-               "--procs", str(procs)]
-    return measured(command + ([] if code == "scarab" else ["--no-ledger"]), folder)
+               "--procs", str(procs)] + ([] if code == "scarab" else ["--no-ledger"])
+    peak, cpu = measured(command, folder)
+    info = json.loads((Path(folder) / "run.json").read_text())
+    return info["loop_s"] / info["steps"], peak, cpu, info
+
+
+def liggghts_bare(case, folder, procs, steps):
+    """(seconds a step, None, None, {}) of LIGGGHTS' loop on the adapter's bare deck."""
+    folder.mkdir(parents=True, exist_ok=True)
+    write_inputs(folder, case, template_values(case, bare_steps=steps))
+    run_deck(shutil.which("liggghts"), folder, timeout=7200.0, procs=procs)
+    loop = sum(float(t) for t in re.findall(r"^Loop time of (\S+)", (folder / "log.liggghts").read_text(), re.M))
+    return loop / steps, None, None, {}
+
+
+def yade_bare(case, folder, procs, steps):
+    """(seconds a step, None, None, {}) of the O.run loop of YADE's bare script, one thread."""
+    return run_bare_script(case, folder, steps, timeout=7200.0)[1] / steps, None, None, {}
+
+
+def runs_for(count):
+    """(label, runner, uses the case file rather than the loaded case, cores) of every run
+    at `count` balls, in the order they interleave."""
+    runs = [("native", lambda *a: scarab_run("scarab", *a), True, 1),
+            ("native", lambda *a: scarab_run("scarab", *a), True, 2),
+            ("LIGGGHTS bare", liggghts_bare, False, 1), ("LIGGGHTS bare", liggghts_bare, False, 2),
+            ("LIGGGHTS adapter", lambda *a: scarab_run("liggghts", *a), True, 1)]
+    if count <= YADE_MAX and shutil.which("yade") is not None:
+        runs.append(("YADE bare", yade_bare, False, 1))
+    return runs
+
+
+def stream_bandwidth(megabytes=256, repeat=5):
+    """Bytes a second one core moves copying a NumPy array (read and write counted, as STREAM
+    counts its copy), the best of `repeat` copies of `megabytes` MB."""
+    source = np.ones(megabytes * 2**20 // 8)
+    target = np.empty_like(source)
+    best = math.inf
+    for _ in range(repeat):
+        started = time.perf_counter()
+        np.copyto(target, source)
+        best = min(best, time.perf_counter() - started)
+    return 2.0 * source.nbytes / best
+
+
+# Bytes a frictional native step moves. "Must": what any step has to read and write once
+# (positions, velocities and spins read and written, the per-ball constants dt/m, dt/I,
+# radius, mass and the positions at the last rebuild read; per pair its two 32-bit ball
+# indices, its shear stretch read and written and its 16-bit sliding flag read and written).
+# "As written": what the kernel's three passes stream besides (the kick pass also clears the
+# force, moment and dashpot sums and keeps the last dashpot forces, the contact pass reads
+# and writes every ball's sums once and writes fn and overlap of every contact, the last
+# pass reads them again for gravity and the ledger).
+BYTES_MUST = {"ball": 3 * 48 + 4 * 8 + 24, "contact": 8 + 48 + 4}
+BYTES_WRITTEN = {"ball": 376 + 224 + 128, "contact": 8 + 48 + 4 + 16}
+
+
+def bandwidth_line(per_step, count, contacts, bandwidth):
+    """The step's time against the time its bytes take at `bandwidth` (B/s)."""
+    parts = []
+    for name, table in (("must move", BYTES_MUST), ("as written", BYTES_WRITTEN)):
+        moved = table["ball"] * count + table["contact"] * contacts
+        parts.append(f"{name} {moved / count:.0f} B/ball ({table['ball']} + {table['contact']} x "
+                     f"{contacts / count:.2f} contacts): bound {1e6 * moved / bandwidth:.0f} us, "
+                     f"{moved / bandwidth / per_step:.2f} of the step")
+    return "; ".join(parts)
+
+
+def median_row(times):
+    """{(label, cores): (median s a step, peak MB of the last run, median CPU s)}."""
+    row = {}
+    for key, samples in times.items():
+        steps, peaks, cpus = zip(*samples)
+        cpu = [c for c in cpus if c is not None]
+        row[key] = (statistics.median(steps), peaks[-1], statistics.median(cpu) if cpu else None)
+    return row
+
+
+def print_size(count, model, row, repeat, contacts, bandwidth, load):
+    for (label, cores), (per_step, peak, cpu) in row.items():
+        extra = (f"{peak:8.0f}" if peak else f"{'':8}") + (f" {cpu:9.1f}" if cpu else "")
+        print(f"{count:7d} {model:>12} {label + ' x' + str(cores):>20} {count / per_step / 1e6:12.2f} "
+              f"{1e6 * per_step:10.1f} {extra}", flush=True)
+    native = row[("native", 1)][0]
+    for (label, cores), (per_step, _, _) in row.items():
+        if cores == 1 and label != "native":
+            print(f"{'':7} {'':>12} native / {label} (1 core): {per_step / native:.2f}")
+    for label in ("native", "LIGGGHTS bare"):
+        print(f"{'':7} {'':>12} speed-up on 2 cores, {label}: {row[(label, 1)][0] / row[(label, 2)][0]:.2f}")
+    print(f"{'':7} {'':>12} (median of {repeat}; load average {load[0]:.2f} before, {load[1]:.2f} after)")
+    if model == "friction":
+        print(f"{'':7} {'':>12} bandwidth {bandwidth / 1e9:.1f} GB/s, native 1 core: "
+              + bandwidth_line(native, count, contacts, bandwidth))
+
+
+def candidate_contacts(case):
+    """Candidate contacts (ball pairs and ball-wall pairs within the skin) of the settled
+    packing, the contacts a native step streams."""
+    from scarab.solver import Scene
+
+    return len(Scene.of(case).contacts_at(np.array(case.positions.T, order="C")).keys)
 
 
 def main():
@@ -134,50 +255,38 @@ def main():
     parser.add_argument("--steps", type=int, default=2000, help="steps per run")
     parser.add_argument("--sizes", default="1000,10000", help="ball counts, comma-separated")
     parser.add_argument("--large", action="store_true", help="add 100000 balls")
-    parser.add_argument("--repeat", type=int, default=3, help="runs of each code below 1e5 balls, the fastest "
-                        "reported (this machine's timings vary by up to 40 %%)")
+    parser.add_argument("--repeat", type=int, default=3, help="interleaved runs of each code, the median reported "
+                        "(this machine's timings vary by up to 40 %%)")
+    parser.add_argument("--models", default="friction,normal only", help="contact models, comma-separated")
     parser.add_argument("--keep", metavar="DIR", help="store the settled packings in DIR and reuse them "
                         "(pouring 1e5 balls takes 10-20 minutes)")
     args = parser.parse_args()
+    from scarab.case import load_case
+
     sizes = [int(s) for s in args.sizes.split(",")] + ([100000] if args.large else [])
-    print(f"poured packing, {args.steps} steps of 2e-5 s from a loose cloud (LIGGGHTS without its ledger):")
-    print(f"{'balls':>7} {'model':>12} {'code x cores':>11} {'M p-steps/s':>12} {'us/step':>10} {'peak MB':>8} "
-          f"{'rebuilds':>8} {'search %':>8}")
-    slopes = {}
+    bandwidth = stream_bandwidth()
+    print(f"poured packing, {args.steps} steps of 2e-5 s; stream bandwidth (NumPy copy, one core) "
+          f"{bandwidth / 1e9:.1f} GB/s")
+    print(f"{'balls':>7} {'model':>12} {'code x cores':>20} {'M p-steps/s':>12} {'us/step':>10} {'peak MB':>8} "
+          f"{'CPU s':>9}")
     with tempfile.TemporaryDirectory() as tmp:
-        for friction in (False, True):
-            model = "friction" if friction else "normal only"
+        for model in args.models.split(","):
+            friction = model == "friction"
             for count in sizes:
                 balls, coordination = settled(count, friction, tmp, args.keep)
                 path = Path(tmp) / f"scale_{count}_{int(friction)}.toml"
                 path.write_text(case_text(count, args.steps, friction, balls))
+                case = load_case(path)
                 print(f"{count:7d} {model:>12} settled for {settle_time(count):.2f} s: "
                       f"mean coordination {coordination:.2f}", flush=True)
-                best = {}  # label -> (time per step, peak MB, run.json) of its fastest run
-                for _ in range(args.repeat if count < 100000 else 1):  # runs of the codes interleaved
-                    for code, procs in RUNS:
-                        label = f"{code}x{procs}"
-                        info, peak = run_code(code, path, Path(tmp) / f"{label}_{count}_{int(friction)}", procs)
-                        per_step = info["loop_s"] / info["steps"]
-                        if label not in best or per_step < best[label][0]:
-                            best[label] = (per_step, peak, info)
-                row = {}
-                for label, (per_step, peak, info) in best.items():
-                    row[label] = (count / per_step, per_step, peak)
-                    search = info.get("neighbour_s", math.nan) / info["loop_s"] * 100.0
-                    print(f"{count:7d} {model:>12} {label:>11} {count / per_step / 1e6:12.2f} {1e6 * per_step:10.1f} "
-                          f"{peak:8.0f} {info.get('neighbour_rebuilds', ''):>8} {search:8.1f}", flush=True)
-                    slopes.setdefault((model, label), []).append((count, per_step))
-                (nt, _, nm), (lt, _, lm) = row["scarabx1"], row["liggghtsx1"]
-                print(f"{'':7} {'':>12} {'ratio':>11} {nt / lt:12.2f} {'':>10} {nm / lm:8.2f}   (native / LIGGGHTS, 1 core)")
-                for code in ("scarab", "liggghts"):
-                    print(f"{'':7} {'':>12} {'':>11} speed-up on 2 cores, {code}: "
-                          f"{row[code + 'x2'][0] / row[code + 'x1'][0]:.2f}")
-    for (model, code), points in slopes.items():
-        if len(points) > 1:
-            (n0, t0), (n1, t1) = points[0], points[-1]
-            print(f"slope d log(time per step) / d log(balls), {model}, {code}: "
-                  f"{math.log(t1 / t0) / math.log(n1 / n0):.2f}")
+                load_before, times = os.getloadavg()[0], {}
+                for k in range(args.repeat):
+                    for label, runner, from_file, cores in runs_for(count):
+                        folder = Path(tmp) / f"{label.replace(' ', '_')}x{cores}_{count}_{int(friction)}_{k}"
+                        per_step, peak, cpu, _ = runner(path if from_file else case, folder, cores, args.steps)
+                        times.setdefault((label, cores), []).append((per_step, peak, cpu if cores == 1 else None))
+                print_size(count, model, median_row(times), args.repeat, candidate_contacts(case), bandwidth,
+                           (load_before, os.getloadavg()[0]))
 
 
 if __name__ == "__main__":
