@@ -59,7 +59,8 @@ def oscillator_limit(omega, gamma):
 
 
 MODES = 8  # highest modes whose damped limits are compared (sparse solver)
-SPARSE_EXACT = 30000  # degrees of freedom up to which ARPACK finds the highest modes
+SPARSE_EXACT = 6000  # degrees of freedom up to which ARPACK finds the highest modes (2000 balls, the
+#                     largest generated cases, take it 0.3 s; 1e4 balls 2-4 s)
 PATCHES = 16  # balls around which the localised search looks (above SPARSE_EXACT)
 RINGS = 2  # contacts from such a ball to the edge of its patch
 POWER_TOLERANCE = 1e-6  # the residual, relative to the Rayleigh quotient, that ends the refinement
