@@ -87,7 +87,7 @@ def settle_time(count):
 
 def case_text(count, steps, friction, balls=None):
     """The case of `count` balls in the box, for `steps` steps: the loose cloud, or the
-    given [[balls.list]] text."""
+    given balls.list text."""
     side, height = box(count)
     cloud = (f"[[balls.random]]\ncount = {count}\nbox = [[0.0, 0.0, 0.0], [{side!r}, {side!r}, {height!r}]]\n"
              "radius = [0.004, 0.006]\ndensity = 2500.0\nseed = 7\n")
@@ -97,9 +97,11 @@ def case_text(count, steps, friction, balls=None):
 
 
 def settled(count, friction, folder, keep=None):
-    """[[balls.list]] text of the packing poured and settled for settle_time(count), and its
+    """balls.list text of the packing poured and settled for settle_time(count), and its
     mean coordination (contacts per ball, walls included). With `keep` (a folder), the
-    packing is stored there under the hash of its pouring case and reused by later runs."""
+    packing is stored there under the hash of its pouring case and reused by later runs.
+    The list is one array of inline tables (the same TOML value as [[balls.list]] tables,
+    which Python's tomllib reads in twice the time)."""
     from scarab.case import load_case
     from scarab.solver import run
 
@@ -120,9 +122,10 @@ def settled(count, friction, folder, keep=None):
     result = run(case, progress=progress if sys.stderr.isatty() else None)
     if sys.stderr.isatty():
         sys.stderr.write("\n")
-    rows = [f"[[balls.list]]\nid = {i}\nposition = [{x!r}, {y!r}, {z!r}]\nradius = {r!r}\nmass = {m!r}\n"
-            for i, (x, y, z), r, m in zip(case.ids.tolist(), result.positions.tolist(), case.radii.tolist(),
-                                          case.masses.tolist())]
+    rows = ["[balls]\nlist = [\n"] + [
+        f"{{id = {i}, position = [{x!r}, {y!r}, {z!r}], radius = {r!r}, mass = {m!r}}},\n"
+        for i, (x, y, z), r, m in zip(case.ids.tolist(), result.positions.tolist(), case.radii.tolist(),
+                                      case.masses.tolist())] + ["]\n"]
     pairs = sum(str(b).isdigit() for b in result.contacts.b)  # b: a ball id, or a wall name (a letter first)
     walls = len(result.contacts.b) - pairs
     coordination = (2.0 * pairs + walls) / count
@@ -157,7 +160,7 @@ def liggghts_bare(case, folder, procs, steps):
     """(seconds a step, None, None, {}) of LIGGGHTS' loop on the adapter's bare deck."""
     folder.mkdir(parents=True, exist_ok=True)
     write_inputs(folder, case, template_values(case, bare_steps=steps))
-    run_deck(shutil.which("liggghts"), folder, timeout=7200.0, procs=procs)
+    run_deck(folder, timeout=7200.0, procs=procs)
     loop = sum(float(t) for t in re.findall(r"^Loop time of (\S+)", (folder / "log.liggghts").read_text(), re.M))
     return loop / steps, None, None, {}
 
