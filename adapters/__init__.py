@@ -5,6 +5,6 @@ reads the results back into the common `RunResult` form and files
 (`scarab.results`). `run_case(case, code, folder)` treats all codes alike.
 """
 
-from .base import ADAPTERS, get_adapter, run_case
+from .base import CODES, availability, get_adapter, run_case
 
-__all__ = ["ADAPTERS", "get_adapter", "run_case"]
+__all__ = ["CODES", "availability", "get_adapter", "run_case"]

@@ -1,6 +1,8 @@
 """The adapter interface, after ASE's calculators: a stateless template that
-writes input, executes and reads results, split from a `Profile` that knows how
-to launch one program (executable, version, extra options).
+writes input, executes and reads results (`PeerAdapter.run`), split from a `Profile`
+that knows how to launch one program (its executable, version query, environment, and
+whether it runs on N workers through mpirun). `CODES` is the one registry of codes: their
+adapters, executables and precisions, for the command line, compare and sweep alike.
 """
 
 import importlib
@@ -14,9 +16,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from scarab.case import PRECISION_NAMES
 from scarab.errors import NotSupportedError, RunError, ScarabError, UsageError
 from scarab.interrupts import Interrupted
-from scarab.results import write_result
+from scarab.results import attach_contact_points, check_against, write_result
 from scarab.runfolder import claim, write_manifest
 from scarab.stability import InstabilityError, result_problem
 
@@ -24,14 +27,20 @@ from scarab.stability import InstabilityError, result_problem
 STOP_GRACE_S = 2.0  # s a stopped program's process group has between SIGTERM and SIGKILL
 
 
+# OpenMPI refuses to start as root unless told (CI containers run as root)
+MPI_AS_ROOT = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
+
+
 @dataclass(frozen=True)
 class Profile:
-    """How to launch an external program."""
+    """How to launch an external program: its executable, the arguments that make it print
+    its version, extra environment variables, and `mpi`: whether N workers are N MPI
+    processes (mpirun) rather than threads the program's own arguments ask for."""
 
     executable: str
-    options: tuple = ()
     version_args: tuple = ()
     env: dict = field(default_factory=dict)
+    mpi: bool = False
 
     def path(self):
         """Absolute path of the executable, or RunError if it is not installed."""
@@ -52,6 +61,19 @@ class Profile:
             out.seek(0)
             lines = [line for line in out.read().splitlines() if line.strip()]
         return lines[0].strip() if lines else "unknown"
+
+    def launch(self, arguments, procs):
+        """(argv, env) to run the program with `arguments` on `procs` workers: through mpirun
+        for an MPI program (RunError if mpirun is not installed); env None for the caller's."""
+        argv = [self.path(), *arguments]
+        env = {**self.env, **(MPI_AS_ROOT if self.mpi and procs > 1 else {})}
+        if self.mpi and procs > 1:
+            mpirun = shutil.which("mpirun")
+            if mpirun is None:
+                raise RunError(f"mpirun is not installed (not found on PATH): {self.executable} cannot run on "
+                               f"{procs} processes; install openmpi-bin or use one process")
+            argv = [mpirun, "--oversubscribe", "-np", str(procs), *argv]
+        return argv, ({**os.environ, **env} if env else None)
 
 
 def checked_timeout(timeout):
@@ -131,7 +153,7 @@ def provenance(code, version, executable, folder, case, dt_limit, wall_clock_s):
 
 
 class Adapter:
-    """Template of a run: check the case, write inputs, execute, read results."""
+    """What every code offers: check that it can express a case, and run it."""
 
     name = "abstract"
 
@@ -144,6 +166,70 @@ class Adapter:
         sums that slow it down; ledger terms that need them are NaN. `procs`: parallel
         workers (native: kernel threads; LIGGGHTS: MPI processes; YADE: threads)."""
         raise NotImplementedError
+
+
+class PeerAdapter(Adapter):
+    """An external program run through files, after ASE's GenericFileIOCalculator: the
+    template `run` is the same for every peer, which fills in the steps below."""
+
+    label = "the program"  # its name in messages
+
+    def profile(self, precision):
+        """The Profile that runs `precision` ("double" or a higher one); NotSupportedError else."""
+        raise NotImplementedError
+
+    def write_input(self, case, folder, ledger):
+        """Write the program's input for `case` into `folder`; return what the later steps need."""
+        raise NotImplementedError
+
+    def arguments(self, inputs, ledger, procs):
+        """The program's command-line arguments (after the executable)."""
+        raise NotImplementedError
+
+    def check_log(self, folder, inputs, error=None):
+        """After the program ran: a RunError saying more than `error` (the failed run's, or
+        None if it exited 0) where its own log tells more; None where there is nothing to say."""
+        return error
+
+    def version(self, profile, folder, timeout):
+        """The program's version, once it ran in `folder`."""
+        return profile.version(timeout)
+
+    def read_results(self, case, folder, inputs):
+        """The program's results as a RunResult whose info holds what only it knows (steps,
+        simulated time, loop time, equilibrium reached, unbalanced ratio)."""
+        raise NotImplementedError
+
+    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True,
+            procs=1):
+        from scarab.timestep import time_step_limit
+
+        dt_limit = time_step_limit(case, unsafe_dt)
+        precision = precision or "double"
+        profile = self.profile(precision)
+        folder = Path(folder).resolve()  # a run folder of this run alone (scarab.runfolder)
+        inputs = self.write_input(case, folder, ledger)
+        argv, env = profile.launch(self.arguments(inputs, ledger, procs), procs)
+        try:
+            wall = execute(argv, folder, timeout, env=env, label=self.label)
+        except RunError as exc:
+            raise self.check_log(folder, inputs, exc) from None
+        problem = self.check_log(folder, inputs)
+        if problem is not None:
+            raise problem
+        version = self.version(profile, folder, timeout)
+        (folder / "version.txt").write_text(version + "\n")
+        try:
+            result = self.read_results(case, folder, inputs)
+            check_against(case, result)
+        except (ValueError, IndexError, KeyError, OSError) as exc:
+            raise RunError(f"{self.label}'s output in {folder} is unreadable ({exc}); "
+                           f"see its files and {folder / 'stdout.log'}") from None
+        own = result.info
+        result.info = provenance(self.name, version, argv[0], folder, case, dt_limit, wall)
+        result.info.update({"precision": precision, "procs": procs, **own})
+        write_result(attach_contact_points(case, result), folder)
+        return result
 
 
 class NativeAdapter(Adapter):
@@ -162,19 +248,44 @@ class NativeAdapter(Adapter):
         return result
 
 
-# code name -> (module, class); imported on demand, so a native run loads no templates
-ADAPTERS = {
-    "scarab": (__name__, "NativeAdapter"),
-    "yade": ("scarab.adapters.yade", "YadeAdapter"),
-    "liggghts": ("scarab.adapters.liggghts", "LiggghtsAdapter"),
-}
+@dataclass(frozen=True)
+class Code:
+    """A code Scarab can run: where its adapter is (imported on demand, so that a native
+    run loads no templates), the program it needs on PATH (None: none) and the precisions
+    it computes in (names of scarab.case.PRECISION_NAMES)."""
+
+    name: str
+    module: str
+    adapter: str
+    executable: str = None
+    precisions: tuple = ("double",)
+
+
+CODES = {code.name: code for code in (
+    Code("scarab", __name__, "NativeAdapter"),
+    Code("yade", "scarab.adapters.yade", "YadeAdapter", "yade", PRECISION_NAMES),
+    Code("liggghts", "scarab.adapters.liggghts", "LiggghtsAdapter", "liggghts"),
+)}
+
+
+def availability(code, case):
+    """None if `code` can run `case` here, else the reason it cannot: its program is not on
+    PATH, or it cannot express the case."""
+    entry = CODES[code]
+    if entry.executable is not None and shutil.which(entry.executable) is None:
+        return f"{entry.executable} is not installed (not found on PATH)"
+    try:
+        get_adapter(code).check_supported(case)
+    except NotSupportedError as exc:
+        return str(exc)
+    return None
 
 
 def get_adapter(code):
-    if code not in ADAPTERS:
-        raise NotSupportedError(f"unknown code {code!r}; available: {', '.join(sorted(ADAPTERS))}")
-    module, name = ADAPTERS[code]
-    return getattr(importlib.import_module(module), name)()
+    if code not in CODES:
+        raise NotSupportedError(f"unknown code {code!r}; available: {', '.join(CODES)}")
+    entry = CODES[code]
+    return getattr(importlib.import_module(entry.module), entry.adapter)()
 
 
 def run_case(case, code, folder, overwrite=False, **options):

@@ -61,23 +61,21 @@ ledger the contacts are dumped every energy_every steps, their overlaps alone.
 
 import itertools
 import math
-import os
 import re
 from collections import defaultdict
-import shutil
-import time
 from pathlib import Path
 
 import numpy as np
 
 from scarab.errors import NotSupportedError, RunError
-from scarab.results import Contacts, RunResult, attach_contact_points, check_against, write_result
+from scarab.results import Contacts, RunResult
 
-from .base import Adapter, execute, provenance
+from .base import PeerAdapter, Profile, execute
 from .context import case_context, exact_argument, plane_triangle
 from .templating import environment
 
 EXECUTABLE = "liggghts"
+PROFILE = Profile(EXECUTABLE, mpi=True)
 LOG = "log.liggghts"
 VERSION_LINE = re.compile(r"^LIGGGHTS \((Version [^,)]*)")
 # ball-ball contact dumps: ids, force on i, overlap; and where the dashpot may pull or shear
@@ -299,33 +297,37 @@ def log_errors(folder):
     return [line.rstrip() for line in path.read_text(errors="replace").splitlines() if line.startswith("ERROR")]
 
 
-def run_deck(executable, folder, timeout, deck="deck", procs=1):
-    """Run `liggghts -in deck` in folder through base.execute, on `procs` MPI processes
-    (`mpirun`) if more than one; a non-zero exit or any ^ERROR line in the log is a
-    RunError that quotes the ERROR lines and names the log."""
-    folder = Path(folder)
-    (folder / LOG).unlink(missing_ok=True)
-    # screen output goes to stdout.log: with -screen none, reading a mesh segfaults (3.8.0)
-    argv = [executable, "-in", deck, "-log", LOG]
-    env = None
-    if procs > 1:
-        mpirun = shutil.which("mpirun")
-        if mpirun is None:
-            raise RunError("mpirun is not installed (not found on PATH): LIGGGHTS cannot run on "
-                           f"{procs} processes; install openmpi-bin or use procs = 1")
-        argv = [mpirun, "--oversubscribe", "-np", str(procs), *argv]
-        # OpenMPI refuses to start as root unless told (CI containers run as root)
-        env = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
+def deck_arguments(deck="deck"):
+    """LIGGGHTS' arguments; its screen output goes to stdout.log (with -screen none, reading
+    a mesh segfaults in 3.8.0), its log to LOG."""
+    return ["-in", deck, "-log", LOG]
+
+
+def deck_problem(folder, error=None, box=None):
+    """The RunError of a LIGGGHTS run in `folder` that failed with `error` (a RunError)
+    or, exited 0, logged ^ERROR lines (LIGGGHTS reports errors only in its log), quoting
+    them and naming the log; None if it exited 0 and logged none. `box`: the simulation
+    box, to say plainly that a lost ball left it."""
+    errors = log_errors(folder)
+    log = Path(folder) / LOG
+    if error is None:
+        return RunError(f"LIGGGHTS exited 0 but reported: {' | '.join(errors)} (see {log})") if errors else None
+    said = f"{error}; LIGGGHTS reported: {' | '.join(errors)} (see {log})" if errors else f"{error}; see also {log}"
+    return explain_lost_ball(RunError(said), box) if box is not None else RunError(said)
+
+
+def run_deck(folder, timeout, deck="deck", procs=1):
+    """Run `liggghts -in deck` in folder (on `procs` MPI processes through mpirun if more than
+    one), for decks run outside the adapter (benchmarks' bare decks); RunError as the adapter
+    raises it. Returns the wall-clock seconds."""
+    argv, env = PROFILE.launch(deck_arguments(deck), procs)
     try:
         seconds = execute(argv, folder, timeout, env=env, label="LIGGGHTS")
     except RunError as exc:
-        errors = log_errors(folder)
-        if errors:
-            raise RunError(f"{exc}; LIGGGHTS reported: {' | '.join(errors)} (see {folder / LOG})") from None
-        raise RunError(f"{exc}; see also {folder / LOG}") from None
-    errors = log_errors(folder)
-    if errors:
-        raise RunError(f"LIGGGHTS exited 0 but reported: {' | '.join(errors)} (see {folder / LOG})")
+        raise deck_problem(folder, exc) from None
+    problem = deck_problem(folder)
+    if problem is not None:
+        raise problem
     return seconds
 
 
@@ -466,10 +468,11 @@ def bb_ledger(folder, kbb, nmax, post, ledger):
     return elastic, dict(zip(blocks, work))
 
 
-class LiggghtsAdapter(Adapter):
+class LiggghtsAdapter(PeerAdapter):
     """Runs a case in LIGGGHTS-PUBLIC 3.8.0 (Debian package), double precision."""
 
     name = "liggghts"
+    label = "LIGGGHTS"
 
     def check_supported(self, case):
         if case.bonds is not None:
@@ -484,48 +487,39 @@ class LiggghtsAdapter(Adapter):
         if case.n_balls < 1:
             raise NotSupportedError("not supported by LIGGGHTS: a case without balls")
 
-    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True,
-            procs=1):
-        from scarab.timestep import time_step_limit
-
-        dt_limit = time_step_limit(case, unsafe_dt)
-        if precision not in (None, "double"):
+    def profile(self, precision):
+        if precision != "double":
             raise NotSupportedError(f"not supported by LIGGGHTS: precision {precision!r} (it computes in double)")
+        return PROFILE
+
+    def write_input(self, case, folder, ledger):
         values = template_values(case, ledger)
-        folder = Path(folder).resolve()  # a run folder of this run alone (scarab.runfolder)
         write_inputs(folder, case, values)
-        executable = shutil.which(EXECUTABLE)
-        if executable is None:
-            raise RunError(f"{EXECUTABLE} is not installed (not found on PATH)")
-        started = time.perf_counter()
-        try:
-            run_deck(executable, folder, timeout, procs=procs)
-        except RunError as exc:
-            raise explain_lost_ball(exc, values["lg"]["box"]) from None
-        wall = time.perf_counter() - started
-        version = log_version(folder)
-        (folder / "version.txt").write_text(version + "\n")
-        needed = ["positions.dump"] + (["contacts.dump"] if values["lg"]["bb_dump"] else []) + (["walls.dump"] if values["lg"]["walls"] else [])
+        return values
+
+    def arguments(self, values, ledger, procs):
+        return deck_arguments()
+
+    def check_log(self, folder, values, error=None):
+        return deck_problem(folder, error, values["lg"]["box"])
+
+    def version(self, profile, folder, timeout):
+        return log_version(folder)
+
+    def read_results(self, case, folder, values):
+        lg = values["lg"]
+        needed = ["positions.dump"] + (["contacts.dump"] if lg["bb_dump"] else []) + (["walls.dump"] if lg["walls"] else [])
         missing = [n for n in needed if not (folder / n).exists()]
         if missing:
             raise RunError(f"LIGGGHTS exited 0 but did not write {', '.join(missing)}; see {folder / LOG}")
-        try:
-            result = self._convert(case, values, folder)
-            check_against(case, result)
-        except (ValueError, IndexError, KeyError, OSError) as exc:
-            raise RunError(f"LIGGGHTS' output in {folder} is unreadable ({exc}); "
-                           f"see the *.dump files and {folder / LOG}") from None
+        result = self._convert(case, values, folder)
         log = (folder / LOG).read_text(errors="replace")
-        result.info.update(provenance("liggghts", version, executable, folder, case, dt_limit, wall))
         result.info.update({
-            "precision": "double",
-            "procs": procs,
             "simulated_time": result.info["steps"] * case.dt,
             "loop_s": sum(float(s) for s in re.findall(r"^Loop time of (\S+)", log, re.M)),
             "equilibrium_reached": re.search(r"^SCARAB_EQUILIBRIUM step \d+", log, re.M) is not None,
-            "wall_ids": {w["id"]: w["name"] for w in values["lg"]["walls"]},
+            "wall_ids": {w["id"]: w["name"] for w in lg["walls"]},
         })
-        write_result(attach_contact_points(case, result), folder)
         return result
 
     @staticmethod

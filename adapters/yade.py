@@ -31,21 +31,20 @@ import dataclasses
 import functools
 import math
 import re
-import time
 from pathlib import Path
 
 import numpy as np
 
 from scarab.case import Wall
 from scarab.errors import NotSupportedError, RunError
-from scarab.results import attach_contact_points, check_against, read_result, write_result
+from scarab.results import read_result
 from scarab.transform import moved
 
-from .base import Adapter, Profile, execute, provenance
+from .base import CODES, PeerAdapter, Profile, execute
 from .context import case_context, exact_argument, plane_triangle
 from .templating import environment
 
-PRECISIONS = {"double": "yade", "longdouble": "yade-longdouble", "float128": "yade-float128"}
+PRECISIONS = dict(zip(CODES["yade"].precisions, ("yade", "yade-longdouble", "yade-float128")))  # -> executable
 OUTPUTS = ("positions.csv", "contacts.csv", "energy.csv", "trace.csv")
 # |cos| of the angle between two wall normals up to which they count as perpendicular, and
 # 1 - |cos| up to which parallel: a few ulps, so a frame never tilts a wall measurably
@@ -190,10 +189,11 @@ def run_bare_script(case, folder, n_steps, timeout=3600.0):
     return wall, float(match.group(2))
 
 
-class YadeAdapter(Adapter):
+class YadeAdapter(PeerAdapter):
     """Runs a case in YADE 2023.02a (Debian), double or higher precision."""
 
     name = "yade"
+    label = "YADE"
 
     def check_supported(self, case):
         if case.bonds is not None:
@@ -222,47 +222,30 @@ class YadeAdapter(Adapter):
             )
         template_values(case)  # walls, series combination
 
-    def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True,
-            procs=1):
-        from scarab.timestep import time_step_limit
-
-        dt_limit = time_step_limit(case, unsafe_dt)
-        precision = precision or "double"
+    def profile(self, precision):
         if precision not in PRECISIONS:
             raise NotSupportedError(f"YADE precision {precision!r} is not one of {', '.join(PRECISIONS)}")
-        profile = Profile(PRECISIONS[precision], version_args=("--version",))
-        folder = Path(folder).resolve()
-        raw = folder / "yade_output"  # the script's own files, at the precision YADE computed in
+        return Profile(PRECISIONS[precision], version_args=("--version",))
+
+    def write_input(self, case, folder, ledger):
+        """script.py, and the folder yade_output/ where it writes its files at YADE's precision."""
+        raw = folder / "yade_output"
         raw.mkdir(exist_ok=True)
         (folder / "script.py").write_text(render_script(case))
-        executable = profile.path()
-        version = profile.version(timeout)
-        (folder / "version.txt").write_text(version + "\n")
-        started = time.perf_counter()
-        options = [] if ledger else ["--no-energy"]  # no per-step contact loop: work terms NaN
-        execute([executable, f"-j{int(procs)}", "-n", "-x", "script.py", str(raw), *options], folder, timeout, label="YADE")
-        wall = time.perf_counter() - started
-        summary = self._summary(folder)
+        return raw
+
+    def arguments(self, raw, ledger, procs):
+        # without the ledger, no per-step contact loop: the work terms are NaN
+        return [f"-j{int(procs)}", "-n", "-x", "script.py", str(raw), *([] if ledger else ["--no-energy"])]
+
+    def read_results(self, case, folder, raw):
+        stop, steps, t_end, ratio, loop_s = self._summary(folder)
         missing = [name for name in OUTPUTS if not (raw / name).exists()]
         if missing:
             raise RunError(f"YADE exited 0 but did not write {', '.join(missing)} in {raw}; see {folder / 'stdout.log'}")
-        try:
-            result = read_result(raw)
-            check_against(case, result)
-        except (ValueError, IndexError, OSError) as exc:
-            raise RunError(f"YADE's output in {raw} is unreadable ({exc}); see {folder / 'stdout.log'}") from None
-        stop, steps, t_end, ratio, loop_s = summary
-        result.info = provenance("yade", version, executable, folder, case, dt_limit, wall)
-        result.info.update({
-            "precision": precision,
-            "procs": procs,
-            "steps": steps,
-            "simulated_time": t_end,
-            "loop_s": loop_s,
-            "equilibrium_reached": stop == "equilibrium",
-            "unbalanced_ratio": ratio,
-        })
-        write_result(attach_contact_points(case, result), folder)
+        result = read_result(raw)
+        result.info = {"steps": steps, "simulated_time": t_end, "loop_s": loop_s,
+                       "equilibrium_reached": stop == "equilibrium", "unbalanced_ratio": ratio}
         return result
 
     @staticmethod

@@ -56,7 +56,7 @@ def liggghts_bare(case, steps, folder):
     """Seconds of the liggghts process running the bare deck of `case` for `steps` steps."""
     folder.mkdir(parents=True, exist_ok=True)
     write_inputs(folder, case, template_values(case, bare_steps=steps))
-    return run_deck(shutil.which("liggghts"), folder, timeout=3600.0)
+    return run_deck(folder, timeout=3600.0)
 
 
 def yade_bare(case, steps, folder):

@@ -25,6 +25,8 @@ from .stability import StabilityLimits
 from .tomlschema import MAX_INTEGER, Table, shown
 
 PEER_CODES = ("yade", "liggghts")  # the codes a case can give tolerances of their own
+PRECISION_NAMES = ("double", "longdouble", "float128")  # what a code may compute in ([sweep] precision)
+METRIC_NAMES = ("position", "force", "reference", "energy", "trajectory")  # scarab.accuracy.METRICS
 QUANTITIES = {
     "position": "final position of `ball` (value: [x, y, z] in m)",
     "contact_force": "final normal force of contact `pair` (value in N)",
@@ -860,18 +862,14 @@ def _read_tolerances(table):
 def _read_sweep(table):
     if table is None:
         return None
-    from scarab.adapters.yade import PRECISIONS
-
-    from .accuracy import METRICS
-
     dt = table.numbers("dt", required=True, positive=True)
     precision = table.strings("precision", ["double"])
     for i, name in enumerate(precision):
-        if name not in PRECISIONS:
-            raise table.error(f"precision[{i}]", f"{name!r} is not known; valid: {', '.join(PRECISIONS)}")
+        if name not in PRECISION_NAMES:
+            raise table.error(f"precision[{i}]", f"{name!r} is not known; valid: {', '.join(PRECISION_NAMES)}")
     metric = table.string("metric", None)
-    if metric is not None and metric not in METRICS:
-        raise table.error("metric", f"{metric!r} is not known; valid: {', '.join(METRICS)}")
+    if metric is not None and metric not in METRIC_NAMES:
+        raise table.error("metric", f"{metric!r} is not known; valid: {', '.join(METRIC_NAMES)}")
     damping = table.numbers("damping", None, minimum=0.0)
     grid = SweepGrid(tuple(dt), tuple(precision), metric, table.number("accuracy", None, positive=True),
                      tuple(damping) if damping else (None,))

@@ -15,20 +15,18 @@ could not run (bad input).
 
 import json
 import os
-import shutil
 import signal
 import time
 import traceback
 from concurrent.futures import BrokenExecutor, CancelledError, as_completed
 from pathlib import Path
 
-from .errors import NotSupportedError, ScarabError
+from .adapters import CODES, availability
+from .errors import ScarabError
 from .executors import executor
 from .interrupts import EXIT_CODE
 from .runfolder import claim, usable_file, usable_folder, write_manifest
 
-CODES = ("scarab", "yade", "liggghts")
-EXECUTABLES = {"yade": "yade", "liggghts": "liggghts"}
 
 
 class ComparisonError(ScarabError):
@@ -75,21 +73,7 @@ def baseline_path(case):
     return Path(case.path).resolve().parent / "baselines" / f"{case.name}.json"
 
 
-def availability(code, case):
-    """None if `code` can run `case` here, else the reason it cannot."""
-    from scarab.adapters import get_adapter
-
-    executable = EXECUTABLES.get(code)
-    if executable is not None and shutil.which(executable) is None:
-        return f"{executable} is not installed (not found on PATH)"
-    try:
-        get_adapter(code).check_supported(case)
-    except NotSupportedError as exc:
-        return str(exc)
-    return None
-
-
-def compare(case, codes=CODES, out=None, report=None, require=False, update_baseline=False,
+def compare(case, codes=tuple(CODES), out=None, report=None, require=False, update_baseline=False,
             junit=None, ledger=True, sweep=True, progress=print, scheduler=None, timeout=3600.0, overwrite=False):
     """Run the comparison, write the run folders, the report and its tables; return
     (Comparison, exit code). Where the case has a [sweep] table (and `sweep`), the report

@@ -22,9 +22,8 @@ from fractions import Fraction
 from pathlib import Path
 
 from .accuracy import METRICS, analytical_trajectories, round_off_floor, run_errors
-from .adapters.yade import PRECISIONS
-from .case import with_damping, with_time_step
-from .compare import CODES, availability
+from .adapters import CODES, availability
+from .case import PRECISION_NAMES, with_damping, with_time_step
 from .convergence import cheapest, observed_order, pareto_front
 from .errors import CaseError, ScarabError, SweepError, TimeStepError
 from .stability import InstabilityError
@@ -140,14 +139,16 @@ def plan(codes, time_steps, precisions, dampings=(None,)):
     unknown = [code for code in codes if code not in CODES]
     if unknown or not codes:
         raise SweepError(f"unknown code(s) {unknown}; available: {', '.join(CODES)}")
-    bad = [p for p in precisions if p not in PRECISIONS]
+    bad = [p for p in precisions if p not in PRECISION_NAMES]
     if bad or not precisions:
-        raise SweepError(f"unknown precision(s) {bad}; valid: {', '.join(PRECISIONS)} (YADE only besides double)")
-    if any(p != "double" for p in precisions) and "yade" not in codes:
-        raise SweepError(f"precisions {', '.join(precisions)}: only YADE computes in other than double; "
-                         "add yade to the codes")
+        raise SweepError(f"unknown precision(s) {bad}; valid: {', '.join(PRECISION_NAMES)}")
+    higher = [c for c in codes if len(CODES[c].precisions) > 1]
+    if any(p != "double" for p in precisions) and not higher:
+        raise SweepError(f"precisions {', '.join(precisions)}: only "
+                         f"{', '.join(c for c in CODES if len(CODES[c].precisions) > 1)} computes in other than "
+                         "double; add it to the codes")
     return [Setting(code, precision, dt, damping) for code in codes
-            for precision in (precisions if code == "yade" else ("double",))
+            for precision in (precisions if code in higher else ("double",))
             for damping in dampings for dt in time_steps]
 
 
@@ -237,7 +238,7 @@ def _resolve(case, metric, accuracy):
     return (metric, *default_accuracy(case, metric))
 
 
-def run_sweep(case, codes=CODES, time_steps=None, precisions=None, out=None, metric=None, accuracy=None,
+def run_sweep(case, codes=tuple(CODES), time_steps=None, precisions=None, out=None, metric=None, accuracy=None,
               scheduler=None, unsafe_dt=False, peer_ledger=False, progress=print, dampings=None):
     """Run the grid and measure it; returns a Sweep. Arguments left None come from the
     case's [sweep] table, else defaults. The peer codes run without their per-step energy

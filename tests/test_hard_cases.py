@@ -9,7 +9,7 @@ import pytest
 from scarab.adapters import run_case
 from scarab.case import load_case
 from scarab.checks import check_references
-from scarab.compare import availability
+from scarab.adapters import availability
 from scarab.equilibrium import has_exact_equilibrium, solve_equilibrium
 from scarab.stability import InstabilityError
 

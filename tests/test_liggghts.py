@@ -28,7 +28,7 @@ def test_pulling_dashpot_switches_the_clamp_off(paper_case):
 def test_liggghts_error_is_surfaced_with_its_error_line(tmp_path):
     (tmp_path / "deck").write_text("units si\natom_style granular\nthis_is_not_a_command 1 2 3\n")
     with pytest.raises(RunError, match=r"ERROR.*this_is_not_a_command") as info:
-        run_deck(shutil.which("liggghts"), tmp_path, timeout=60)
+        run_deck(tmp_path, timeout=60)
     assert "log.liggghts" in str(info.value)
     assert (tmp_path / "command.txt").exists() and (tmp_path / "log.liggghts").exists()
 
@@ -115,7 +115,7 @@ def test_the_bare_deck_moves_the_balls_as_the_harness_does(sudden, sudden_run, t
     commands = [line.split()[0] for line in deck.splitlines() if line and not line.startswith("#")]
     assert commands.count("run") == 1 and not {"compute", "dump", "thermo_style", "if"} & set(commands)
     (tmp_path / "deck").write_text(deck + 'write_dump all custom end.dump id x y z modify sort id format "%d %.17g %.17g %.17g"\n')
-    run_deck(shutil.which("liggghts"), tmp_path, timeout=60)
+    run_deck(tmp_path, timeout=60)
     end = single_block(tmp_path / "end.dump")
     assert np.array_equal(end[:, 0], sudden.ids) and np.array_equal(end[:, 1:], sudden_run.positions)
 

@@ -132,7 +132,7 @@ def test_peer_output_is_validated_before_it_is_accepted(tmp_path, corrupt, reaso
 
 
 def test_a_peer_hanging_on_its_version_query_is_stopped_at_the_timeout(tmp_path):
-    env = _fake(tmp_path / "bin", "yade", "sleep 300")
+    env = _fake(tmp_path / "bin", "yade", 'if [ "$1" = "--version" ]; then sleep 300; fi')
     started = time.perf_counter()
     done = _scarab("run", case_path("free_fall"), "--code", "yade", "--timeout", "2", "--out", tmp_path / "run",
                    env=env)

@@ -191,7 +191,7 @@ def test_cli_refuses_a_step_above_the_critical_one_and_writes_the_report(tmp_pat
     (["--dt", "inf"], "--dt: inf is not a positive, finite"),
     (["--dt", "1e-7", "--codes", "scarab,fluent"], "unknown code(s) ['fluent']"),
     (["--dt", "1e-7", "--precision", "quad"], "unknown precision(s) ['quad']"),
-    (["--dt", "1e-7", "--codes", "scarab", "--precision", "longdouble"], "only YADE computes"),
+    (["--dt", "1e-7", "--codes", "scarab", "--precision", "longdouble"], "only yade computes"),
     (["--dt", "1e-7", "--metric", "speed"], "unknown metric 'speed'"),
     (["--dt", "1e-7", "--accuracy", "-1"], "--accuracy: -1 is not a positive"),
     (["--dt", "1e-7", "--damping", "5,-1"], "--damping: -1 is not a finite number >= 0"),
