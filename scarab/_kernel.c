@@ -678,6 +678,21 @@ void scarab_directions(Scene *s)
     for (int64_t w = 0; w < mw; w++) store(s->dir, m, mp + w, load(s->wn, mw, w));
 }
 
+/* The shear stretches ((3, m) each) and sliding flags of a rebuilt contact list: a contact
+ * of the old list (its key in old_keys) keeps its values, a new one starts at zero. Both key
+ * lists ascend (scarab/neighbours.py), so one walk through both finds every match. */
+void scarab_carry(const int64_t *old_keys, int64_t m_old, const double *old_history, const uint16_t *old_sliding,
+                  const int64_t *new_keys, int64_t m_new, double *new_history, uint16_t *new_sliding)
+{
+    int64_t at = 0;
+    for (int64_t k = 0; k < m_new; k++) {
+        while (at < m_old && old_keys[at] < new_keys[k]) at++;
+        const int kept = at < m_old && old_keys[at] == new_keys[k];
+        for (int c = 0; c < 3; c++) new_history[c * m_new + k] = kept ? old_history[c * m_old + at] : 0.0;
+        new_sliding[k] = kept ? old_sliding[at] : 0;
+    }
+}
+
 /* Index pairs (i < j) of the n points x (row-major (n, 3), m) with
  * |x_j - x_i| < reach_i + reach_j + pad (m), sorted by i then j, by a cell list of cells at
  * least 2 max(reach) + pad wide: each pair of neighbouring cells is searched once, then

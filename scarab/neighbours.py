@@ -49,29 +49,47 @@ def close_pairs(positions, cutoff, reach=None):
 
 @dataclass(frozen=True)
 class ContactList:
-    """Candidate contacts: ball pairs (i < j) and ball-wall pairs, as index arrays."""
+    """Candidate contacts: ball pairs (i < j) and ball-wall pairs, as index arrays. The
+    per-contact radii and contact-law arrays are made on first use (the compiled kernel
+    reads the laws as two numbers and the radii per ball, so a rebuild makes none of them)."""
 
     i: np.ndarray            # first ball of each ball pair
     j: np.ndarray            # second ball of each ball pair
-    radius_sum: np.ndarray   # R_i + R_j, m
     wall_ball: np.ndarray    # ball of each ball-wall pair
     wall: np.ndarray         # wall index of each ball-wall pair
     wall_normal: np.ndarray  # inward unit normal per ball-wall pair, (3, m)
     wall_offset: np.ndarray  # p . n per ball-wall pair, m
-    wall_radius: np.ndarray  # R of the ball per ball-wall pair, m
-    stiffness: np.ndarray    # k_n per contact, N/m
-    damping: np.ndarray      # c_n per contact, N s/m
-    shear_stiffness: np.ndarray  # k_t per contact, N/m
-    friction: np.ndarray     # sliding Coulomb coefficient per contact
-    static_friction: np.ndarray  # static coefficient per contact (a sticking link's limit)
-    tangential_damping: np.ndarray  # c_t per contact, N s/m
-    rolling_friction: np.ndarray    # mu_r per contact
     keys: np.ndarray         # a number naming each contact, ascending, to carry its history across rebuilds
     built_at: np.ndarray     # ball positions when built, (3, n)
+    radii: np.ndarray        # radius of every ball, m
+    laws: tuple              # the ContactLaw of ball pairs and of ball-wall contacts
 
     @property
     def n_pairs(self):
         return len(self.i)
+
+    @cached_property
+    def radius_sum(self):
+        """R_i + R_j of each ball pair, m."""
+        return self.radii[self.i] + self.radii[self.j]
+
+    @cached_property
+    def wall_radius(self):
+        """R of the ball of each ball-wall pair, m."""
+        return self.radii[self.wall_ball]
+
+    def per_contact(self, name):
+        """The contact laws' value `name` for every contact: ball pairs, then ball-wall pairs."""
+        pair, wall = (getattr(law, name) for law in self.laws)
+        return np.concatenate([np.full(len(self.i), pair), np.full(len(self.wall), wall)])
+
+    stiffness = cached_property(lambda self: self.per_contact("normal_stiffness"))  # k_n per contact, N/m
+    damping = cached_property(lambda self: self.per_contact("normal_damping"))  # c_n per contact, N s/m
+    shear_stiffness = cached_property(lambda self: self.per_contact("shear_stiffness"))  # k_t per contact, N/m
+    friction = cached_property(lambda self: self.per_contact("friction"))  # sliding Coulomb coefficient
+    static_friction = cached_property(lambda self: self.per_contact("static_limit"))  # a sticking link's limit
+    tangential_damping = cached_property(lambda self: self.per_contact("tangential_damping"))  # c_t, N s/m
+    rolling_friction = cached_property(lambda self: self.per_contact("rolling_friction"))  # mu_r per contact
 
     @cached_property
     def sum_index(self):
@@ -100,27 +118,13 @@ def build(positions, radii, wall_points, wall_normals, skin, ball_ball, ball_wal
     n = len(positions)
     pairs = close_pairs(positions, skin, reach=radii)
     i, j = pairs[:, 0], pairs[:, 1]
-    radius_sum = radii[i] + radii[j]
 
     offsets = np.einsum("wk,wk->w", wall_points, wall_normals)
     gaps = positions @ wall_normals.T - offsets[None, :] - radii[:, None]  # (n, walls)
     wall_ball, wall = np.nonzero(gaps < skin)
-
-    def per_contact(name):
-        return np.concatenate([np.full(len(i), getattr(ball_ball, name)), np.full(len(wall), getattr(ball_wall, name))])
-
     return ContactList(
-        i=i, j=j, radius_sum=radius_sum,
-        wall_ball=wall_ball, wall=wall,
+        i=i, j=j, wall_ball=wall_ball, wall=wall,
         wall_normal=np.ascontiguousarray(wall_normals[wall].T), wall_offset=offsets[wall],
-        wall_radius=radii[wall_ball],
-        stiffness=per_contact("normal_stiffness"),
-        damping=per_contact("normal_damping"),
-        shear_stiffness=per_contact("shear_stiffness"),
-        friction=per_contact("friction"),
-        static_friction=per_contact("static_limit"),
-        tangential_damping=per_contact("tangential_damping"),
-        rolling_friction=per_contact("rolling_friction"),
         keys=np.concatenate([i * n + j, n * n + wall_ball * len(wall_normals) + wall]),
-        built_at=built_at,
+        built_at=built_at, radii=radii, laws=(ball_ball, ball_wall),
     )

@@ -92,9 +92,14 @@ class NumpyStepper:
         if fresh is not self.contacts:
             self.rebuilds += 1
             if self.scene.shear:
-                self.history, self.sliding = carry(self.contacts, fresh, self.history, self.sliding)
+                self.history, self.sliding = self.carried(fresh)
         self.contacts = fresh
         self.neighbour_s += time.perf_counter() - started
+
+    def carried(self, fresh):
+        """(shear stretches, sliding flags) of the contacts of `fresh`, carried over from
+        the current list (tangential.carry)."""
+        return carry(self.contacts, fresh, self.history, self.sliding)
 
     def _evaluate(self, v, w, t, advance):
         """Forces (and moments) at x for the velocities v and spins w the contacts see."""
@@ -325,6 +330,14 @@ class CompiledStepper(NumpyStepper):
             s.sliding = self.sliding.ctypes.data_as(ctypes.POINTER(ctypes.c_uint16))
         self.records = np.zeros(max(LIBRARY.scarab_partition(self._ref), 1) * RECORD)  # the threads' split
         s.records = _ptr(self.records)
+
+    def carried(self, fresh):
+        """The same as NumpyStepper.carried, in one walk through both key lists (scarab_carry)."""
+        old, m = self.contacts.keys, len(fresh.keys)
+        history, sliding = np.empty((3, m)), np.empty(m, dtype=np.uint16)
+        LIBRARY.scarab_carry(old.ctypes.data, len(old), self.history.ctypes.data, self.sliding.ctypes.data,
+                             fresh.keys.ctypes.data, m, history.ctypes.data, sliding.ctypes.data)
+        return history, sliding
 
     def refresh_contacts(self):
         before = self.contacts
