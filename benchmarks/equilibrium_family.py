@@ -21,17 +21,25 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 from scarab.equilibrium import agreement, solve_equilibrium
+from scarab.errors import ScarabError
 from scarab.generate import Family, generated_case
 from scarab.solver import run
 
 
 def measure(seed, balls, ball_steps):
     """One seed's figures, as a dict; the dynamic run stops at its equilibrium stop or after
-    `ball_steps` ball-steps (steps times balls), whichever comes first."""
+    `ball_steps` ball-steps (steps times balls), whichever comes first. A member the
+    generator cannot make, or the exact solver cannot solve, says so in `failure`."""
     started = time.perf_counter()
-    case = generated_case(seed, Family(balls=balls))
+    try:
+        case = generated_case(seed, Family(balls=balls))
+    except ScarabError as exc:
+        return dict(seed=seed, failure=f"generation: {exc}")
     generated = time.perf_counter() - started
-    exact = solve_equilibrium(case)
+    try:
+        exact = solve_equilibrium(case)
+    except ScarabError as exc:
+        return dict(seed=seed, balls=case.n_balls, failure=f"exact solver: {exc}")
     steps = min(case.n_steps, max(1000, int(ball_steps // case.n_balls)))
     dynamic = run(dataclasses.replace(case, end_time=steps * case.dt))
     return dict(seed=seed, balls=case.n_balls, generate_s=generated, iterations=exact.info["newton_iterations"],
@@ -51,11 +59,15 @@ def main():
     args = parser.parse_args()
     balls = tuple(int(v) for v in args.balls.split(":"))
     seeds = range(args.first_seed, args.first_seed + args.cases)
-    rows = []
+    rows, failures = [], []
     print(f"{'seed':>5} {'balls':>5} {'iter':>4} {'FIRE':>6} {'res/rnd':>7} {'static s':>8} {'dyn s':>7} {'steps':>8} "
           f"{'dx m':>8} {'own dx':>8} {'df':>8} {'own df':>8}  verdict", flush=True)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for r in pool.map(measure, seeds, [balls] * len(seeds), [args.ball_steps] * len(seeds)):
+            if "failure" in r:
+                failures.append(r)
+                print(f"{r['seed']:5d} {r.get('balls', '-'):>5} FAILED {r['failure']}", flush=True)
+                continue
             rows.append(r)
             print(f"{r['seed']:5d} {r['balls']:5d} {r['iterations']:4d} {r['relaxation_steps']:6d} {r['round_off']:7.2g} "
                   f"{r['static_s']:8.3f} {r['dynamic_s']:7.2f} {r['steps']:8d} {r['position_m']:8.1e} {r['own_position_m']:8.1e} "
@@ -64,7 +76,9 @@ def main():
     iterations = [r["iterations"] for r in rows]
     ratio = [r["static_s"] / r["dynamic_s"] for r in rows]
     verdicts = {v: sum(r["verdict"] == v for r in rows) for v in ("same", "zero mode", "different")}
-    print(f"\n{len(rows)} cases, {min(r['balls'] for r in rows)}-{max(r['balls'] for r in rows)} balls: all converged")
+    print(f"\n{len(rows)} cases solved, {min(r['balls'] for r in rows)}-{max(r['balls'] for r in rows)} balls; "
+          f"failed: {sum(f['failure'].startswith('exact') for f in failures)} in the exact solver, "
+          f"{sum(f['failure'].startswith('generation') for f in failures)} in the generator")
     print(f"Newton iterations: median {statistics.median(iterations):g}, max {max(iterations)}; "
           f"FIRE fallback in {sum(r['relaxation_steps'] > 0 for r in rows)} cases")
     print(f"static / dynamic wall clock: median {statistics.median(ratio):.3g}, max {max(ratio):.3g}; "

@@ -387,18 +387,44 @@ def softenings(case):
     return [10.0 ** k for k in range(math.floor(math.log10(softest)), 0)]
 
 
-def solve_equilibrium(case, force_tolerance=None, max_iterations=500):
+def _fall_back(case, statics, x, start, size, force_tolerance, max_iterations, search):
+    """Where Newton alone did not get there: the stiffness continuation (each softer stage
+    relaxed by FIRE, then Newton-iterated), then on the case's own contacts rounds of FIRE
+    from the current iterate and Newton from where it left, until Newton converges or
+    `max_iterations` Newton iterations in all are spent."""
+    for softening in softenings(case):
+        soft = Statics(case, softening)
+        x = relax(soft, x, start, size, search)
+        try:
+            x = minimise(soft, x, start, size, None, DIRECT_ITERATIONS, search)[0]
+        except _Unfinished as still:
+            x = still.x  # the next, stiffer stage goes on from here
+        search.stages.append(softening)
+    while True:
+        x = relax(statics, x, start, size, search)
+        budget = min(DIRECT_ITERATIONS, max_iterations - search.iterations)
+        try:
+            return minimise(statics, x, start, size, force_tolerance, budget, search)
+        except _Unfinished as unfinished:
+            if search.iterations >= max_iterations:
+                raise NoEquilibriumError(f"{case.path}: the equilibrium search {unfinished}; "
+                                         f"{search.iterations} Newton iterations and {search.relaxation_steps} "
+                                         "energy-minimisation steps in all") from None
+            x = unfinished.x
+
+
+def solve_equilibrium(case, force_tolerance=None, max_iterations=2000):
     """Static equilibrium of `case` under full loads and gravity; returns a RunResult.
 
     Stops once the net force on every ball is below the round-off of its own terms (see
     the module docstring), or below `force_tolerance` (N) where that is given and larger,
     and the last Newton step no longer halved it. Where DIRECT_ITERATIONS do not get there
     (balls that must travel far over stiff contacts, such as a loose cloud poured into a
-    box: a step along a curved contact cannot be longer than about sqrt(2 R overlap)), the
-    search falls back on energy minimisation (FIRE, `relax`) from the iterate it reached,
-    along a stiffness continuation: the same scene with contacts 10^-k times as stiff, k
-    descending, each relaxed and then Newton-iterated from the last. Raises
-    NoEquilibriumError, naming the balls, where there is no equilibrium or the search fails.
+    box: a step along a curved contact cannot be longer than about sqrt(2 R overlap); or a
+    packing that rearranges under its loads), the search falls back on energy minimisation
+    (FIRE, `relax`) from the iterate it reached (`_fall_back`). Raises NoEquilibriumError,
+    naming the balls, where there is no equilibrium or the search fails within
+    `max_iterations` Newton iterations.
     """
     started = time.perf_counter()
     statics = Statics(case)
@@ -408,22 +434,9 @@ def solve_equilibrium(case, force_tolerance=None, max_iterations=500):
     size = float(np.linalg.norm(extent.max(axis=0) - extent.min(axis=0)))  # m, the scene's size
     search = Search()
     try:
-        try:
-            found = minimise(statics, x, start, size, force_tolerance, min(DIRECT_ITERATIONS, max_iterations), search)
-        except _Unfinished as unfinished:
-            x = unfinished.x
-            for softening in softenings(case):
-                soft = Statics(case, softening)
-                x = relax(soft, x, start, size, search)
-                try:
-                    x = minimise(soft, x, start, size, None, DIRECT_ITERATIONS, search)[0]
-                except _Unfinished as still:
-                    x = still.x  # the next, stiffer stage goes on from here
-                search.stages.append(softening)
-            x = relax(statics, x, start, size, search)
-            found = minimise(statics, x, start, size, force_tolerance, max_iterations, search)
-    except _Unfinished as failed:
-        raise NoEquilibriumError(f"{case.path}: the equilibrium search {failed}") from None
+        found = minimise(statics, x, start, size, force_tolerance, min(DIRECT_ITERATIONS, max_iterations), search)
+    except _Unfinished as unfinished:
+        found = _fall_back(case, statics, unfinished.x, start, size, force_tolerance, max_iterations, search)
     x, contacts, state, residual, ratio = found
     hessian = statics.hessian(contacts, state, state.overlap > 0.0)
     correction = newton_step(hessian, residual, LAMBDA_MIN, statics.damping_metric(contacts, state))
