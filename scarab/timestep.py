@@ -63,7 +63,7 @@ SPARSE_EXACT = 6000  # degrees of freedom up to which ARPACK finds the highest m
 #                     largest generated cases, take it 0.3 s; 1e4 balls 2-4 s)
 PATCHES = 16  # balls around which the localised search looks (above SPARSE_EXACT)
 RINGS = 2  # contacts from such a ball to the edge of its patch
-POWER_TOLERANCE = 1e-6  # the residual, relative to the Rayleigh quotient, that ends the refinement
+POWER_TOLERANCE = 1e-5  # the residual, relative to the Rayleigh quotient, that ends the refinement
 POWER_STEPS = 500  # the refinement's most products with the matrix
 
 
@@ -106,17 +106,42 @@ def _network(case):
     return i, j, e, np.concatenate(balls + [np.zeros(0, dtype=int)]), np.concatenate(normals + [np.zeros((0, 3))])
 
 
+def _blocks(coefficients, u):
+    """The 3 x 3 blocks k_n u u^T + k_t (1 - u u^T) of contacts with unit normals u ((m, 3));
+    coefficients = (normal, tangential)."""
+    projector = u[:, :, None] * u[:, None, :]
+    return coefficients[0] * projector + coefficients[1] * (np.eye(3) - projector)
+
+
+def _block_matrix(case, network, which):
+    """The matrix of _assemble as a CSR matrix made from 3 x 3 blocks: one diagonal block a
+    ball (summed by bincount) and one block a pair each way, so no entry is sorted or
+    summed as COO (1e5 balls: a tenth of the time). For big packings."""
+    import scipy.sparse
+
+    i, j, e, wall_ball, wall_normal = network
+    (pair, wall) = [coefficients[which] for coefficients in _coefficients(case)]
+    n, inverse = case.n_balls, 1.0 / np.sqrt(case.masses)
+    pair_blocks, wall_blocks = _blocks(pair, e), _blocks(wall, wall_normal)
+    diagonal = np.zeros((9, n))
+    for balls, blocks in ((i, pair_blocks), (j, pair_blocks), (wall_ball, wall_blocks)):
+        weighted = blocks.reshape(-1, 9) * (inverse[balls] ** 2)[:, None]
+        for c in range(9):
+            diagonal[c] += np.bincount(balls, weighted[:, c], minlength=n)
+    off = -pair_blocks * (inverse[i] * inverse[j])[:, None, None]  # symmetric: the same block each way
+    rows, cols = np.concatenate([np.arange(n), i, j]), np.concatenate([np.arange(n), j, i])
+    data = np.concatenate([diagonal.T.reshape(n, 3, 3), off, off])
+    order = np.argsort(rows * n + cols, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
+    return scipy.sparse.bsr_matrix((data[order], cols[order], starts), shape=(3 * n, 3 * n)).tocsr()
+
+
 def _assemble(case, network, which):
     """Mass-normalised M^-1/2 A M^-1/2 of the stiffness (which = 0) or damping (1) matrix of
     the network, as COO (rows, cols, values) over 3 degrees of freedom per ball."""
     i, j, e, wall_ball, wall_normal = network
     (pair, wall) = [coefficients[which] for coefficients in _coefficients(case)]
-
-    def blocks(normal, u):
-        projector = u[:, :, None] * u[:, None, :]
-        return normal[0] * projector + normal[1] * (np.eye(3) - projector)
-
-    pair_blocks, wall_blocks = blocks(pair, e), blocks(wall, wall_normal)
+    pair_blocks, wall_blocks = _blocks(pair, e), _blocks(wall, wall_normal)
     rows, cols, values = [], [], []
     p, q = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
     for a, b, block, sign in ((i, i, pair_blocks, 1.0), (j, j, pair_blocks, 1.0), (i, j, pair_blocks, -1.0),
@@ -141,6 +166,9 @@ def network_limit(case):
     if problem is not None:
         raise CaseError(case.path, "balls", f"the time-step estimate {problem}")
     size = 3 * case.n_balls
+    if size > SPARSE_EXACT:
+        k_matrix, damping_matrix = _block_matrix(case, network, 0), _block_matrix(case, network, 1)
+        return localised_limit(k_matrix, damping_matrix, network, case.n_balls)
     stiffness, damping = _assemble(case, network, 0), _assemble(case, network, 1)
     if size <= DENSE_SIZE:
         matrices = []
@@ -156,8 +184,6 @@ def network_limit(case):
 
         k_matrix, damping_matrix = (scipy.sparse.csr_matrix((v, (r, c)), shape=(size, size))
                                     for r, c, v in (stiffness, damping))
-        if size > SPARSE_EXACT:
-            return localised_limit(k_matrix, damping_matrix, network, case.n_balls)
         squares, modes = scipy.sparse.linalg.eigsh(k_matrix, k=min(MODES, size - 2), which="LA", tol=1e-8)
     return float(np.min(damped_limits(squares, modes, damping_matrix)))
 
