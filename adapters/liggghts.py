@@ -69,6 +69,7 @@ import numpy as np
 
 from scarab.errors import NotSupportedError, RunError
 from scarab.results import Contacts, RunResult
+from scarab.schedule import schedule_of
 
 from .base import PeerAdapter, Profile, execute
 from .context import case_context, exact_argument, plane_triangle
@@ -139,8 +140,149 @@ def mesh_triangle(wall, centre, low, high, reach):
     return plane_triangle(wall["point"], wall["normal"], centre, inradius)
 
 
+def wall_values(case_walls, balls, box, reach):
+    """The deck's values of each wall, numbered k = 1.. with fix id wk: walls normal to an
+    axis are primitive planes; the others mesh walls of one triangle (an STL file) covering
+    the plane across the simulation `box` (low, high corners, m) and `reach` (m) beyond it,
+    so also for a ball whose centre is a skin outside the box. `terms` lists (axis letter,
+    column 1-3, normal component) of the normal's non-zero components."""
+    centre = 0.5 * np.add(*scene_bounds(balls, case_walls))
+    walls = []
+    for k, w in enumerate(case_walls, 1):
+        mesh = w["axis"] is None
+        walls.append(dict(
+            k=k, id=f"w{k}", name=w["name"], mesh=mesh, point=w["point"], normal=w["normal"],
+            letter=None if mesh else AXES[w["axis"]], position=w["position"],
+            offset=float(np.dot(w["point"], w["normal"])),
+            terms=[(AXES[c], c + 1, w["normal"][c]) for c in range(3) if w["normal"][c] != 0.0],
+            vertices=mesh_triangle(w, centre, *box, reach) if mesh else None,
+            force_fix="wm" if mesh else f"w{k}",
+        ))
+    return walls
+
+
+def force_fixes(walls):
+    """The ids of the fixes whose stored forces walls.dump holds, in its column order: each
+    primitive wall's own, then `wm`, the one fix of all mesh walls (LIGGGHTS allows one).
+    Each wall gets `force_column`, the first of its three columns in a walls.dump row."""
+    fixes = [w["id"] for w in walls if not w["mesh"]] + (["wm"] if any(w["mesh"] for w in walls) else [])
+    for w in walls:
+        w["force_column"] = 1 + 3 * fixes.index(w["force_fix"])
+    return fixes
+
+
+def gravity_values(g):
+    """Gravity (m/s^2, by component) as `fix gravity` takes it: magnitude, unit direction
+    (zero without gravity), and (axis letter, component) of its non-zero components."""
+    gnorm = math.sqrt(sum(c * c for c in g))
+    return dict(gnorm=gnorm, gdir=[c / gnorm if gnorm > 0 else 0.0 for c in g],
+                gterms=[(AXES[c], g[c]) for c in range(3) if g[c] != 0.0])
+
+
+def load_values(loads, balls, dt):
+    """Each load with what the deck's work sum needs: whether its balls share one mass m (kg),
+    then sum_i v_(n-1/2),i = N vcm - dt/(2m) sum_i f_i; and (axis letter, force N) of its
+    non-zero components."""
+    mass_of = {b["id"]: b["m"] for b in balls}
+    out = []
+    for load in loads:
+        masses = {mass_of[i] for i in load["balls"]}
+        m = min(masses)
+        out.append(dict(load, equal_mass=len(masses) == 1, m=m, dt_2m=dt / (2.0 * m),
+                        terms=[(AXES[c], load["force"][c]) for c in range(3) if load["force"][c] != 0.0]))
+    return out
+
+
+def reset_values(schedule):
+    """The relaxation resets of `schedule`: step n_r and nrep, the number of whole steps of
+    its averaging window (`fix ave/atom 1 nrep n_r` averages steps n_r - nrep + 1 .. n_r)."""
+    resets = []
+    for first, step in schedule.windows():
+        if first > step or step > schedule.end:
+            raise NotSupportedError(f"not supported by LIGGGHTS: relaxation reset at step {step} "
+                                    "(needs average_from < reset times <= end_time, increasing)")
+        resets.append(dict(step=step, nrep=step - first + 1))
+    return resets
+
+
+def run_segments(schedule):
+    """The deck's runs, each from the previous stop to the next step where the deck must
+    stop (an equilibrium check or a reset of `schedule`, or its end): dicts of kind "run"
+    with start, stop, gap = stop - start (steps), check (bool) and reset (its number from 1,
+    0 for none). Runs of the same gap that continue the run with an equilibrium check alone
+    become one LIGGGHTS loop: kind "loop", count runs of gap steps from start to stop."""
+    checks = set(schedule.checks())
+    number = {step: j for j, step in enumerate(schedule.resets, 1)}
+    stops = sorted(checks | set(number) | {schedule.end})
+    runs = [dict(kind="run", start=start, stop=stop, gap=stop - start, check=stop in checks, reset=number.get(stop, 0))
+            for start, stop in zip([0] + stops[:-1], stops)]
+    return merged_loops(runs)
+
+
+def merged_loops(runs):
+    """`runs` with each stretch of two or more consecutive runs that continue a run (start >
+    0), end in an equilibrium check alone and have the same gap merged into one loop."""
+    def plain(run):
+        return run["check"] and not run["reset"] and run["start"] > 0
+
+    segments = []
+    for (loops, gap), group in itertools.groupby(runs, key=lambda run: (plain(run), run["gap"])):
+        group = list(group)
+        if loops and len(group) > 1:
+            segments.append(dict(kind="loop", start=group[0]["start"], stop=group[-1]["stop"], gap=gap,
+                                 count=len(group)))
+        else:
+            segments += group
+    return segments
+
+
+def data_ball_values(balls):
+    """Each ball as data.lmp gives it: diameter and the density that gives its mass exactly,
+    or, where no double density does, the nearest one and `set_mass` (the deck then sets
+    the mass outright)."""
+    out = []
+    for b in balls:
+        density = density_for_mass(b["m"], b["r"])
+        out.append(dict(b, diameter=2.0 * b["r"], set_mass=density is None,
+                        density=b["m"] / (4.0 / 3.0 * math.pi * b["r"] ** 3) if density is None else density))
+    return out
+
+
+def contact_model_values(values):
+    """The pair style's model options: shear springs (tangential history, and with them
+    rotation), the tangential dashpot, rolling resistance (cdt), absolute damping, and the
+    force limit Fn >= 0 unless the case's dashpot may pull."""
+    laws = [values[law] for law in ("ball_ball", "ball_wall")]
+    shear = any(law["kt"] > 0.0 for law in laws)
+    tangential_damping = any(law["ct"] > 0.0 for law in laws)
+    rolling = any(law["mur"] > 0.0 for law in laws)
+    return dict(
+        tangential="history" if shear else "off", rotation=shear,
+        rolling=rolling, rolling_model=" rolling_friction cdt" if rolling else "",
+        options=f"absolute_damping on tangential_damping {'on' if tangential_damping else 'off'} limitForce "
+                + ("off" if values["damping_may_pull"] else "on"),
+    )
+
+
+def contact_dump_values(signed, ledger, energy_every):
+    """Columns and formats of the ball-ball contact dumps (see LOC_COLUMNS): with `signed`
+    (a dashpot that may pull, or shear springs) also both positions, to give the normal
+    force its sign and direction. With the ledger the periodic dump is written every step;
+    without it every energy_every steps, the overlaps alone. The final and post-reset dumps
+    hold full rows with 17 digits, the positions always do."""
+    positions, position_format = (LOC_POSITIONS, " %.17g" * 6) if signed else ("", "")
+    return dict(
+        loc_every=1 if ledger else energy_every,
+        loc_dump_columns=LOC_COLUMNS + positions if ledger else LOC_OVERLAPS,
+        loc_dump_format=LOCFMT_FAST + position_format if ledger else LOCFMT_OVERLAPS,
+        loc_columns=LOC_COLUMNS + positions,
+        locfmt_full=LOCFMT_FULL + position_format,
+    )
+
+
 def template_values(case, ledger=True, bare_steps=None):
-    """The template's variables: the case context plus `lg`, LIGGGHTS' derived values.
+    """The template's variables: the case context plus `lg`, LIGGGHTS' derived values, the
+    run's steps taken from `scarab.schedule.schedule_of(case)`.
 
     Without `ledger` only the ball-ball overlaps are dumped, every energy_every steps (the
     per-step contact dump is most of a run's cost): elastic energies stay exact, the
@@ -150,111 +292,25 @@ def template_values(case, ledger=True, bare_steps=None):
     load ramps, skin and neighbour settings, and no harness computes, thermo columns, dumps,
     equilibrium checks or relaxation resets: the anchor of the harness's cost."""
     values = case_context(case)
-    dt = values["dt"]
-    balls = values["balls"]
-    n_end = values["n_steps"]
-    radii = [b["r"] for b in balls]
-    skin = 0.25 * min(radii)
-    inclined = [w for w in values["walls"] if w["axis"] is None]
-    centre = 0.5 * np.add(*scene_bounds(balls, values["walls"]))
-    low, high = simulation_box(balls, values["walls"], inclined)
-    walls = []
-    for k, w in enumerate(values["walls"], 1):
-        # walls normal to an axis are primitives; others a mesh of one triangle (STL file)
-        # covering the plane across the box, also for a ball that is a skin outside it
-        mesh = w["axis"] is None
-        walls.append(dict(
-            k=k, id=f"w{k}", name=w["name"], mesh=mesh, point=w["point"], normal=w["normal"],
-            letter=None if mesh else AXES[w["axis"]], position=w["position"],
-            offset=float(np.dot(w["point"], w["normal"])),
-            terms=[(AXES[c], c + 1, w["normal"][c]) for c in range(3) if w["normal"][c] != 0.0],
-            vertices=mesh_triangle(w, centre, low, high, max(radii) + skin) if mesh else None,
-        ))
-    g = values["gravity"]["g"]
-    gnorm = math.sqrt(sum(c * c for c in g))
-    gdir = [c / gnorm if gnorm > 0 else 0.0 for c in g]
-    mass_of = {b["id"]: b["m"] for b in balls}
-    loads = []
-    for load in values["loads"]:
-        masses = {mass_of[i] for i in load["balls"]}
-        m = min(masses)
-        loads.append(dict(load, equal_mass=len(masses) == 1, m=m, dt_2m=dt / (2.0 * m),
-                          terms=[(AXES[c], load["force"][c]) for c in range(3) if load["force"][c] != 0.0]))
-    n_ramp = int(math.ceil(case.ramp_end / dt - 1e-9))
-
-    resets = []
-    rel = values["relaxation"]
-    if rel is not None:
-        n_prev = int(round(rel["average_from"] / dt))
-        for tr in rel["reset_at"]:
-            nr = int(round(tr / dt))
-            if nr <= n_prev or nr > n_end:
-                raise NotSupportedError(f"not supported by LIGGGHTS: relaxation reset at {tr!r} s "
-                                        "(needs average_from < reset times <= end_time, increasing)")
-            resets.append(dict(step=nr, nrep=nr - n_prev))
-            n_prev = nr
-
-    # equilibrium checks every check_every steps once all ramps have ended (as natively)
-    eq = values["equilibrium"]
-    checks = set()
-    if eq is not None:
-        ce = eq["check_every"]
-        checks = {n for n in range(ce, n_end + 1, ce) if n >= n_ramp}
-    reset_at = {r["step"]: j for j, r in enumerate(resets, 1)}
-    raw, prev = [], 0
-    for b in sorted(checks | set(reset_at) | {n_end}):
-        raw.append(dict(kind="run", start=prev, stop=b, gap=b - prev, check=b in checks, reset=reset_at.get(b, 0)))
-        prev = b
-    segs = []  # identical check-only segments become one LIGGGHTS loop
-    for s in raw:
-        plain = s["check"] and not s["reset"] and s["start"] > 0
-        last = segs[-1] if segs else None
-        if plain and last is not None and last["kind"] == "loop" and last["gap"] == s["gap"]:
-            last["count"] += 1
-            last["stop"] = s["stop"]
-        elif plain:
-            segs.append(dict(kind="loop", start=s["start"], stop=s["stop"], gap=s["gap"], count=1))
-        else:
-            segs.append(s)
-    for s in segs:
-        if s["kind"] == "loop" and s["count"] == 1:
-            s.update(kind="run", check=True, reset=0)
-
-    box = {f"{c}{end}": float(corner[i]) for end, corner in (("lo", low), ("hi", high)) for i, c in enumerate(AXES)}
-    data_balls = []
-    for b in balls:  # masses from densities where one gives the mass exactly, else set outright
-        density = density_for_mass(b["m"], b["r"])
-        data_balls.append(dict(b, diameter=2.0 * b["r"], set_mass=density is None,
-                               density=b["m"] / (4.0 / 3.0 * math.pi * b["r"] ** 3) if density is None else density))
+    dt, balls = values["dt"], values["balls"]
+    schedule = schedule_of(case)
+    skin = 0.25 * min(b["r"] for b in balls)
+    low, high = simulation_box(balls, values["walls"], [w for w in values["walls"] if w["axis"] is None])
+    walls = wall_values(values["walls"], balls, (low, high), max(b["r"] for b in balls) + skin)
     mesh_walls = [w for w in walls if w["mesh"]]
-    laws = [values[law] for law in ("ball_ball", "ball_wall")]
-    shear = any(law["kt"] > 0.0 for law in laws)
-    tangential_damping = any(law["ct"] > 0.0 for law in laws)
-    rolling = any(law["mur"] > 0.0 for law in laws)
-    # the contact dump's force is the normal force alone only without shear springs and
-    # without a pulling dashpot; otherwise the positions give its normal component and sign
-    signed = values["damping_may_pull"] or shear
-    force_fixes = [w["id"] for w in walls if not w["mesh"]] + (["wm"] if mesh_walls else [])
-    for w in walls:
-        w["force_fix"] = "wm" if w["mesh"] else w["id"]
-        w["force_column"] = 1 + 3 * force_fixes.index(w["force_fix"])
+    model = contact_model_values(values)
     values["lg"] = dict(
-        n_end=n_end, n_ramp=n_ramp, walls=walls, mesh_walls=mesh_walls, force_fixes=force_fixes, gnorm=gnorm, gdir=gdir, half_dt=0.5 * dt,
-        gterms=[(AXES[c], g[c]) for c in range(3) if g[c] != 0.0], loads=loads, resets=resets,
-        segments=segs, skin=skin, box=box, balls=data_balls,
+        n_end=schedule.end, n_ramp=schedule.ramps_end, resets=reset_values(schedule), segments=run_segments(schedule),
+        walls=walls, mesh_walls=mesh_walls, force_fixes=force_fixes(walls),
+        **gravity_values(values["gravity"]["g"]), half_dt=0.5 * dt, loads=load_values(values["loads"], balls, dt),
+        skin=skin, balls=data_ball_values(balls),
+        box={f"{c}{end}": float(corner[i]) for end, corner in (("lo", low), ("hi", high)) for i, c in enumerate(AXES)},
         # with mesh walls the box is fixed: a ball leaving it (and the triangles) is lost, an error
         boundary="f f f" if mesh_walls else "m m m",
         bare=bare_steps is not None, bare_steps=bare_steps,
         store_force="" if bare_steps is not None else " store_force yes",
-        ledger=ledger, bb_dump=len(balls) > 1, loc_every=1 if ledger else values["energy_every"],
-        loc_dump_columns=LOC_COLUMNS + (LOC_POSITIONS if signed else "") if ledger else LOC_OVERLAPS,
-        loc_dump_format=LOCFMT_FAST + (" %.17g" * 6 if signed else "") if ledger else LOCFMT_OVERLAPS,
-        tangential="history" if shear else "off", rotation=shear,
-        rolling=rolling, rolling_model=" rolling_friction cdt" if rolling else "",
-        options=f"absolute_damping on tangential_damping {'on' if tangential_damping else 'off'} limitForce "
-                + ("off" if values["damping_may_pull"] else "on"),
-        loc_columns=LOC_COLUMNS + (LOC_POSITIONS if signed else ""),
-        locfmt_full=LOCFMT_FULL + (" %.17g" * 6 if signed else ""),
+        ledger=ledger, bb_dump=len(balls) > 1, **model,
+        **contact_dump_values(values["damping_may_pull"] or model["rotation"], ledger, values["energy_every"]),
     )
     return values
 
