@@ -703,7 +703,7 @@ class LiggghtsAdapter(PeerAdapter):
                 if lg["rotation"]:  # shear spring energy, friction and rolling losses are not measured here
                     row = row[:-1] + (math.nan, r[ci["erot"]], math.nan, math.nan) + (math.nan,) * lg["rolling"]
                 table.append(row)
-        from scarab.energy import LEDGER_COLUMNS, ROTATION_COLUMNS
+        from scarab.columns import LEDGER_COLUMNS, ROTATION_COLUMNS
 
         table = np.array(table)
         columns = LEDGER_COLUMNS + (ROTATION_COLUMNS if lg["rotation"] else []) + ["dissipated_rolling"] * lg["rolling"]

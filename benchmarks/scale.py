@@ -41,7 +41,7 @@ import numpy as np
 
 from scarab.adapters.liggghts import run_deck, template_values, write_inputs
 from scarab.adapters.yade import run_bare_script
-from scarab.scenes import open_box_walls
+from scarab.casefile import open_box_walls
 
 CASE = """# written by benchmarks/scale.py: {count} balls poured into a box
 [case]
@@ -248,9 +248,9 @@ def print_size(count, model, row, repeat, contacts, bandwidth, load):
 def candidate_contacts(case):
     """Candidate contacts (ball pairs and ball-wall pairs within the skin) of the settled
     packing, the contacts a native step streams."""
-    from scarab.solver import Scene
+    from scarab.solver import Setup
 
-    return len(Scene.of(case).contacts_at(np.array(case.positions.T, order="C")).keys)
+    return len(Setup.of(case).contacts_at(np.array(case.positions.T, order="C")).keys)
 
 
 def main():

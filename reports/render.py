@@ -12,7 +12,7 @@ import jinja2
 
 from scarab.accuracy import METRICS
 
-from .comparison import BUDGET_TERMS
+from scarab.comparison import BUDGET_TERMS
 from .figures import all_figures
 from .sweep import HEADER as SWEEP_HEADER
 from .sweep import all_figures as sweep_figures
@@ -136,6 +136,17 @@ def write_csv(path, header, rows):
         writer = csv.writer(handle)
         writer.writerow(header)
         writer.writerows([[format(v, ".17g") if isinstance(v, float) else v for v in row] for row in rows])
+
+
+def write_report(cmp, report, junit=None):
+    """The comparison's report: `report` (HTML), its JSON and CSV tables beside it, and
+    with `junit` a JUnit XML file."""
+    report = Path(report)
+    report.parent.mkdir(parents=True, exist_ok=True)
+    report.write_text(render_html(cmp))
+    write_tables(cmp, report.with_suffix(""))
+    if junit is not None:
+        write_junit(cmp, junit)
 
 
 def write_junit(cmp, path):

@@ -8,8 +8,8 @@
  * rebuild: its balls (32-bit), fn, overlap, the shear stretch and sliding flag; the two
  * contact laws are numbers, radii sums and wall radii come from the balls' radii, the
  * normals are computed when asked (scarab_directions), the spring part of fn and the shear
- * force in Python. (Ball vectors stored ball by ball, (n, 3), were measured slower here at
- * 1e4 and 1e5.) Loaded through ctypes (scarab/stepping.py); the Python module below is
+ * force in Python. Ball vectors are stored by component, (3, n), as in NumPy (README.md's
+ * "Choices" says why not ball by ball). Loaded through ctypes (scarab/stepping.py); the Python module below is
  * empty and only makes this file an ordinary extension that setuptools builds and installs.
  *
  * A step is three passes: over the balls (kick, drift, and clearing the force sums), over
@@ -76,9 +76,9 @@ typedef struct {
     int64_t record_split[MAX_THREADS + 1];
     double *records;                                        /* (record_split[team], 10): see Record */
     int64_t cleared;                                        /* the kick pass has cleared the force sums */
-} Scene;
+} KernelState;
 
-/* Every field of Scene, in order (for scarab_scene_layout). */
+/* Every field of KernelState, in order (for scarab_scene_layout). */
 #define SCENE_FIELDS(X) \
     X(n) X(m_pairs) X(m_walls) X(n_groups) X(dt) X(damped) X(may_pull) X(x) \
     X(vh) X(dx) X(dt_over_m) X(mass) X(radii) X(pi) X(pj) X(wb) \
@@ -88,15 +88,15 @@ typedef struct {
     X(history) X(sliding) X(shear_stiffness) X(friction) X(static_friction) X(shear_energy) X(friction_loss) X(threads) \
     X(team) X(ball_split) X(pair_split) X(wall_split) X(record_split) X(records) X(cleared)
 
-/* The layout of Scene as this compiler lays it out: sizeof(Scene), then the name, offset
+/* The layout of KernelState as this compiler lays it out: sizeof(KernelState), then the name, offset
  * and size of every field in declaration order. scarab/stepping.py checks its ctypes
  * mirror against it when the library loads (a field added on one side only would
  * otherwise shift every later one and corrupt memory silently). */
-#define SCENE_FIELD(name) {#name, offsetof(Scene, name), sizeof(((Scene *)0)->name)},
+#define SCENE_FIELD(name) {#name, offsetof(KernelState, name), sizeof(((KernelState *)0)->name)},
 static const struct { const char *name; size_t offset, size; } scene_fields[] = {SCENE_FIELDS(SCENE_FIELD)};
 
 /* Writes up to `capacity` field names, offsets and sizes (offsets and sizes interleaved);
- * returns sizeof(Scene), and the field count in *count. */
+ * returns sizeof(KernelState), and the field count in *count. */
 int64_t scarab_scene_layout(const char **names, int64_t *offsets_sizes, int64_t capacity, int64_t *count)
 {
     const int64_t fields = (int64_t)(sizeof(scene_fields) / sizeof(scene_fields[0]));
@@ -106,7 +106,7 @@ int64_t scarab_scene_layout(const char **names, int64_t *offsets_sizes, int64_t 
         offsets_sizes[2 * f + 1] = (int64_t)scene_fields[f].size;
     }
     *count = fields;
-    return (int64_t)sizeof(Scene);
+    return (int64_t)sizeof(KernelState);
 }
 
 /* A vector of three components, passed by value: the compiler keeps its parts in
@@ -165,7 +165,7 @@ static double ramp(double t, double ramp_time)
 
 /* The law of one kind of contact; damped, rotation and advance are given (constants of the
  * loop that is specialised for them, see CONTACT_LOOPS). */
-INLINE Law law_of(const Scene *s, int kind, int damped, int rotation, int advance)
+INLINE Law law_of(const KernelState *s, int kind, int damped, int rotation, int advance)
 {
     return (Law){s->stiffness[kind], s->damping[kind], s->shear_stiffness[kind], s->friction[kind],
                  s->static_friction[kind], s->dt, damped, (int)s->may_pull, rotation, advance};
@@ -284,7 +284,7 @@ typedef struct {
     double shear_energy, friction_loss;
 } Kept;
 
-static Kept kept_of(const Scene *s, const Sink *o)
+static Kept kept_of(const KernelState *s, const Sink *o)
 {
     return (Kept){s->fn, s->overlap, s->history, s->sliding, s->m_pairs + s->m_walls, o->shear_energy,
                   o->friction_loss};
@@ -332,7 +332,7 @@ INLINE Push contact_push(Kept *kept, const Law *law, int64_t k, double ov, V3 e,
 /* Pairs first <= k < last, all with a first ball of this thread: each run of pairs of one
  * first ball sums it in registers; a second ball from o->own_end on gets a record. The
  * pair's normal is e = l / |l|, l = x_j - x_i (as in scarab_directions). */
-INLINE void pairs_loop(const Scene *s, Sink *o, int64_t first, int64_t last, int damped, int rotation, int advance)
+INLINE void pairs_loop(const KernelState *s, Sink *o, int64_t first, int64_t last, int damped, int rotation, int advance)
 {
     const int64_t n = s->n, own_end = o->own_end;
     const double *x = s->x, *v = s->vh, *w = s->wh, *radii = s->radii;
@@ -370,7 +370,7 @@ INLINE void pairs_loop(const Scene *s, Sink *o, int64_t first, int64_t last, int
 }
 
 /* Ball-wall contacts first <= w < last (sorted by ball; each ball's run summed in registers). */
-INLINE void walls_loop(const Scene *s, Sink *o, int64_t first, int64_t last, int damped, int rotation, int advance)
+INLINE void walls_loop(const KernelState *s, Sink *o, int64_t first, int64_t last, int damped, int rotation, int advance)
 {
     const int64_t n = s->n, mp = s->m_pairs, mw = s->m_walls;
     const double *x = s->x, *v = s->vh, *wh = s->wh, *radii = s->radii, *wn = s->wn, *woff = s->woff;
@@ -400,7 +400,7 @@ INLINE void walls_loop(const Scene *s, Sink *o, int64_t first, int64_t last, int
 /* The contact loops compiled once for each combination of dashpots, rotation and advancing
  * the shear springs, so that each has no tests of them and no arithmetic it does not use. */
 #define CONTACT_LOOPS(name, loop)                                                                      \
-    static void name(const Scene *s, Sink *o, int64_t first, int64_t last, int64_t advance)            \
+    static void name(const KernelState *s, Sink *o, int64_t first, int64_t last, int64_t advance)            \
     {                                                                                                 \
         const int damped = s->damped != 0, rotation = s->rotation != 0;                               \
         if (damped && rotation && advance) loop(s, o, first, last, 1, 1, 1);                          \
@@ -414,7 +414,7 @@ CONTACT_LOOPS(pairs_range, pairs_loop)
 CONTACT_LOOPS(walls_range, walls_loop)
 
 /* Add the records of threads before `team_member` whose balls are its own. */
-static void add_records(Scene *s, const int64_t *counts, int64_t team_member)
+static void add_records(KernelState *s, const int64_t *counts, int64_t team_member)
 {
     const int64_t n = s->n, lo = s->ball_split[team_member], hi = s->ball_split[team_member + 1];
     const Record *records = (const Record *)s->records;
@@ -430,7 +430,7 @@ static void add_records(Scene *s, const int64_t *counts, int64_t team_member)
 
 /* Clear the sums the contacts add to, of balls lo <= i < hi; the dashpot forces of the
  * last step are kept for the ledger. */
-static void clear_sums(Scene *s, int64_t lo, int64_t hi)
+static void clear_sums(KernelState *s, int64_t lo, int64_t hi)
 {
     const int64_t n = s->n;
     for (int c = 0; c < 3; c++) {
@@ -447,7 +447,7 @@ static void clear_sums(Scene *s, int64_t lo, int64_t hi)
 /* Kick and drift of balls lo <= i < hi: v(n+1/2) = v(n-1/2) + F dt/m, x += v(n+1/2) dt,
  * likewise the spins; then their force sums are cleared. Returns the largest squared
  * distance a ball has moved since the contact list was built. */
-static double kick_drift(Scene *s, int64_t lo, int64_t hi)
+static double kick_drift(KernelState *s, int64_t lo, int64_t hi)
 {
     const int64_t n = s->n;
     const double dt = s->dt;
@@ -479,7 +479,7 @@ static double kick_drift(Scene *s, int64_t lo, int64_t hi)
 /* Gravity and loads at time t onto balls lo <= i < hi; with `accumulate`, this range's
  * sums for the ledger: sum m dx per component (sums[0..2]) and the dashpots' trapezoid
  * sum (F_d(n-1) + F_d(n)) . dx (sums[3]), each in the order of the balls. */
-static void finish_balls(Scene *s, int64_t lo, int64_t hi, double t, int64_t accumulate, double *sums)
+static void finish_balls(KernelState *s, int64_t lo, int64_t hi, double t, int64_t accumulate, double *sums)
 {
     const int64_t n = s->n;
     double *restrict forces = s->forces;
@@ -511,7 +511,7 @@ static void finish_balls(Scene *s, int64_t lo, int64_t hi, double t, int64_t acc
 /* The contacts and balls of thread `t` of the team: its pairs and wall contacts, then
  * (after every thread's contacts) the records of its balls, then its balls' external
  * forces and ledger sums (into sums[4 t ..]). */
-static void forces_of_member(Scene *s, Sink *sinks, int64_t *counts, double *sums, int64_t t, double time,
+static void forces_of_member(KernelState *s, Sink *sinks, int64_t *counts, double *sums, int64_t t, double time,
                              int64_t accumulate)
 {
     Sink *o = &sinks[t];
@@ -527,7 +527,7 @@ static void forces_of_member(Scene *s, Sink *sinks, int64_t *counts, double *sum
 
 /* After every member's forces: the step's shear energy, friction loss and the ledger's
  * work sums (the members' sums added in thread order; the loads' work over all balls). */
-static void book_forces(Scene *s, const Sink *sinks, const double *sums, double t_prev, double t, int64_t accumulate)
+static void book_forces(KernelState *s, const Sink *sinks, const double *sums, double t_prev, double t, int64_t accumulate)
 {
     const int64_t n = s->n;
     double shear_energy = 0.0, friction_loss = 0.0, mdx[3] = {0.0, 0.0, 0.0}, damped = 0.0;
@@ -554,7 +554,7 @@ static void book_forces(Scene *s, const Sink *sinks, const double *sums, double 
     if (s->damped) s->dissipated -= 0.5 * damped;
 }
 
-static void init_sinks(const Scene *s, Sink *sinks)
+static void init_sinks(const KernelState *s, Sink *sinks)
 {
     for (int64_t t = 0; t < s->team; t++)
         sinks[t] = (Sink){0.0, 0.0, (Record *)s->records + s->record_split[t], 0, s->ball_split[t + 1]};
@@ -562,7 +562,7 @@ static void init_sinks(const Scene *s, Sink *sinks)
 
 /* Forces at the current x, dashpots on vh, external forces at time t. With
  * accumulate, adds the trapezoidal work of the step t_prev -> t over dx. */
-void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
+void scarab_forces(KernelState *s, double t_prev, double t, int64_t accumulate)
 {
     const int64_t team = s->team;
     Sink sinks[MAX_THREADS];
@@ -584,7 +584,7 @@ void scarab_forces(Scene *s, double t_prev, double t, int64_t accumulate)
  * has more than one thread). Returns 1 if some ball moved more than half the skin since
  * the contact list was built: the caller rebuilds it and then calls scarab_forces (the
  * sums are cleared already); else 0. */
-int64_t scarab_step(Scene *s, double t_prev, double t)
+int64_t scarab_step(KernelState *s, double t_prev, double t)
 {
     const int64_t team = s->team;
     if (team <= 1) {
@@ -614,7 +614,7 @@ int64_t scarab_step(Scene *s, double t_prev, double t)
 
 /* The threads for a contact list of m contacts and n balls: s->threads from PARALLEL_MIN
  * contacts or balls on, else 1 (waking threads costs more than a small loop's work). */
-static int64_t team_size(const Scene *s)
+static int64_t team_size(const KernelState *s)
 {
 #ifdef _OPENMP
     int64_t count = s->m_pairs + s->m_walls > s->n ? s->m_pairs + s->m_walls : s->n;
@@ -641,7 +641,7 @@ static int64_t first_from(const int32_t *balls, int64_t count, int64_t ball)
  * their pairs and wall contacts, and room for the records of each thread's pairs whose
  * second ball is a later thread's. Returns the records needed (the caller provides
  * `records` for that many before the next step). */
-int64_t scarab_partition(Scene *s)
+int64_t scarab_partition(KernelState *s)
 {
     const int64_t team = team_size(s), mp = s->m_pairs;
     s->team = team;
@@ -667,7 +667,7 @@ int64_t scarab_partition(Scene *s)
 /* The unit normal of every contact into dir ((3, m)): e = l / |l| of ball pairs, as the
  * step computes it (it keeps none: a step's memory traffic is the cost at scale), and the
  * walls' normals. */
-void scarab_directions(Scene *s)
+void scarab_directions(KernelState *s)
 {
     const int64_t n = s->n, mp = s->m_pairs, mw = s->m_walls, m = mp + mw;
     for (int64_t k = 0; k < mp; k++) {

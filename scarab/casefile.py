@@ -4,6 +4,8 @@ What `scarab.case.load_case` reads, `case_document` writes: loading the written 
 the same case, bit for bit (floats are written as the shortest decimal that reads back
 exactly). Generated and transformed cases (`scarab.generate`, `scarab.transform`) go
 through here, so that every code reads them from a file like any other case.
+`open_box_walls` gives the TOML text of a common scene part, for benchmarks and tests that
+write case files on the fly.
 """
 
 import math
@@ -158,3 +160,25 @@ def write_case(case, path, header=""):
     comment = "".join(f"# {line}\n" if line else "#\n" for line in header.splitlines())
     path.write_text(comment + tomli_w.dumps(case_document(case)))
     return path
+
+
+def open_box_walls(side):
+    """[[walls]] of an open-topped square box: a floor at z = 0 and side walls at x = 0,
+    x = side, y = 0 and y = side (m), every normal pointing into the box."""
+    s = repr(float(side))
+    return f"""[[walls]]
+name = "floor"
+points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+[[walls]]
+name = "x0"
+points = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+[[walls]]
+name = "x1"
+points = [[{s}, 0.0, 0.0], [{s}, 0.0, 1.0], [{s}, 1.0, 0.0]]
+[[walls]]
+name = "y0"
+points = [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]
+[[walls]]
+name = "y1"
+points = [[0.0, {s}, 0.0], [1.0, {s}, 0.0], [0.0, {s}, 1.0]]
+"""

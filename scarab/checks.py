@@ -11,7 +11,7 @@ DYNAMIC = ("contact_duration", "restitution", "parabola", "velocity", "spin", "a
 
 
 @dataclass(frozen=True)
-class Check:
+class ReferenceCheck:
     """One reference compared with one measured value."""
 
     name: str
@@ -28,7 +28,7 @@ class Check:
 
 
 def check_references(case, result):
-    """Every reference of `case` evaluated on `result`, as a list of Check."""
+    """Every reference of `case` evaluated on `result`, as a list of ReferenceCheck."""
     checks = []
     for ref in case.references:
         if ref.quantity in DYNAMIC and result.trace is None:
@@ -38,7 +38,7 @@ def check_references(case, result):
         diff = np.abs(np.asarray(measured, dtype=float) - expected)
         if ref.relative:  # relative to the size of the value (the norm of a vector)
             diff = diff / max(float(np.linalg.norm(expected)), 1e-300)
-        checks.append(Check(
+        checks.append(ReferenceCheck(
             ref.describe(), ref.value, measured, float(np.max(diff)), ref.tolerance, ref.relative, ref.source,
         ))
     return checks

@@ -192,7 +192,7 @@ def _command(args):
                   f"dt = {case.dt:.4g} s, estimated critical step {critical_time_step(case):.4g} s")
             return 0
         if args.command == "compare":
-            from .compare import compare
+            from .api import compare
 
             codes = [c.strip() for c in args.codes.split(",") if c.strip()]
             print(f"scarab compare {case.name}: {', '.join(codes)}")

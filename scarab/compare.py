@@ -22,10 +22,11 @@ from concurrent.futures import BrokenExecutor, CancelledError, as_completed
 from pathlib import Path
 
 from .adapters import CODES, availability
+from .comparison import CodeRun, baseline_of, build_comparison
 from .errors import ScarabError
 from .executors import executor
 from .interrupts import EXIT_CODE
-from .runfolder import claim, usable_file, usable_folder, write_manifest
+from .runfolder import claim, usable_folder, write_manifest
 
 
 
@@ -73,31 +74,25 @@ def baseline_path(case):
     return Path(case.path).resolve().parent / "baselines" / f"{case.name}.json"
 
 
-def compare(case, codes=tuple(CODES), out=None, report=None, require=False, update_baseline=False,
-            junit=None, ledger=True, sweep=True, progress=print, scheduler=None, timeout=3600.0, overwrite=False):
-    """Run the comparison, write the run folders, the report and its tables; return
-    (Comparison, exit code). Where the case has a [sweep] table (and `sweep`), the report
-    also shows what accuracy costs: the sweep over its time steps (`scarab.sweep`), run
-    into OUT/sweep/; it informs, it is not part of the verdict. The codes run in local
-    processes, or on the dask.distributed cluster at `scheduler` (an address); a peer code
-    that runs longer than `timeout` seconds is stopped and fails. Interrupted (Ctrl-C,
-    SIGTERM), it stops the runs still going, writes the report of what finished and
-    returns the exit code 130."""
+def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=False, ledger=True, sweep=True,
+            progress=print, scheduler=None, timeout=3600.0, overwrite=False):
+    """Run the comparison into the run folders under `out`; return (Comparison, exit code).
+    Where the case has a [sweep] table (and `sweep`), the comparison also holds what
+    accuracy costs: the sweep over its time steps (`scarab.sweep`), run into OUT/sweep/; it
+    informs, it is not part of the verdict. The codes run in local processes, or on the
+    dask.distributed cluster at `scheduler` (an address); a peer code that runs longer than
+    `timeout` seconds is stopped and fails. Interrupted (Ctrl-C, SIGTERM), it stops the runs
+    still going and returns the comparison of what finished with the exit code 130. The
+    report is written from the Comparison (`scarab.api.compare` does both)."""
     from scarab.adapters.base import checked_timeout
     from scarab.equilibrium import has_exact_equilibrium
-    from scarab.reports.comparison import CodeRun, baseline_of, build_comparison
-    from scarab.reports.render import render_html, write_junit, write_tables
 
     unknown = [code for code in codes if code not in CODES]
     if unknown:
         raise ComparisonError(f"unknown code(s) {unknown}; available: {', '.join(CODES)}")
-    out = usable_folder(out if out is not None else Path("runs") / case.name, "--out")
-    report = usable_file(report if report is not None else out / "report.html", "--report")
-    if junit is not None:
-        usable_file(junit, "--junit")
+    out = usable_folder(out if out is not None else default_folder(case), "--out")
     checked_timeout(timeout)
     out.mkdir(parents=True, exist_ok=True)
-    report.parent.mkdir(parents=True, exist_ok=True)
 
     runs = {}
     for code in codes:
@@ -146,11 +141,12 @@ def compare(case, codes=tuple(CODES), out=None, report=None, require=False, upda
         except ScarabError as exc:  # the sweep informs; the verdict stands without it
             result.extras["sweep_failure"] = str(exc)
             progress(f"  the sweep could not run: {exc}")
-    report.write_text(render_html(result))
-    write_tables(result, report.with_suffix(""))
-    if junit is not None:
-        write_junit(result, junit)
     return result, EXIT_CODE if interrupted else 0 if result.passed else 1
+
+
+def default_folder(case):
+    """Where a comparison of `case` goes by default: runs/<case name>."""
+    return Path("runs") / case.name
 
 
 def _exact_reference(case, folder, overwrite, progress):
@@ -172,8 +168,6 @@ def _exact_reference(case, folder, overwrite, progress):
 
 def _outcome(code, future, out, started, progress):
     """The CodeRun of one code's finished, failed or stopped run."""
-    from scarab.reports.comparison import CodeRun
-
     folder = str(out / code)
     try:
         _, result = future.result()

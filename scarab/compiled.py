@@ -36,7 +36,7 @@ LIBRARY = _library()
 
 
 def scene_layout(library):
-    """(sizeof(Scene), [(field name, offset, size)]) of the C struct Scene as the library was
+    """(sizeof(KernelState), [(field name, offset, size)]) of the C struct KernelState as the library was
     compiled (scarab_scene_layout), in bytes."""
     capacity = 128
     names, numbers, count = (ctypes.c_char_p * capacity)(), (ctypes.c_int64 * (2 * capacity))(), ctypes.c_int64()

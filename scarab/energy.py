@@ -23,26 +23,11 @@ grows without bound where the integration loses stability.
 
 import numpy as np
 
+from .columns import LEDGER_COLUMNS, WIDEST
 from .limits import RowTable
 
-LEDGER_COLUMNS = [
-    "t", "kinetic", "elastic_ball_ball", "elastic_ball_wall", "work_gravity",
-    "work_loads", "dissipated_damping", "removed_by_relaxation", "balance_error",
-]
-# terms of scenes that have them: stored energies and energies lost
-ROTATION_COLUMNS = ["kinetic_rotational", "elastic_shear", "dissipated_friction"]
-BOND_COLUMNS = ["elastic_bonds", "released_by_bonds"]
-ROLLING_COLUMNS = ["dissipated_rolling"]
-WIDEST = LEDGER_COLUMNS + ROTATION_COLUMNS + ROLLING_COLUMNS + BOND_COLUMNS  # every term, in the ledger's order
-WIDEST_LEDGER = len(WIDEST)
 STORED = {"kinetic_rotational", "elastic_shear", "elastic_bonds"}
 LOST = ("dissipated_friction", "dissipated_rolling", "released_by_bonds")  # beyond dissipated_damping
-
-
-def ledger_columns(rotation=False, rolling=False, bonds=False):
-    """The ledger's columns, in order, of a scene with those effects: the same in every code."""
-    return (LEDGER_COLUMNS + (ROTATION_COLUMNS if rotation else []) + (ROLLING_COLUMNS if rolling else [])
-            + (BOND_COLUMNS if bonds else []))
 
 
 def stored_energy(terms):

@@ -48,8 +48,8 @@ from . import __version__
 from .errors import ScarabError
 from .forces import normal_contacts, row_dot, sum_onto_balls
 from .neighbours import build
-from .results import RunResult, attach_contact_points
-from .solver import Scene, contacts_in_touch
+from .results import RunResult, attach_contact_points, contacts_in_touch
+from .solver import Setup
 
 EPS = np.finfo(float).eps
 LAMBDA_START = 1e-8   # initial damping, relative to the Hessian's diagonal: a Newton step
@@ -75,7 +75,7 @@ class NoEquilibriumError(ScarabError):
 def has_exact_equilibrium(case):
     """Whether a case ends in the static state this solver finds: it has an equilibrium
     stop, and no friction or bonds (whose statics depend on the loading path)."""
-    return case.equilibrium is not None and not Scene.of(case).rotation and case.bonds is None
+    return case.equilibrium is not None and not Setup.of(case).rotation and case.bonds is None
 
 
 class Statics:
@@ -83,7 +83,7 @@ class Statics:
     the pieces of the damped Newton iteration on its potential energy."""
 
     def __init__(self, case, softening=1.0):
-        scene = Scene.of(case)
+        scene = Setup.of(case)
         if scene.rotation or case.bonds is not None:
             raise ScarabError(
                 f"{case.path}: the exact equilibrium covers frictionless, bond-free cases only; this case has "

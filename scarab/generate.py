@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .case import ContactLaw, EquilibriumStop, Load, Ramp, Wall, load_case
+from .case import Case, ContactLaw, EquilibriumStop, Load, Ramp, StabilityLimits, Tolerances, Wall, load_case
 from .casefile import write_case
 
 GRAVITY = 9.80665  # m/s^2
@@ -217,9 +217,6 @@ def _uneven_load(rng, force, ball):
 
 def _template(path, seed, ids, walls):
     """A Case of the family's fixed parts, its balls and laws to be filled in."""
-    from .case import Case, Tolerances
-    from .stability import StabilityLimits
-
     count = len(ids)
     zeros = np.zeros((count, 3))
     return Case(

@@ -4,11 +4,9 @@ The list holds every ball-ball pair closer than R_i + R_j + skin and every
 ball-wall pair closer than R_i + skin. It stays valid until some ball has moved
 more than skin / 2 since it was built (two balls closing in at most skin), so it
 is rebuilt only then. Ball pairs come from the compiled kernel's cell list (O(n),
-scarab/_kernel.c; 3 times faster than SciPy's k-d tree on a 16384-ball packing, and
-tested to find the same pairs), or from SciPy's `cKDTree` (O(n log n)) where the
+scarab/_kernel.c, tested to find the same pairs; README.md's "Choices" has the figures), or from SciPy's `cKDTree` (O(n log n)) where the
 kernel is not built; below DENSE_LIMIT balls a direct NumPy distance check is used,
-because importing SciPy's spatial module alone takes about 0.4 s, longer than a whole
-small run.
+because importing SciPy's spatial module costs more than a whole small run.
 
 Vectors are stored by component, shape (3, n), so that each component is one
 contiguous array (the fastest layout for NumPy's gathers and `bincount`).
@@ -44,7 +42,7 @@ def close_pairs(positions, cutoff, reach=None):
         pairs = np.stack([i, j], axis=1)
     d = positions[pairs[:, 1]] - positions[pairs[:, 0]]
     pairs = pairs[np.sqrt(np.einsum("ij,ij->i", d, d)) < reach[pairs[:, 0]] + reach[pairs[:, 1]] + cutoff]
-    return pairs[np.argsort(pairs[:, 0] * n + pairs[:, 1])]  # one int64 key: twice as fast as lexsort
+    return pairs[np.argsort(pairs[:, 0] * n + pairs[:, 1])]  # one int64 key: a single sort, not lexsort's two
 
 
 @dataclass(frozen=True)

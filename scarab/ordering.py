@@ -4,9 +4,10 @@ in memory.
 A contact reads and writes the data of both its balls. In a case numbered in some
 arbitrary order, the second ball of a contact is anywhere in the arrays, and once the
 balls' data outgrow the processor's cache (about 1e5 balls here) each such access waits
-for memory: a settled 1e5-ball packing ran 1.3 times faster once numbered along a Morton
-(Z-order) curve (`benchmarks/scale.py`). The native solver numbers big cases that way for
-the run and gives every result back in the case's own order (`scarab.solver.run`).
+for memory. Numbered along a Morton (Z-order) curve, the balls of a contact sit close in
+the arrays (the gain at scale: `benchmarks/scale.py`, README.md's "Choices"). The native
+solver numbers big cases that way for the run and gives every result back in the case's
+own order (`scarab.solver.run`).
 """
 
 import numpy as np

@@ -8,7 +8,7 @@ A run folder holds
                  (m, > 0 when interpenetrating), unit normal n from a towards b, the contact
                  point p = r_a + (R_a - overlap/2) n (m, paper eq. 6), and where there are
                  shear springs the shear force on a (N)
-- energy.csv     t and the ledger terms (J), see `scarab.energy.LEDGER_COLUMNS`
+- energy.csv     t and the ledger terms (J), see `scarab.columns.LEDGER_COLUMNS`
 - trace.csv      t,id,x,y,z,vx,vy,vz,fx,fy,fz   traced balls over time
 - run.json       code, version, case hash, dt, steps, times, equilibrium reached, ...; and
                  how the run ended (status, reason) and the files it left (scarab.runfolder)
@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .columns import TRACE_COLUMNS
 from .runfolder import open_atomic, write_manifest
 
-TRACE_COLUMNS = ["t", "id", "x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz"]
 
 
 @dataclass
@@ -94,6 +94,37 @@ def _write_csv(path, header, rows):
         writer = csv.writer(handle)
         writer.writerow(header)
         writer.writerows(rows)
+
+
+def contacts_in_touch(case, contacts, state, shear=None):
+    """The `Contacts` table of candidate contacts that overlap or carry force; with `shear`
+    (the shear force on each contact's second body, (3, m)) also the shear force on ball a.
+    Rows as in a case numbered by id: ball pairs with a < b, sorted by a then b, then
+    ball-wall contacts sorted by ball, then wall."""
+    touching = (state.overlap > 0.0) | (state.fn > 0.0)
+    m = contacts.n_pairs
+    pair, wall = touching[:m], touching[m:]
+    first, second = case.ids[contacts.i[pair]], case.ids[contacts.j[pair]]
+    flip = first > second  # a renumbered case (scarab.ordering): orient each pair by id
+    a, b = np.where(flip, second, first), np.where(flip, first, second)
+    sign = np.where(flip, -1.0, 1.0)[:, None]  # the normal, and the shear force (on the other ball)
+    on_a = None
+    if shear is not None:  # a is the first ball of a pair, the ball of a wall contact
+        on_a = np.concatenate([-shear[:, :m][:, pair].T * sign, shear[:, m:][:, wall].T])
+    names = np.array(case.wall_names(), dtype=object)
+    wall_ids, wall_index = case.ids[contacts.wall_ball[wall]], contacts.wall[wall]
+    rows = np.concatenate([np.lexsort((b, a)), len(a) + np.lexsort((wall_index, wall_ids))])
+    return Contacts(
+        a=np.concatenate([a, wall_ids])[rows],
+        b=np.concatenate([
+            b.astype(str).astype(object),
+            names[wall_index] if wall.any() else np.zeros(0, dtype=object),
+        ])[rows],
+        fn=state.fn[touching][rows],
+        overlap=state.overlap[touching][rows],
+        normal=np.concatenate([state.direction[:, :m][:, pair].T * sign, -state.direction[:, m:][:, wall].T])[rows],
+        shear=None if on_a is None else on_a[rows],
+    )
 
 
 def attach_contact_points(case, result):

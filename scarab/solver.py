@@ -19,11 +19,12 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from . import __version__
-from .energy import STORED, Ledger, kinetic_energy, ledger_columns
+from .columns import TRACE_COLUMNS, ledger_columns
+from .energy import STORED, Ledger, kinetic_energy
 from .limits import RowTable
 from .neighbours import build
 from .ordering import numbering_for
-from .results import TRACE_COLUMNS, Contacts, RunResult, attach_contact_points
+from .results import RunResult, attach_contact_points, contacts_in_touch
 from .stepping import stepper_for
 from .interrupts import Interrupted, deferred
 from .schedule import schedule_of, unbalanced_ratio
@@ -32,8 +33,8 @@ from .timestep import time_step_limit
 
 
 @dataclass(frozen=True)
-class Scene:
-    """Arrays compiled once from a case, and the effects it uses."""
+class Setup:
+    """The arrays set up once from a case, and the effects it uses (what a step assembles)."""
 
     masses: np.ndarray
     radii: np.ndarray
@@ -124,6 +125,12 @@ class Scene:
         return gravity, loads
 
 
+def active_effects(case):
+    """The names of the effects `case` uses (normal springs, dashpots, shear springs, ...):
+    what every code must model for it, and all the native solver computes."""
+    return Setup.of(case).effects
+
+
 class StabilityWatch:
     """The native run's instability checks (see scarab.stability) on the current state."""
 
@@ -204,37 +211,6 @@ def equilibrium_ratio(stepper):
     return unbalanced_ratio(stepper.forces, state.elastic_fn, state.overlap)
 
 
-def contacts_in_touch(case, contacts, state, shear=None):
-    """The `Contacts` table of candidate contacts that overlap or carry force; with `shear`
-    (the shear force on each contact's second body, (3, m)) also the shear force on ball a.
-    Rows as in a case numbered by id: ball pairs with a < b, sorted by a then b, then
-    ball-wall contacts sorted by ball, then wall."""
-    touching = (state.overlap > 0.0) | (state.fn > 0.0)
-    m = contacts.n_pairs
-    pair, wall = touching[:m], touching[m:]
-    first, second = case.ids[contacts.i[pair]], case.ids[contacts.j[pair]]
-    flip = first > second  # a renumbered case (scarab.ordering): orient each pair by id
-    a, b = np.where(flip, second, first), np.where(flip, first, second)
-    sign = np.where(flip, -1.0, 1.0)[:, None]  # the normal, and the shear force (on the other ball)
-    on_a = None
-    if shear is not None:  # a is the first ball of a pair, the ball of a wall contact
-        on_a = np.concatenate([-shear[:, :m][:, pair].T * sign, shear[:, m:][:, wall].T])
-    names = np.array(case.wall_names(), dtype=object)
-    wall_ids, wall_index = case.ids[contacts.wall_ball[wall]], contacts.wall[wall]
-    rows = np.concatenate([np.lexsort((b, a)), len(a) + np.lexsort((wall_index, wall_ids))])
-    return Contacts(
-        a=np.concatenate([a, wall_ids])[rows],
-        b=np.concatenate([
-            b.astype(str).astype(object),
-            names[wall_index] if wall.any() else np.zeros(0, dtype=object),
-        ])[rows],
-        fn=state.fn[touching][rows],
-        overlap=state.overlap[touching][rows],
-        normal=np.concatenate([state.direction[:, :m][:, pair].T * sign, -state.direction[:, m:][:, wall].T])[rows],
-        shear=None if on_a is None else on_a[rows],
-    )
-
-
 def _relaxation_reset(scene, stepper, ledger, mean, t):
     """The paper's reset at time t (s): every ball to its mean position `mean` ((3, n), m),
     velocities to zero. The energy taken out is kinetic + elastic + potential of the
@@ -309,7 +285,7 @@ def _run(case, progress, unsafe_dt, kernel, threads):
     if order is not None:  # big cases run numbered along a space-filling curve (scarab.ordering)
         case = case.renumbered(order)
     dt_limit = time_step_limit(case, unsafe_dt)
-    scene = Scene.of(case)
+    scene = Setup.of(case)
     stepper = stepper_for(case, scene, kernel, threads)
     stepper.start(np.array(case.velocities.T, order="C"), 0.0, np.array(case.angular_velocities.T, order="C"))
     ledger = Ledger(ledger_columns(scene.rotation, scene.rolling, case.bonds is not None))

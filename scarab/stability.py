@@ -12,25 +12,12 @@ first of:
 Each finding names the step, the ball or contact, and what was measured.
 """
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from .errors import RunError
 
 
 CHECK_EVERY = 100  # steps between the native solver's checks while it runs
-
-
-@dataclass(frozen=True)
-class StabilityLimits:
-    """Thresholds of the instability checks, and what a hard case expects (a case's
-    `[stability]` table)."""
-
-    overlap_fraction: float = 0.5  # overlap / smaller radius of the pair
-    energy_error: float = 0.1      # |balance error| / energy given
-    override_time_step_guard: bool = False  # run above the estimated critical step on purpose
-    expect: str = None             # "stable" or "unstable": the property a hard case must keep
 
 
 class InstabilityError(RunError):

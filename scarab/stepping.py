@@ -5,7 +5,7 @@ Both keep the state of a run, x (positions at step n), vh (v(n-1/2)) and forces
 of the work of gravity, of the loads and of the dashpots (trapezoidal rule).
 `NumpyStepper` is the readable reference. `CompiledStepper` does the same
 arithmetic in `scarab/_kernel.c` (built with the package), one call per step,
-because NumPy's per-call cost (1-3 us, some 40 calls a step) dominates small
+because NumPy's fixed cost per call, some 40 calls a step, dominates small
 scenes; tests hold the two to round-off agreement.
 """
 
@@ -213,8 +213,8 @@ MAX_THREADS = 64  # the kernel's most threads (MAX_THREADS in _kernel.c)
 RECORD = 10       # doubles a record of a second ball's share from another thread takes (Record)
 
 
-class _Scene(ctypes.Structure):
-    """Mirror of the C struct `Scene` in _kernel.c (same order, same types)."""
+class KernelState(ctypes.Structure):
+    """Mirror of the C struct `KernelState` in _kernel.c (same order, same types)."""
 
     _fields_ = [
         ("n", ctypes.c_int64), ("m_pairs", ctypes.c_int64), ("m_walls", ctypes.c_int64),
@@ -254,12 +254,12 @@ def check_layout(structure, layout):
     differ = next((f"{theirs} in C against {mine} in ctypes" for mine, theirs in zip(mirror, fields)
                    if mine != theirs), f"{len(fields)} fields in C against {len(mirror)} in ctypes")
     raise RuntimeError(f"the ctypes mirror {structure.__name__} (scarab/stepping.py) does not match the C struct "
-                       f"Scene of scarab/_kernel.c: field (name, offset, size) {differ}; sizes {size} (C) and "
+                       f"KernelState of scarab/_kernel.c: field (name, offset, size) {differ}; sizes {size} (C) and "
                        f"{ctypes.sizeof(structure)} (ctypes). Change both sides alike and rebuild the kernel")
 
 
 if LIBRARY is not None:
-    check_layout(_Scene, scene_layout(LIBRARY))
+    check_layout(KernelState, scene_layout(LIBRARY))
 
 
 def _ptr(array, kind=_P):
@@ -283,7 +283,7 @@ class CompiledStepper(NumpyStepper):
         self.mass = np.ascontiguousarray(scene.masses)
         self.load_full = np.ascontiguousarray(np.array([full for _, full in scene.load_groups]).reshape(-1, 3, n))
         self.load_ramp = np.array([load.ramp_time for load, _ in scene.load_groups], dtype=float)
-        s = self.c = _Scene()
+        s = self.c = KernelState()
         s.n, s.n_groups, s.dt = n, len(scene.load_groups), case.dt
         s.damped, s.may_pull = int(scene.damped), int(case.damping_may_pull)
         s.x, s.vh, s.dx = _ptr(self.x), _ptr(self.vh), _ptr(self.dx)
@@ -390,7 +390,7 @@ class CompiledStepper(NumpyStepper):
         return self.c.work_gravity, self.c.work_loads, self.c.dissipated
 
 
-def compiled_supports(case, scene):
+def compiled_lacks(case, scene):
     """None if the compiled kernel has every effect of the scene, else what it lacks."""
     missing = [name for name, used in (("bonds", case.bonds is not None), ("rolling resistance", scene.rolling),
                                        ("tangential dashpots", scene.tangential_damping)) if used]
@@ -403,7 +403,7 @@ def stepper_for(case, scene, kernel="auto", threads=1):
     `threads`: OpenMP threads of the compiled kernel (scenes of 4096 contacts or more)."""
     if kernel not in ("numpy", "compiled", "auto"):
         raise UsageError(f"unknown kernel {kernel!r}: use numpy, compiled or auto")
-    lacking = compiled_supports(case, scene)
+    lacking = compiled_lacks(case, scene)
     if kernel == "auto":
         kernel = "compiled" if LIBRARY is not None and lacking is None else "numpy"
     if kernel == "compiled" and lacking is not None:

@@ -41,13 +41,12 @@ import math
 
 import numpy as np
 
+from .case.rates import contact_coefficients, single_contact_rates
 from .errors import CaseError, TimeStepError
 from .limits import memory_problem, network_part
 from .neighbours import close_pairs
 
 NEAR_GAP = 0.05  # balls closer than this fraction of the smaller radius count as neighbours
-MAX_RATE = 1e150  # the largest w^2 (1/s^2) and damping rate (1/s) of a contact: the eigensolvers
-#                   square sums of them, which must stay finite
 DENSE_SIZE = 300  # degrees of freedom up to which the eigenvalue is found with a dense solver
 
 
@@ -65,24 +64,6 @@ PATCHES = 16  # balls around which the localised search looks (above SPARSE_EXAC
 RINGS = 2  # contacts from such a ball to the edge of its patch
 POWER_TOLERANCE = 1e-5  # the residual, relative to the Rayleigh quotient, that ends the refinement
 POWER_STEPS = 500  # the refinement's most products with the matrix
-
-
-def _coefficients(case):
-    """Per contact kind (ball pair, ball-wall): (normal, tangential) stiffness (N/m) and
-    damping (N s/m) coefficients, the tangential ones with the turning factor
-    1 + m R^2 / I that folds the rotation they cause into the translation."""
-    coupling = 1.0 + float(np.max(case.masses * case.radii * case.radii / case.inertias))
-    kinds = []
-    for law in (case.ball_ball, case.ball_wall):
-        k = [law.normal_stiffness, coupling * law.shear_stiffness]
-        c = [law.normal_damping, coupling * law.tangential_damping]
-        bonds = case.bonds
-        if bonds is not None:  # a bond acts beside the contact of its pair
-            rotational = float(np.max(case.masses / case.inertias)) * (bonds.bending_stiffness + bonds.twisting_stiffness)
-            k = [k[0] + bonds.normal_stiffness + rotational, k[1] + coupling * bonds.shear_stiffness + rotational]
-            c = [c[0] + bonds.normal_damping, c[1]]
-        kinds.append((k, c))
-    return kinds
 
 
 def _network(case):
@@ -120,7 +101,7 @@ def _block_matrix(case, network, which):
     import scipy.sparse
 
     i, j, e, wall_ball, wall_normal = network
-    (pair, wall) = [coefficients[which] for coefficients in _coefficients(case)]
+    (pair, wall) = [coefficients[which] for coefficients in contact_coefficients(case)]
     n, inverse = case.n_balls, 1.0 / np.sqrt(case.masses)
     pair_blocks, wall_blocks = _blocks(pair, e), _blocks(wall, wall_normal)
     diagonal = np.zeros((9, n))
@@ -140,7 +121,7 @@ def _assemble(case, network, which):
     """Mass-normalised M^-1/2 A M^-1/2 of the stiffness (which = 0) or damping (1) matrix of
     the network, as COO (rows, cols, values) over 3 degrees of freedom per ball."""
     i, j, e, wall_ball, wall_normal = network
-    (pair, wall) = [coefficients[which] for coefficients in _coefficients(case)]
+    (pair, wall) = [coefficients[which] for coefficients in contact_coefficients(case)]
     pair_blocks, wall_blocks = _blocks(pair, e), _blocks(wall, wall_normal)
     rows, cols, values = [], [], []
     p, q = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
@@ -249,22 +230,6 @@ def localised_limit(k_matrix, damping_matrix, network, n_balls):
     smallest, best = patch_limits(k_matrix, damping_matrix, network, n_balls)
     square, mode = refined(k_matrix, best)
     return min(smallest, float(damped_limits(np.array([square]), mode[:, None], damping_matrix)[0]))
-
-
-def single_contact_rates(case):
-    """Contact kind ("ball_ball", "ball_wall", where the case can have one) -> (w^2 (1/s^2),
-    g (1/s)) of a single contact between a ball and the lightest ball or a wall:
-    w^2 = k (1/m_i + 1/m_j), g = c (1/m_i + 1/m_j) / 2, k and c the normal plus the
-    tangential coefficients (with bonds and turning)."""
-    m = case.masses
-    (pair_k, pair_c), (wall_k, wall_c) = _coefficients(case)
-    kinds = {}
-    if case.n_balls > 1:
-        kinds["ball_ball"] = (pair_k, pair_c, float(np.max(1.0 / m + 1.0 / m.min())))
-    if case.walls:
-        kinds["ball_wall"] = (wall_k, wall_c, float(1.0 / m.min()))
-    return {kind: ((k[0] + k[1]) * inverse_mass, 0.5 * (c[0] + c[1]) * inverse_mass)
-            for kind, (k, c, inverse_mass) in kinds.items()}
 
 
 def critical_time_step(case):

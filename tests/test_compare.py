@@ -9,7 +9,7 @@ import pytest
 
 from scarab.case import load_case
 from scarab.cli import main
-from scarab.compare import compare
+from scarab.api import compare
 
 from conftest import CASES, case_path
 

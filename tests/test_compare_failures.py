@@ -10,7 +10,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from scarab.case import load_case
-from scarab.compare import compare
+from scarab.api import compare
 
 from conftest import case_path
 

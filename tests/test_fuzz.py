@@ -39,7 +39,7 @@ from conftest import CASES
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from scarab.case import _merged
+from scarab.case.files import merged
 
 CASE_FILES = sorted(CASES.glob("*.toml")) + sorted((CASES / "hard").glob("*.toml"))
 EXAMPLES = int(os.environ.get("SCARAB_FUZZ_EXAMPLES", "500"))
@@ -230,7 +230,7 @@ def _flattened(doc, path):
         return None
     if base_doc is None:
         return None
-    flat = _merged(base_doc, doc)
+    flat = merged(base_doc, doc)
     del flat["case"]["extends"]
     return flat
 

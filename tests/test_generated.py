@@ -67,7 +67,7 @@ def test_a_loose_cloud_falls_into_an_equilibrium_through_the_energy_minimisation
     follow them (a step along a curved contact is at most about sqrt(2 R overlap) long), so
     the search goes on by FIRE along a stiffness continuation. What it finds is a minimum
     of the potential: every residual at round-off and no direction of negative curvature."""
-    from scarab.scenes import open_box_walls
+    from scarab.casefile import open_box_walls
 
     path = tmp_path / "cloud.toml"
     path.write_text(f"""[case]
@@ -192,7 +192,7 @@ def peer_runs(chosen, tmp_path_factory):
 def test_a_generated_case_passes_the_comparison_in_every_code(chosen, tmp_path):
     """The member, as a user would bring it, through the exact solver, the native solver,
     YADE and LIGGGHTS: every check of `scarab compare` passes at the case's tolerances."""
-    from scarab.compare import compare
+    from scarab.api import compare
 
     comparison, code = compare(chosen[0], ("scarab",) + PEERS, tmp_path / "out", progress=lambda message: None)
     failed = [(c.code, c.name, c.measured, c.tolerance) for c in comparison.checks if c.status == "fail"]

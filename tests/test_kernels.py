@@ -79,13 +79,13 @@ def test_the_ctypes_mirror_of_the_scene_matches_the_compiled_struct_and_a_wrong_
     import ctypes
 
     from scarab.compiled import scene_layout
-    from scarab.stepping import _Scene, check_layout
+    from scarab.stepping import KernelState, check_layout
 
     layout = scene_layout(LIBRARY)
-    assert [field[0] for field in layout[1]] == [name for name, _ in _Scene._fields_]
-    check_layout(_Scene, layout)
-    for fields in (_Scene._fields_[:3] + _Scene._fields_[4:],  # n_groups dropped
-                   [(name, ctypes.c_int32 if name == "m_walls" else kind) for name, kind in _Scene._fields_]):
-        wrong = type("_Scene", (ctypes.Structure,), {"_fields_": fields})
-        with pytest.raises(RuntimeError, match="does not match the C struct Scene"):
+    assert [field[0] for field in layout[1]] == [name for name, _ in KernelState._fields_]
+    check_layout(KernelState, layout)
+    for fields in (KernelState._fields_[:3] + KernelState._fields_[4:],  # n_groups dropped
+                   [(name, ctypes.c_int32 if name == "m_walls" else kind) for name, kind in KernelState._fields_]):
+        wrong = type("KernelState", (ctypes.Structure,), {"_fields_": fields})
+        with pytest.raises(RuntimeError, match="does not match the C struct KernelState"):
             check_layout(wrong, layout)

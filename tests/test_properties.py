@@ -8,9 +8,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from scarab.case import load_case
-from scarab.scenes import open_box_walls
+from scarab.casefile import open_box_walls
 from scarab.solver import run
-from scarab.stability import StabilityLimits
+from scarab.case import StabilityLimits
 
 from conftest import case_path
 

@@ -12,7 +12,7 @@ import pytest
 
 from scarab.case import load_case, with_time_step
 from scarab.cli import main
-from scarab.compare import compare
+from scarab.api import compare
 from scarab.convergence import cheapest, observed_order, pareto_front
 from scarab.errors import CaseError
 from scarab.reports.sweep import HEADER

@@ -13,9 +13,9 @@ from datetime import datetime, timezone
 
 import numpy as np
 
-from scarab.accuracy import contact_forces, energy_error, force_deviation, position_deviation
-from scarab.checks import check_references
-from scarab.solver import Scene
+from .accuracy import contact_forces, energy_error, force_deviation, position_deviation
+from .checks import check_references
+from .solver import active_effects
 
 PASS, FAIL, SKIP = "pass", "fail", "skipped"
 BUDGET_TERMS = ("work_gravity", "work_loads", "elastic_ball_ball", "elastic_ball_wall", "elastic_shear",
@@ -35,7 +35,7 @@ class CodeRun:
 
 
 @dataclass(frozen=True)
-class Check:
+class VerdictLine:
     """One line of the verdict."""
 
     code: str
@@ -98,9 +98,9 @@ def _shear_rows(native, others):
 
 def _check(code, name, tier, measured, tolerance, detail=""):
     if measured is None or (isinstance(measured, float) and math.isnan(measured)):
-        return Check(code, name, tier, math.nan, tolerance, SKIP, detail)
+        return VerdictLine(code, name, tier, math.nan, tolerance, SKIP, detail)
     status = PASS if measured <= tolerance else FAIL
-    return Check(code, name, tier, float(measured), tolerance, status, detail)
+    return VerdictLine(code, name, tier, float(measured), tolerance, status, detail)
 
 
 def _force_check(code, name, reference, result, tolerance, per_contact):
@@ -108,7 +108,7 @@ def _force_check(code, name, reference, result, tolerance, per_contact):
     worst, missing, extra = force_deviation(reference, result, per_contact)
     if missing or extra:
         detail = f"{len(missing)} missing, {len(extra)} extra contacts"
-        return Check(code, name, "reference", worst, tolerance, FAIL, detail)
+        return VerdictLine(code, name, "reference", worst, tolerance, FAIL, detail)
     return _check(code, name, "reference", worst, tolerance)
 
 
@@ -117,7 +117,7 @@ def _code_checks(case, run, reference, native, baseline):
     tol, code, result = case.tolerances.of(run.code), run.code, run.result
     out = []
     for ref in check_references(case, result):
-        out.append(Check(code, f"{ref.name} ({ref.source or 'reference'})", "reference",
+        out.append(VerdictLine(code, f"{ref.name} ({ref.source or 'reference'})", "reference",
                          ref.deviation, ref.tolerance, PASS if ref.passed else FAIL,
                          f"measured {np.round(ref.measured, 12).tolist()}, reference {ref.expected}"))
     if reference is not None and reference is not result:
@@ -167,7 +167,7 @@ def _code_checks(case, run, reference, native, baseline):
         check = _check(code, "contact forces vs baseline (max relative)", "regression",
                        rel.get(worst, 0.0), tol.regression_force_relative, detail)
         if changed:
-            check = Check(code, check.name, check.tier, check.measured, check.tolerance, FAIL, detail)
+            check = VerdictLine(code, check.name, check.tier, check.measured, check.tolerance, FAIL, detail)
         out.append(check)
     return out
 
@@ -194,16 +194,16 @@ def build_comparison(case, runs, equilibrium=None, baseline=None, reference_fail
     reference_name = "exact equilibrium" if equilibrium is not None else "scarab"
     checks = []
     if reference_failure is not None:
-        checks.append(Check("exact", "the exact equilibrium was found", "reference", math.nan, 0.0, FAIL,
+        checks.append(VerdictLine("exact", "the exact equilibrium was found", "reference", math.nan, 0.0, FAIL,
                             reference_failure))
     for run in runs:
         if run.status in ("failed", "interrupted"):
-            checks.append(Check(run.code, "the run finished", "reference", math.nan, 0.0, FAIL, run.reason))
+            checks.append(VerdictLine(run.code, "the run finished", "reference", math.nan, 0.0, FAIL, run.reason))
         elif run.status == "ran":
             checks.extend(_code_checks(case, run, equilibrium, native, baseline))
     if equilibrium is not None:
         for ref in check_references(case, equilibrium):
-            checks.append(Check("exact", f"{ref.name} ({ref.source or 'reference'})", "reference", ref.deviation,
+            checks.append(VerdictLine("exact", f"{ref.name} ({ref.source or 'reference'})", "reference", ref.deviation,
                                 ref.tolerance, PASS if ref.passed else FAIL, ""))
 
     positions, position_summary = [], []
@@ -242,7 +242,7 @@ def build_comparison(case, runs, equilibrium=None, baseline=None, reference_fail
         if e is not None:
             budgets.append([run.code] + [float(e[name][-1]) if name in e else math.nan for name in BUDGET_TERMS])
     costs = []
-    effects = ", ".join(Scene.of(case).effects)  # what the case asks every code to model
+    effects = ", ".join(active_effects(case))  # what the case asks every code to model
     for run in runs:
         info = run.result.info if run.result is not None else {}
         costs.append([run.code, info.get("version", ""), info.get("wall_clock_s", math.nan), info.get("steps", ""),

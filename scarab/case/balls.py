@@ -1,0 +1,123 @@
+"""The balls of a case file: `[[balls.list]]` entries and the generators' balls, checked
+(unique ids a float64 holds, finite masses, inertias and energies) and made into the
+Case's arrays in id order.
+"""
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..tomlschema import MAX_INTEGER
+from .checks import check_ball_memory
+from .generators import grid_balls, random_balls
+from .model import Ball
+
+
+@dataclass(frozen=True)
+class BallArrays:
+    """The balls as the Case holds them, by ball in id order (the Case's fields of the same
+    names)."""
+
+    ids: np.ndarray                 # (n,) int64
+    positions: np.ndarray           # (n, 3) m
+    velocities: np.ndarray          # (n, 3) m/s
+    radii: np.ndarray               # (n,) m
+    masses: np.ndarray              # (n,) kg
+    inertias: np.ndarray            # (n,) kg m^2
+    angular_velocities: np.ndarray  # (n, 3) rad/s
+
+    def fields(self):
+        """Field name -> array: the keyword arguments of the Case's ball fields."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+def read_balls(table):
+    """The balls of the `[balls]` table: explicit `[[balls.list]]` entries, then those of
+    the `[[balls.grid]]` and `[[balls.random]]` generators, as BallArrays."""
+    balls = [_listed_ball(entry) for entry in table.tables("list")]
+    check_ball_memory(len(balls), table, "list")
+    for grid in table.tables("grid"):
+        balls.extend(grid_balls(grid, _last_id(balls), len(balls)))
+    for cloud in table.tables("random"):
+        balls.extend(random_balls(cloud, _last_id(balls), len(balls)))
+    table.finish()
+    if not balls:
+        raise table.error("list", "the case has no balls: give [[balls.list]], [[balls.grid]] or [[balls.random]] entries")
+    _check_unique_ids(balls, table)
+    balls.sort(key=lambda ball: ball.id)
+    if balls[-1].id > MAX_INTEGER:
+        raise table.error_at(balls[-1].key, f"ball ids run up to {balls[-1].id}, beyond 2**53 = {MAX_INTEGER} "
+                                            "(the largest integer a float64 holds exactly)")
+    arrays = _arrays(balls)
+    _check_ball_products(arrays, [ball.key for ball in balls], table)
+    return arrays
+
+
+def _listed_ball(entry):
+    """The Ball of one `[[balls.list]]` entry."""
+    ball = Ball(
+        id=entry.integer("id", required=True, minimum=1),
+        position=entry.vector("position", required=True),
+        velocity=entry.vector("velocity", [0.0, 0.0, 0.0]),
+        radius=entry.number("radius", required=True, positive=True),
+        mass=entry.number("mass", required=True, positive=True),
+        key=entry.key("id"),
+        inertia=entry.number("inertia", None, positive=True),
+        angular_velocity=entry.vector("angular_velocity", [0.0, 0.0, 0.0]),
+    )
+    entry.finish()
+    return ball
+
+
+def _last_id(balls):
+    """The highest id so far (0 before any): a generator's ids follow it by default."""
+    return max((ball.id for ball in balls), default=0)
+
+
+def _check_unique_ids(balls, table):
+    """Refuse the first ball whose id an earlier one has, naming both keys."""
+    seen = {}
+    for ball in balls:
+        if ball.id in seen:
+            raise table.error_at(ball.key, f"duplicate ball id {ball.id} (also at {seen[ball.id]})")
+        seen[ball.id] = ball.key
+
+
+def _arrays(balls):
+    """BallArrays of `balls` (in id order), default inertias 2/5 m R^2."""
+    radii = np.array([ball.radius for ball in balls], dtype=float)
+    masses = np.array([ball.mass for ball in balls], dtype=float)
+    with np.errstate(over="ignore"):
+        inertias = np.array([0.4 * m * r * r if ball.inertia is None else ball.inertia
+                             for ball, m, r in zip(balls, masses, radii)])
+    return BallArrays(
+        ids=np.array([ball.id for ball in balls], dtype=np.int64),
+        positions=np.array([ball.position for ball in balls], dtype=float),
+        velocities=np.array([ball.velocity for ball in balls], dtype=float),
+        radii=radii, masses=masses, inertias=inertias,
+        angular_velocities=np.array([ball.angular_velocity for ball in balls], dtype=float),
+    )
+
+
+def _check_ball_products(balls, keys, table):
+    """Each ball's mass and moment of inertia positive and finite (generated masses are
+    density times volume, default inertias 2/5 m R^2: either may overflow or underflow),
+    and its kinetic energies 1/2 m |v|^2 and 1/2 I |w|^2 (J) finite; `balls`: BallArrays,
+    `keys`: each ball's dotted key."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        energies = {
+            "kinetic energy 1/2 m |v|^2 (J)": 0.5 * balls.masses * np.einsum("ij,ij->i", balls.velocities,
+                                                                             balls.velocities),
+            "rotational energy 1/2 I |w|^2 (J)": 0.5 * balls.inertias * np.einsum("ij,ij->i", balls.angular_velocities,
+                                                                                 balls.angular_velocities),
+        }
+    checks = [(what, values, np.isfinite(values) & (values > 0.0))
+              for what, values in (("mass (kg)", balls.masses), ("moment of inertia (kg m^2)", balls.inertias))]
+    checks += [(what, values, np.isfinite(values)) for what, values in energies.items()]
+    for what, values, good in checks:
+        if not good.all():
+            k = int(np.argmin(good))
+            raise table.error_at(keys[k].rsplit(".", 1)[0], f"the {what} of ball {balls.ids[k]} is "
+                                                          f"{float(values[k])!r}: its mass, radius and velocities "
+                                                          "must keep it a finite float64 (masses and inertias above 0)")

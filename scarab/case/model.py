@@ -1,0 +1,302 @@
+"""The data model of a case: frozen dataclasses in SI units, and the vocabularies a case
+file is checked against.
+
+A `Case` holds its balls as NumPy arrays in id order and the rest as the dataclasses
+below (walls, contact laws, ramps and loads, the relaxation scheme, the equilibrium stop,
+bonds, tolerances, instability limits, the sweep grid and reference values). Nothing here
+reads a file or checks a value: `scarab.case.reading` builds these from a case file.
+"""
+
+import dataclasses
+import functools
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+PEER_CODES = ("yade", "liggghts")  # the codes a case can give tolerances of their own
+PRECISION_NAMES = ("double", "longdouble", "float128")  # what a code may compute in ([sweep] precision)
+METRIC_NAMES = ("position", "force", "reference", "energy", "trajectory")  # scarab.accuracy.METRICS
+QUANTITIES = {
+    "position": "final position of `ball` (value: [x, y, z] in m)",
+    "contact_force": "final normal force of contact `pair` (value in N)",
+    "overlap": "final overlap of contact `pair` (value in m)",
+    "contact_duration": "time `pair` spends in geometric contact (value in s)",
+    "restitution": "ratio of separation to approach speed of `pair` (value: -)",
+    "parabola": "largest deviation of `ball` from the free-flight parabola (value in m)",
+    "velocity": "final velocity of `ball` (value: [vx, vy, vz] in m/s)",
+    "spin": "final angular velocity of `ball` (value: [wx, wy, wz] in rad/s)",
+    "acceleration": "mean acceleration of `ball` over `window` = [t0, t1] s, the slope of its traced "
+                    "velocity (value: [ax, ay, az] in m/s^2)",
+    "bond_break_time": "time the bond of `pair` broke (value in s)",
+    "kinetic_energy": "kinetic energy of all balls at the end, translation and rotation (value in J)",
+}
+SCENE_QUANTITIES = ("kinetic_energy",)
+VECTOR_QUANTITIES = ("position", "velocity", "spin", "acceleration")
+BALL_QUANTITIES = VECTOR_QUANTITIES + ("parabola",)
+
+
+@dataclass(frozen=True)
+class StabilityLimits:
+    """Thresholds of the instability checks, and what a hard case expects (a case's
+    `[stability]` table)."""
+
+    overlap_fraction: float = 0.5  # overlap / smaller radius of the pair
+    energy_error: float = 0.1      # |balance error| / energy given
+    override_time_step_guard: bool = False  # run above the estimated critical step on purpose
+    expect: str = None             # "stable" or "unstable": the property a hard case must keep
+
+
+@dataclass(slots=True)
+class Ball:
+    """One ball as a case file gives it, listed or generated, before the balls become the
+    Case's arrays. A record of reading only, so not frozen (that would cost a setattr call
+    per field of every ball)."""
+
+    id: int
+    position: list                     # m
+    velocity: list                     # m/s
+    radius: float                      # m
+    mass: float                        # kg
+    key: str                           # the dotted key errors about the ball name
+    inertia: float = None              # kg m^2; None: 2/5 m R^2, a solid sphere
+    angular_velocity: tuple = (0.0, 0.0, 0.0)  # rad/s
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A fixed plane through `point` with unit `normal` pointing into the space.
+
+    The normal is (p2 - p1) x (p3 - p1) for the three points as listed: list them
+    counter-clockwise as seen from inside the space.
+    """
+
+    name: str
+    point: np.ndarray
+    normal: np.ndarray
+
+    @property
+    def axis(self):
+        """Index 0, 1, 2 if the wall is normal to x, y, z, else None."""
+        hits = np.flatnonzero(np.abs(self.normal) == 1.0)
+        return int(hits[0]) if hits.size == 1 else None
+
+
+@dataclass(frozen=True)
+class ContactLaw:
+    """Linear normal spring (N/m) and viscous dashpot (N s/m) of one contact, its
+    incremental shear spring (N/m) with Coulomb friction coefficient (-), a tangential
+    dashpot (N s/m, acting while the link sticks) and a rolling friction coefficient (-)."""
+
+    normal_stiffness: float
+    normal_damping: float
+    shear_stiffness: float = 0.0
+    friction: float = 0.0          # sliding coefficient
+    static_friction: float = None  # static coefficient (>= friction); None: the same as friction
+    tangential_damping: float = 0.0  # c_t, N s/m
+    rolling_friction: float = 0.0    # mu_r of the constant directional torque model
+
+    @property
+    def static_limit(self):
+        """The static coefficient in force: static_friction, or friction if not given."""
+        return self.friction if self.static_friction is None else self.static_friction
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """A force or acceleration growing linearly from 0 to `vector` over `ramp_time` (s)."""
+
+    vector: np.ndarray
+    ramp_time: float
+
+    def factor(self, t):
+        """Fraction of the full value at time t: min(t / ramp_time, 1)."""
+        if self.ramp_time <= 0.0:
+            return 1.0
+        return min(t / self.ramp_time, 1.0)
+
+
+@dataclass(frozen=True)
+class Load(Ramp):
+    """The same external force (N) applied to each ball of `balls` (ids)."""
+
+    balls: tuple = ()
+
+
+@dataclass(frozen=True)
+class Relaxation:
+    """The paper's scheme: at each reset time, balls go to their mean position
+    over the preceding interval (from `average_from` or the previous reset) and
+    all velocities are set to zero."""
+
+    average_from: float
+    reset_at: tuple
+
+
+@dataclass(frozen=True)
+class EquilibriumStop:
+    """Stop once max |F_unbalanced| / mean |F_contact| < tolerance, after all ramps."""
+
+    tolerance: float
+    check_every: int
+
+
+@dataclass(frozen=True)
+class Bonds:
+    """Glued, non-releasing links (the paper's "glued" bonds) between ball pairs and
+    between balls and walls, beside their ordinary contacts: springs about the state they
+    were glued in that resist stretch and compression (N/m, with an optional dashpot,
+    N s/m), shear (N/m), bending and twisting (N m/rad). A bond breaks for good once its
+    tension or its shear force exceeds its strength (N, per bond)."""
+
+    pairs: np.ndarray          # (k, 2) ball indices (not ids) of ball-ball bonds
+    walls: np.ndarray          # (kw, 2) ball index, wall index of ball-wall bonds
+    normal_stiffness: float    # N/m
+    normal_damping: float      # N s/m
+    shear_stiffness: float     # N/m
+    bending_stiffness: float   # N m/rad
+    twisting_stiffness: float  # N m/rad
+    tensile_strength: np.ndarray  # N, per bond (ball pairs first, then ball-wall)
+    shear_strength: np.ndarray    # N, per bond; inf: never breaks in shear
+
+    @property
+    def count(self):
+        return len(self.pairs) + len(self.walls)
+
+    @property
+    def turning(self):
+        """Whether the bonds exert moments (shear, bending or twisting springs)."""
+        return self.shear_stiffness > 0.0 or self.bending_stiffness > 0.0 or self.twisting_stiffness > 0.0
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """How closely codes must agree, in two tiers (after LAMMPS' granular tests): against
+    the exact, published or analytical reference, and against a stored baseline."""
+
+    position: float = 1e-10             # m: each code's final positions vs the exact equilibrium
+    force_relative: float = 1e-6        # each contact force vs the exact equilibrium's
+    trace: float = None                 # m: traced positions vs the native solver (None: not checked)
+    energy_balance_relative: float = 1e-5  # max |balance error| / work put in, native solver
+    peer_energy_balance_relative: float = 1e-5  # the same for YADE and LIGGGHTS, whose ledger
+    # scripts sum the dashpot work to first order in dt (measured: the error scales with dt)
+    regression_position: float = 1e-13  # m: positions vs the stored baseline
+    regression_force_relative: float = 1e-10  # contact forces vs the stored baseline
+    by_code: dict = field(default_factory=dict)  # peer code -> its own Tolerances ([tolerances.yade])
+
+    def of(self, code):
+        """The tolerances `code`'s checks use: its own table where the case has one."""
+        return self.by_code.get(code, self)
+
+
+@dataclass(frozen=True)
+class SweepGrid:
+    """The settings `scarab sweep` runs a case over by default, and `scarab compare` reports:
+    time steps (s), YADE precisions, normal dashpot variants, the headline error (a key of `scarab.accuracy.METRICS`;
+    None: the sweep's default for the case) and the accuracy asked of it (in its unit; None:
+    from the case's tolerances)."""
+
+    dt: tuple
+    precision: tuple = ("double",)
+    metric: str = None
+    accuracy: float = None
+    damping: tuple = (None,)  # normal dashpots c_n (N s/m) to run each step with; None: the case's
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A reference value a run is checked against (published, analytical or exact)."""
+
+    quantity: str
+    value: object
+    tolerance: float
+    relative: bool
+    ball: int = None
+    pair: tuple = None
+    source: str = ""
+    window: tuple = None  # (t0, t1) in s, for quantities measured over an interval
+
+    def describe(self):
+        if self.ball is None and self.pair is None:
+            return self.quantity.replace("_", " ")
+        target = f"ball {self.ball}" if self.ball is not None else f"contact {self.pair[0]}-{self.pair[1]}"
+        return f"{self.quantity} of {target}"
+
+
+@dataclass(frozen=True)
+class Case:
+    """A validated case. Arrays are indexed by ball in id order (in a `renumbered` copy,
+    in the order it was given)."""
+
+    name: str
+    description: str
+    path: Path
+    sha256: str
+    ids: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    radii: np.ndarray
+    masses: np.ndarray
+    inertias: np.ndarray       # moments of inertia, kg m^2 (default 2/5 m R^2, solid spheres)
+    angular_velocities: np.ndarray  # rad/s at t = 0, (n, 3)
+    walls: tuple
+    ball_ball: ContactLaw
+    ball_wall: ContactLaw
+    damping_may_pull: bool
+    gravity: Ramp
+    loads: tuple
+    dt: float
+    end_time: float
+    max_initial_overlap: float
+    relaxation: Relaxation
+    equilibrium: EquilibriumStop
+    bonds: Bonds
+    trace_balls: tuple
+    trace_every: int
+    energy_every: int
+    references: tuple = field(default=())
+    tolerances: Tolerances = field(default_factory=Tolerances)
+    stability: StabilityLimits = field(default_factory=StabilityLimits)
+    sweep: SweepGrid = None
+
+    @property
+    def n_balls(self):
+        return len(self.ids)
+
+    @property
+    def n_steps(self):
+        """Number of steps to reach end_time."""
+        return int(round(self.end_time / self.dt))
+
+    @property
+    def ramp_end(self):
+        """Time (s) after which gravity and all loads are constant."""
+        return max([self.gravity.ramp_time] + [load.ramp_time for load in self.loads])
+
+    @functools.cached_property
+    def _ids_ascending(self):
+        return np.argsort(self.ids, kind="stable")
+
+    def index_of(self, ball_ids):
+        """Array indices of the given ball ids."""
+        ascending = self._ids_ascending
+        return ascending[np.searchsorted(self.ids, np.asarray(ball_ids), sorter=ascending)]
+
+    def renumbered(self, order):
+        """The same case with its balls in `order` (ball k of the copy is ball order[k] of
+        this one): the same ids, walls, loads and bonds, the ball arrays permuted."""
+        index_in_copy = np.empty_like(order)
+        index_in_copy[order] = np.arange(len(order))
+        bonds = self.bonds
+        if bonds is not None:
+            walls = bonds.walls.copy()
+            walls[:, 0] = index_in_copy[walls[:, 0]]
+            bonds = dataclasses.replace(bonds, pairs=index_in_copy[bonds.pairs], walls=walls)
+        return dataclasses.replace(
+            self, ids=self.ids[order], positions=self.positions[order], velocities=self.velocities[order],
+            radii=self.radii[order], masses=self.masses[order], inertias=self.inertias[order],
+            angular_velocities=self.angular_velocities[order], bonds=bonds,
+        )
+
+    def wall_names(self):
+        return [wall.name for wall in self.walls]

@@ -1,0 +1,362 @@
+"""Reading a case file into the data model, validating it completely: `load_case`.
+
+Every table is read with `scarab.tomlschema.Table`, whose accessors check each key's type
+and range; this module adds the rules between keys and tables (ids that exist, unique
+names, friction with a shear spring, what a bond glues) and runs the checks of the whole
+case (`scarab.case.geometry`, `scarab.case.checks`). Tables are read in a fixed order, so
+that a file with several problems always reports the same first one.
+"""
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CaseError
+from ..tomlschema import Table, shown
+from .balls import read_balls
+from .checks import check_rates, check_resets, check_resources, check_steps, ramp_times
+from .files import read_tables
+from .geometry import check_initial_overlaps, check_inside_walls, check_spread, touching, wall_normal
+from .model import (
+    BALL_QUANTITIES, METRIC_NAMES, PEER_CODES, PRECISION_NAMES, QUANTITIES, SCENE_QUANTITIES, VECTOR_QUANTITIES,
+    Bonds, Case, ContactLaw, EquilibriumStop, Load, Ramp, Reference, Relaxation, StabilityLimits, SweepGrid, Tolerances,
+    Wall,
+)
+
+
+def load_case(path):
+    """Read and validate a case file; raise CaseError on any problem."""
+    path = Path(path)
+    data, origins, sha256 = read_tables(path)
+    return _build(path, sha256, Table(path, "", data, origins))
+
+
+def _build(path, sha256, root):
+    meta = root.table("case", required=True)
+    name = meta.name("name", required=True)
+    description = meta.string("description", "")
+    meta.finish()
+
+    balls = read_balls(root.table("balls", required=True))
+    ids = balls.ids
+    walls = tuple(_read_wall(t) for t in root.tables("walls"))
+    _check_unique([w.name for w in walls], root.key("walls"), "wall name", root.error_at)
+
+    contact = root.table("contact", required=True)
+    ball_ball = _read_law(contact.table("ball_ball", required=True))
+    ball_wall = _read_law(contact.table("ball_wall")) if contact.has("ball_wall") else ball_ball
+    damping_may_pull = contact.boolean("damping_may_pull", False)
+    contact.finish()
+
+    gravity = root.table("gravity")
+    if gravity is None:
+        gravity_ramp = Ramp(np.zeros(3), 0.0)
+    else:
+        gravity_ramp = Ramp(
+            np.array(gravity.vector("acceleration", required=True)),
+            gravity.number("ramp_time", 0.0, minimum=0.0),
+        )
+        gravity.finish()
+    loads = tuple(_read_load(t, ids) for t in root.tables("loads"))
+
+    control = root.table("control", required=True)
+    dt = control.number("dt", required=True, positive=True)
+    end_time = control.number("end_time", required=True, positive=True)
+    if end_time < dt:
+        raise control.error("end_time", f"must be at least one step (dt = {dt!r} s), got {end_time!r}")
+    check_steps(end_time, dt, ramp_times(gravity_ramp, loads), root.error_at)
+    max_overlap = control.number("max_initial_overlap", 1e-9, minimum=0.0)
+    control.finish()
+
+    relaxation = _read_relaxation(root.table("relaxation"), dt, end_time)
+    equilibrium = _read_equilibrium(root.table("equilibrium"))
+    bonds_table = root.table("bonds")
+
+    output = root.table("output")
+    output = output if output is not None else root.child("output", {})
+    trace_balls = tuple(output.integers("trace_balls", []))
+    _check_ids_exist(trace_balls, ids, output, "trace_balls")
+    trace_every = output.integer("trace_every", 1, minimum=1)
+    energy_every = output.integer("energy_every", 10, minimum=1)
+    output.finish()
+
+    references = tuple(_read_reference(t, ids, walls) for t in root.tables("references"))
+    tolerances = _read_tolerances(root.table("tolerances"))
+    stability = _read_stability(root.table("stability"))
+    sweep = _read_sweep(root.table("sweep"))
+    root.finish()
+
+    case = Case(
+        name=name, description=description, path=path, sha256=sha256,
+        **balls.fields(), walls=walls, ball_ball=ball_ball, ball_wall=ball_wall, damping_may_pull=damping_may_pull,
+        gravity=gravity_ramp, loads=loads, dt=dt, end_time=end_time,
+        max_initial_overlap=max_overlap, relaxation=relaxation, equilibrium=equilibrium, bonds=None,
+        trace_balls=trace_balls, trace_every=trace_every, energy_every=energy_every,
+        references=references, tolerances=tolerances, stability=stability, sweep=sweep,
+    )
+    check_spread(case, root.error_at)
+    check_inside_walls(case, root.error_at)
+    check_initial_overlaps(case, root.error_at)
+    if bonds_table is not None:
+        case = dataclasses.replace(case, bonds=_read_bonds(bonds_table, case))
+    check_rates(case, root.error_at)
+    check_resources(case, root.error_at)
+    for array in balls.fields().values():
+        array.setflags(write=False)  # a case is input: no run may change it
+    return case
+
+
+def _read_wall(table):
+    """A wall from its name and three points (its normal: `geometry.wall_normal`)."""
+    name = table.name("name", required=True)
+    points = np.array(table.vectors("points", count=3, required=True))
+    normal = wall_normal(points, table.error)
+    table.finish()
+    return Wall(name, points[0], normal)
+
+
+def _read_law(table):
+    shear = table.number("shear_stiffness", 0.0, minimum=0.0)
+    friction = table.number("friction", None, minimum=0.0)
+    if shear > 0.0 and friction is None:
+        raise table.error("friction", "is required with shear_stiffness: the Coulomb coefficient mu "
+                          "(a large value for links that never slip)")
+    if friction is not None and friction > 0.0 and shear == 0.0:
+        raise table.error("shear_stiffness", "is required with friction: the shear spring (N/m) "
+                          "that carries the tangential force until it slips")
+    friction = friction or 0.0
+    static = table.number("static_friction", None, minimum=0.0)
+    if static is not None and static < friction:
+        raise table.error("static_friction", f"{static!r} is below the sliding coefficient friction = {friction!r}")
+    for key in ("tangential_damping", "rolling_friction"):
+        if table.number(key, 0.0, minimum=0.0) > 0.0 and shear == 0.0:
+            raise table.error(key, "needs shear_stiffness: without a shear spring the balls do not turn")
+    law = ContactLaw(
+        table.number("normal_stiffness", required=True, positive=True),
+        table.number("normal_damping", 0.0, minimum=0.0),
+        shear, friction, static,
+        table.number("tangential_damping", 0.0, minimum=0.0),
+        table.number("rolling_friction", 0.0, minimum=0.0),
+    )
+    table.finish()
+    return law
+
+
+def _read_load(table, ids):
+    balls = table.integers("balls", required=True)
+    if not balls:
+        raise table.error("balls", "must list at least one ball id")
+    _check_ids_exist(balls, ids, table, "balls")
+    load = Load(
+        np.array(table.vector("force", required=True)),
+        table.number("ramp_time", 0.0, minimum=0.0),
+        tuple(balls),
+    )
+    table.finish()
+    return load
+
+
+def _read_relaxation(table, dt, end_time):
+    if table is None:
+        return None
+    start = table.number("average_from", required=True, minimum=0.0)
+    resets = table.numbers("reset_at", required=True, minimum=0.0)
+    table.finish()
+    relaxation = Relaxation(start, tuple(resets))
+    check_resets(relaxation, dt, end_time, table.error)
+    return relaxation
+
+
+def _read_equilibrium(table):
+    if table is None:
+        return None
+    stop = EquilibriumStop(
+        table.number("tolerance", required=True, positive=True),
+        table.integer("check_every", 10, minimum=1),
+    )
+    table.finish()
+    return stop
+
+
+def _read_bonds(table, case):
+    """`glue = "touching"` bonds every ball pair and ball-wall pair within
+    max_initial_overlap of touching at the start; `pairs = [[id, id or wall], ...]` bonds
+    the listed ones. `[[bonds.strength]]` entries give single bonds other strengths."""
+    glue = table.string("glue", None)
+    listed = table.raw("pairs", None)
+    if (glue is None) == (listed is None):
+        raise table.error("glue", 'give either glue = "touching" or pairs = [[id, id or wall name], ...]')
+    if glue is not None:
+        if glue != "touching":
+            raise table.error("glue", f'{glue!r} is not known; valid: "touching"')
+        pairs, walls = touching(case)
+    else:
+        if not isinstance(listed, list) or not listed:
+            raise table.error("pairs", "must be a non-empty list of [ball id, ball id or wall name], "
+                                       f"got {shown(listed)}")
+        bonded = [_read_pair(table.child(table.key(f"pairs[{k}]"), {"pair": p}), case.ids, case.walls)
+                  for k, p in enumerate(listed)]
+        pairs, walls = _bond_indices(case, bonded, table.key("pairs"))
+    if len(pairs) + len(walls) == 0:
+        raise table.error("glue", "nothing touches at the start: nothing to glue")
+    count = len(pairs) + len(walls)
+    tensile = np.full(count, table.number("tensile_strength", required=True, positive=True))
+    shear = np.full(count, table.number("shear_strength", None, positive=True) or math.inf)
+    keys = [(int(case.ids[a]), int(case.ids[b])) for a, b in pairs]
+    keys += [(int(case.ids[a]), case.walls[w].name) for a, w in walls]
+    for entry in table.tables("strength"):
+        pair = _read_pair(entry, case.ids, case.walls)
+        if pair not in keys and pair[::-1] not in keys:
+            raise entry.error("pair", f"{list(pair)} is not bonded; bonded: {[list(k) for k in keys]}")
+        k = keys.index(pair) if pair in keys else keys.index(pair[::-1])
+        tensile[k] = entry.number("tensile_strength", tensile[k], positive=True)
+        shear[k] = entry.number("shear_strength", None, positive=True) or shear[k]
+        entry.finish()
+    bonds = Bonds(
+        pairs=pairs, walls=walls,
+        normal_stiffness=table.number("normal_stiffness", required=True, positive=True),
+        normal_damping=table.number("normal_damping", 0.0, minimum=0.0),
+        shear_stiffness=table.number("shear_stiffness", 0.0, minimum=0.0),
+        bending_stiffness=table.number("bending_stiffness", 0.0, minimum=0.0),
+        twisting_stiffness=table.number("twisting_stiffness", 0.0, minimum=0.0),
+        tensile_strength=tensile, shear_strength=shear,
+    )
+    table.finish()
+    for array in (pairs, walls, tensile, shear):
+        array.setflags(write=False)
+    return bonds
+
+
+def _bond_indices(case, bonded, key):
+    """Index arrays of listed bonds ((ball id, ball id or wall name) tuples)."""
+    names = case.wall_names()
+    pairs = sorted({tuple(sorted(case.index_of([a, b]).tolist())) for a, b in bonded if not isinstance(b, str)})
+    walls = sorted({(int(case.index_of([a])[0]), names.index(b)) for a, b in bonded if isinstance(b, str)})
+    if any(a == b for a, b in pairs):
+        raise CaseError(case.path, key, "a ball cannot be bonded to itself")
+    return np.array(pairs, dtype=int).reshape(-1, 2), np.array(walls, dtype=int).reshape(-1, 2)
+
+
+def _read_stability(table):
+    if table is None:
+        return StabilityLimits()
+    expect = table.string("expect", None)
+    if expect not in (None, "stable", "unstable"):
+        raise table.error("expect", f'{expect!r} is not known; valid: "stable", "unstable"')
+    limits = StabilityLimits(
+        overlap_fraction=table.number("overlap_fraction", StabilityLimits.overlap_fraction, positive=True),
+        energy_error=table.number("energy_error", StabilityLimits.energy_error, positive=True),
+        override_time_step_guard=table.boolean("override_time_step_guard", False),
+        expect=expect,
+    )
+    table.finish()
+    return limits
+
+
+def _tolerance_values(table, defaults):
+    """Every tolerance of `table` (a [tolerances] table or a peer's own), `defaults` for the rest."""
+    values = {
+        name: table.number(name, getattr(defaults, name), positive=True)
+        for name in Tolerances.__dataclass_fields__ if name != "by_code"
+    }
+    table.finish()
+    return dataclasses.replace(defaults, **values)
+
+
+def _read_tolerances(table):
+    """[tolerances], with [tolerances.yade] and [tolerances.liggghts] overriding any of its
+    keys for that code alone (where a peer's discretisation differs, with the reason)."""
+    if table is None:
+        return Tolerances()
+    peers = {code: table.table(code) for code in PEER_CODES}
+    shared = _tolerance_values(table, Tolerances())
+    by_code = {code: _tolerance_values(own, shared) for code, own in peers.items() if own is not None}
+    return dataclasses.replace(shared, by_code=by_code)
+
+
+def _read_sweep(table):
+    if table is None:
+        return None
+    dt = table.numbers("dt", required=True, positive=True)
+    precision = table.strings("precision", ["double"])
+    for i, name in enumerate(precision):
+        if name not in PRECISION_NAMES:
+            raise table.error(f"precision[{i}]", f"{name!r} is not known; valid: {', '.join(PRECISION_NAMES)}")
+    metric = table.string("metric", None)
+    if metric is not None and metric not in METRIC_NAMES:
+        raise table.error("metric", f"{metric!r} is not known; valid: {', '.join(METRIC_NAMES)}")
+    damping = table.numbers("damping", None, minimum=0.0)
+    grid = SweepGrid(tuple(dt), tuple(precision), metric, table.number("accuracy", None, positive=True),
+                     tuple(damping) if damping else (None,))
+    table.finish()
+    return grid
+
+
+def _read_reference(table, ids, walls):
+    quantity = table.string("quantity", required=True)
+    if quantity not in QUANTITIES:
+        valid = "; ".join(f"{k}: {v}" for k, v in QUANTITIES.items())
+        raise table.error("quantity", f"{quantity!r} is not known; valid: {valid}")
+    ball, pair, window = None, None, None
+    if quantity in SCENE_QUANTITIES:
+        pass
+    elif quantity in BALL_QUANTITIES:
+        ball = table.integer("ball", required=True)
+        _check_ids_exist([ball], ids, table, "ball")
+    else:
+        pair = _read_pair(table, ids, walls)
+    if quantity == "acceleration":
+        window = tuple(table.vector("window", required=True, length=2))
+        if not 0.0 <= window[0] < window[1]:
+            raise table.error("window", f"must be [t0, t1] with 0 <= t0 < t1 (s), got {list(window)}")
+    vector = quantity in VECTOR_QUANTITIES
+    value = table.vector("value", required=True) if vector else table.number("value", required=True)
+    absolute = table.number("tolerance", minimum=0.0)
+    relative = table.number("relative_tolerance", minimum=0.0)
+    if (absolute is None) == (relative is None):
+        raise table.error("tolerance", "give exactly one of tolerance (absolute, SI) or relative_tolerance")
+    source = table.string("source", "")
+    table.finish()
+    return Reference(
+        quantity, value, absolute if relative is None else relative, relative is not None,
+        ball, pair, source, window,
+    )
+
+
+def _read_pair(table, ids, walls):
+    """`pair = [ball id, ball id or wall name]` of `table`, checked to exist."""
+    pair = table.raw("pair", required=True)
+    names = {w.name for w in walls}
+    shape_ok = isinstance(pair, list) and len(pair) == 2 and _is_id(pair[0]) and (
+        _is_id(pair[1]) or isinstance(pair[1], str))
+    if not shape_ok:
+        raise table.error("pair", f"must be [ball id, ball id or wall name], got {shown(pair)}")
+    table.check_integer_size("pair[0]", pair[0])
+    _check_ids_exist([pair[0]], ids, table, "pair")
+    if isinstance(pair[1], str):
+        if pair[1] not in names:
+            raise table.error("pair", f"wall {shown(pair[1])} does not exist; walls: {sorted(names)}")
+    else:
+        table.check_integer_size("pair[1]", pair[1])
+        _check_ids_exist([pair[1]], ids, table, "pair")
+    return tuple(pair)
+
+
+def _is_id(value):
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _check_ids_exist(balls, ids, table, key):
+    missing = sorted(set(balls) - set(ids.tolist()))
+    if missing:
+        raise table.error(key, f"ball id(s) {missing} do not exist; ids run from {ids.min()} to {ids.max()}")
+
+
+def _check_unique(names, key, what, error):
+    seen = set()
+    for name in names:
+        if name in seen:
+            raise error(key, f"duplicate {what} {name!r}")
+        seen.add(name)

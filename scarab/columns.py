@@ -1,0 +1,22 @@
+"""The columns of the tables every code writes: the energy ledger's terms (J, at whole
+steps, see `scarab.energy`) and the trace of chosen balls. The vocabulary the case model
+sizes its runs by and every code's reader fills, defined once."""
+
+LEDGER_COLUMNS = [
+    "t", "kinetic", "elastic_ball_ball", "elastic_ball_wall", "work_gravity",
+    "work_loads", "dissipated_damping", "removed_by_relaxation", "balance_error",
+]
+# terms of scenes that have them: stored energies and energies lost
+ROTATION_COLUMNS = ["kinetic_rotational", "elastic_shear", "dissipated_friction"]
+BOND_COLUMNS = ["elastic_bonds", "released_by_bonds"]
+ROLLING_COLUMNS = ["dissipated_rolling"]
+WIDEST = LEDGER_COLUMNS + ROTATION_COLUMNS + ROLLING_COLUMNS + BOND_COLUMNS  # every term, in the ledger's order
+
+# trace.csv: time (s), ball id, position (m), velocity (m/s), net force (N)
+TRACE_COLUMNS = ["t", "id", "x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz"]
+
+
+def ledger_columns(rotation=False, rolling=False, bonds=False):
+    """The ledger's columns, in order, of a scene with those effects: the same in every code."""
+    return (LEDGER_COLUMNS + (ROTATION_COLUMNS if rotation else []) + (ROLLING_COLUMNS if rolling else [])
+            + (BOND_COLUMNS if bonds else []))
