@@ -1,4 +1,8 @@
-"""YADE adapter: a case as a YADE script (`yade -n -x`), run, and read back.
+"""YADE adapter: a case as the data of a YADE run, run by the driver, and read back.
+
+The program YADE runs is `yade_driver.py` (a plain module of this package, copied into the
+run folder as script.py); this adapter writes the case file it reads, case.json: the case's
+validated numbers and names and the steps of its schedule (scarab.schedule), no code.
 
 Model in YADE: ViscElMat + Ip2_ViscElMat_ViscElMat_ViscElPhys +
 Law2_ScGeom_ViscElPhys_Basic, a linear spring-dashpot clamped at fn >= 0 (so a
@@ -12,40 +16,47 @@ overlap). Walls off the axes but mutually parallel or perpendicular (a rotated b
 a V-groove, an incline) are built in the frame of their normals, where they are
 normal to an axis: a tilted facet's bounding box holds every ball, so the collider
 keeps every ball-facet pair as a potential interaction that InteractionLoop
-evaluates each step. The script writes every output back in the case's
+evaluates each step. The driver writes every output back in the case's
 coordinates. Ip2 combines the two materials of a contact in series, k = k1 k2 / (k1
-+ k2) for kn, cn and ks alike (measured, also for ball-wall contacts), so the ball
++ k2) for kn, cn and ks alike (also for ball-wall contacts), so the ball
 material gets twice the per-contact values and the wall material the series
 partner of the ball-wall values; each contact type gets its friction angle from a
 MatchMaker. On balls rolling or sliding on planes YADE then agrees with the
 native solver to round-off; in a packing YADE's ScGeom::rotate also twists the
 shear force about the normal with the balls' mean spin, which the native solver
-does not (a stated, looser tolerance in such cases). The template
-(`templates/yade_script.py.j2`) documents the time semantics, what differs and
-why, and the ledger; it also renders the bare script (`render_bare_script`), the
-same scene without the harness's bookkeeping, which benchmarks time as the
-program's own cost.
+does not (a stated, looser tolerance in such cases). The driver's docstring
+documents the time semantics, what differs and why, and the ledger; its bare mode
+(`render_bare_script`) runs the same scene without the harness's bookkeeping, which
+benchmarks time as the program's own cost.
 """
 
 import dataclasses
-import functools
+import json
 import math
 import re
+import shutil
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from scarab.case import Wall
+from scarab.columns import ledger_columns
+from scarab.energy import with_balance
 from scarab.errors import NotSupportedError, RunError
 from scarab.results import read_result
+from scarab.schedule import schedule_of
 from scarab.transform import moved
 
 from .base import CODES, PeerAdapter, Profile, execute
 from .context import case_context, exact_argument, plane_triangle
-from .templating import environment
+from .yade_driver import CASE_FORMAT
 
 PRECISIONS = dict(zip(CODES["yade"].precisions, ("yade", "yade-longdouble", "yade-float128")))  # -> executable
 OUTPUTS = ("positions.csv", "contacts.csv", "energy.csv", "trace.csv")
+DRIVER = Path(__file__).with_name("yade_driver.py")  # the program YADE runs, copied into each run folder
+SCRIPT = "script.py"  # the driver's name in a run folder
+CASE_FILE = "case.json"  # the case file it reads there
 # |cos| of the angle between two wall normals up to which they count as perpendicular, and
 # 1 - |cos| up to which parallel: a few ulps, so a frame never tilts a wall measurably
 ORTHOGONALITY = 1e-13
@@ -121,72 +132,141 @@ def in_frame(case, rotation):
     return dataclasses.replace(turned, walls=tuple(walls))
 
 
-def template_values(case):
-    """The template's variables: the case context in the scene's frame (see `scene_frame`;
-    `frame` turns its vectors back into the case's coordinates, None: the case's own), YADE's
-    material values, and a facet for each wall that is not normal to an axis there (with
-    shear springs: for every wall, see the module docstring)."""
+def case_data(case, bare_steps=None):
+    """The case file the driver reads (adapters/yade_driver.py): the case's validated numbers
+    and names in the scene's frame (see `scene_frame`; `frame` turns its vectors back into
+    the case's coordinates, None: the case's own), YADE's material values, a facet for each
+    wall that is not normal to an axis there (with shear springs: for every wall, see the
+    module docstring), the steps of its schedule (scarab.schedule) and the ledger's measured
+    columns. With `bare_steps` the bare run of that many steps (`render_bare_script`)."""
+    steps = schedule_data(case)  # of the case itself: turning it changes no time
     rotation = scene_frame(case)
     if rotation is not None:
         case = in_frame(case, rotation)
     values = case_context(case)
-    values["frame"] = None if rotation is None else rotation.T.tolist()
     bb, bw = values["ball_ball"], values["ball_wall"]
-    values["shear"] = shear = bb["kt"] > 0.0 or bw["kt"] > 0.0
+    shear = bb["kt"] > 0.0 or bw["kt"] > 0.0
+    facets = [w for w in values["walls"] if shear or w["axis"] is None]
+    return {
+        "format": CASE_FORMAT,
+        "name": values["name"],
+        "mode": "harness" if bare_steps is None else "bare",
+        **({} if bare_steps is None else {"bare_steps": int(bare_steps)}),
+        "dt": values["dt"],
+        "steps": steps,
+        "frame": None if rotation is None else rotation.T.tolist(),
+        "balls": [{"id": b["id"], "position": [b["x"], b["y"], b["z"]], "radius": b["r"], "mass": b["m"],
+                   "inertia": b["inertia"], "velocity": [b["vx"], b["vy"], b["vz"]],
+                   "spin": [b["wx"], b["wy"], b["wz"]]} for b in values["balls"]],
+        "planes": [{"name": w["name"], "axis": w["axis"], "sense": w["sense"], "position": w["position"]}
+                   for w in values["walls"] if w not in facets],
+        "facets": [{"name": w["name"], "vertices": v} for w, v in zip(facets, facet_triangles(case, facets))],
+        "materials": materials(bb, bw),
+        "friction_angle": {"ball_ball": friction_angle(bb["mu"]), "ball_wall": friction_angle(bw["mu"])},
+        "contact_laws": {kind: {"kn": law["kn"], "cn": law["cn"], "ks": law["kt"], "mu": law["mu"]}
+                         for kind, law in (("ball_ball", bb), ("ball_wall", bw))},
+        "shear": shear,
+        "gravity": {"vector": values["gravity"]["g"], "ramp_time": values["gravity"]["ramp_time"]},
+        "loads": values["loads"],
+        "equilibrium_tolerance": None if values["equilibrium"] is None else values["equilibrium"]["tolerance"],
+        "trace": values["trace"],
+        "energy_every": values["energy_every"],
+        "ledger_columns": measured_columns(shear),
+    }
+
+
+def schedule_data(case):
+    """The whole steps of `case`'s run, computed once by scarab.schedule.schedule_of: the last
+    step, the first at full load, the relaxation's averaging windows (first, reset) and the
+    equilibrium checks (the first one and their interval; None without an equilibrium stop)."""
+    schedule = schedule_of(case)
+    checks = schedule.checks()
+    return {"end": schedule.end, "ramps_end": schedule.ramps_end, "windows": schedule.windows(),
+            "checks": {"first": checks.start, "every": checks.step} if len(checks) else None}
+
+
+def materials(ball_ball, ball_wall):
+    """kn (N/m), cn (N s/m) and ks (N/m) of the ball and wall materials: Ip2 combines the two
+    materials of a contact in series, so the balls get twice the ball-ball values and the
+    walls the series partners of the ball-wall values."""
+    kb, cb, sb = 2.0 * ball_ball["kn"], 2.0 * ball_ball["cn"], 2.0 * ball_ball["kt"]
+    return {"ball": {"kn": kb, "cn": cb, "ks": sb},
+            "wall": {"kn": series_partner(ball_wall["kn"], kb, "kn"), "cn": series_partner(ball_wall["cn"], cb, "cn"),
+                     "ks": series_partner(ball_wall["kt"], sb, "ks")}}
+
+
+def facet_triangles(case, walls):
+    """The facet of each of `walls` (case_context's wall data, in the scene's frame): an
+    equilateral triangle in the wall's plane whose inscribed circle, 100 times the scene's
+    size, holds the whole scene, so a ball meets the wall's plane, never the facet's edge."""
     low = (case.positions - case.radii[:, None]).min(axis=0)
     high = (case.positions + case.radii[:, None]).max(axis=0)
-    values["facet_inradius"] = inradius = 100.0 * float(np.linalg.norm(high - low))
-    for w in values["walls"]:
-        w["facet"] = shear or w["axis"] is None
-    values["facets"] = [
-        {"name": w["name"], "vertices": plane_triangle(w["point"], w["normal"], 0.5 * (low + high), inradius)}
-        for w in values["walls"] if w["facet"]
-    ]
-    kb, cb, sb = 2.0 * bb["kn"], 2.0 * bb["cn"], 2.0 * bb["kt"]
-    values["mat_ball"] = {"kn": kb, "cn": cb, "ks": sb}
-    values["mat_wall"] = {"kn": series_partner(bw["kn"], kb, "kn"), "cn": series_partner(bw["cn"], cb, "cn"),
-                          "ks": series_partner(bw["kt"], sb, "ks")}
-    values["friction_angle"] = {"ball_ball": friction_angle(bb["mu"]), "ball_wall": friction_angle(bw["mu"])}
-    return values
+    inradius = 100.0 * float(np.linalg.norm(high - low))
+    return [plane_triangle(w["point"], w["normal"], 0.5 * (low + high), inradius) for w in walls]
 
 
-@functools.lru_cache(maxsize=1)
-def script_template():
-    """The compiled script template (compiling takes longer than rendering: keep it)."""
-    return environment().get_template("yade_script.py.j2")
+def measured_columns(shear):
+    """The ledger columns the driver writes: every measured term of a scene with (or without)
+    shear springs and rotation; the adapter adds balance_error (scarab.energy.with_balance)."""
+    return [name for name in ledger_columns(rotation=shear) if name != "balance_error"]
+
+
+def data_text(data):
+    """`data` as JSON text; NotSupportedError for a number that is not finite (JSON has none)."""
+    try:
+        return json.dumps(data, indent=1, allow_nan=False) + "\n"
+    except ValueError as exc:
+        raise NotSupportedError(f"case {data['name']!r} holds a number YADE cannot be given: {exc}") from None
 
 
 def render_script(case):
-    """The YADE script text for `case`: the scene, the harness's bookkeeping and its outputs."""
-    return script_template().render(bare=False, **template_values(case))
+    """The input of a YADE run of `case`: the text of the case file (JSON) the driver reads."""
+    return data_text(case_data(case))
 
 
 def render_bare_script(case, n_steps):
-    """The scene of `render_script(case)` as a YADE user would run it for `n_steps` steps of
-    the case's dt (s): the same bodies, materials, walls, ramps and relaxation resets, none
-    of the harness's bookkeeping. It writes only the final positions (positions.csv, m) and
-    a line `YADE_BARE n=... loop_s=... script_s=...`. The anchor of the benchmarks. As a user
-    would, it gives YADE the initial velocities and spins as its half-step ones and keeps the
-    shear increment Law2 adds at iteration 0 (the harness corrects both): where the initial
-    forces are not zero its path is offset from the harness's (free fall: by g dt/2 per
-    second); from rest under zero load, as in the paper case, it is the same to round-off."""
-    values = template_values(case)
-    values["n_steps"] = int(n_steps)
-    return script_template().render(bare=True, **values)
+    """The case file of the bare run of `case`: the scene of `render_script(case)` as a YADE
+    user would run it for `n_steps` steps of the case's dt (s), the same bodies, materials,
+    walls, ramps and relaxation resets, none of the harness's bookkeeping. The driver then
+    writes only the final positions (positions.csv, m) and a line `YADE_BARE n=... loop_s=...
+    script_s=...`. The anchor of the benchmarks. As a user would, it gives YADE the initial
+    velocities and spins as its half-step ones and keeps the shear increment Law2 adds at
+    iteration 0 (the harness corrects both): where the initial forces are not zero its path
+    is offset from the harness's (free fall: by g dt/2 per second); from rest under zero
+    load, as in the paper case, it is the same to round-off."""
+    return data_text(case_data(case, bare_steps=n_steps))
+
+
+def install_driver(folder):
+    """Copy the driver into `folder` as script.py, so that the folder holds everything the run
+    ran (the package's copy may change after it; YADE's Python cannot import scarab)."""
+    shutil.copyfile(DRIVER, folder / SCRIPT)
 
 
 def run_bare_script(case, folder, n_steps, timeout=3600.0):
-    """Write the bare script (`render_bare_script`) into `folder` and run it as the adapter
-    runs YADE (`yade -j1 -n -x bare.py`); returns (wall-clock s of the yade process, s of its
-    O.run loop). The final positions are in folder/positions.csv."""
+    """Write the driver and the bare run's case file (`render_bare_script`) into `folder` and
+    run it as the adapter runs YADE (`yade -j1 -n -x script.py . bare.json`); returns
+    (wall-clock s of the yade process, s of its O.run loop). The final positions are in
+    folder/positions.csv."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "bare.py").write_text(render_bare_script(case, n_steps))
-    wall = execute([Profile("yade").path(), "-j1", "-n", "-x", "bare.py"], folder, timeout, label="YADE (bare script)")
+    install_driver(folder)
+    (folder / "bare.json").write_text(render_bare_script(case, n_steps))
+    wall = execute([Profile("yade").path(), "-j1", "-n", "-x", SCRIPT, ".", "bare.json"], folder, timeout,
+                   label="YADE (bare run)")
     match = BARE_LINE.search((folder / "stdout.log").read_text(errors="replace"))
     if match is None or int(match.group(1)) != n_steps:
-        raise RunError(f"the bare YADE script did not finish its {n_steps} steps; see {folder / 'stdout.log'}")
+        raise RunError(f"the bare YADE run did not finish its {n_steps} steps; see {folder / 'stdout.log'}")
     return wall, float(match.group(2))
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """What write_input leaves for the later steps: the output folder of the driver (its
+    files at YADE's precision) and the ledger's columns in order."""
+
+    output: Path
+    columns: tuple
 
 
 class YadeAdapter(PeerAdapter):
@@ -220,7 +300,7 @@ class YadeAdapter(PeerAdapter):
                 "not supported by YADE: damping_may_pull = true (Law2_ScGeom_ViscElPhys_Basic always "
                 "clamps the normal force at >= 0)"
             )
-        template_values(case)  # walls, series combination
+        case_data(case)  # walls, series combination
 
     def profile(self, precision):
         if precision not in PRECISIONS:
@@ -228,35 +308,46 @@ class YadeAdapter(PeerAdapter):
         return Profile(PRECISIONS[precision], version_args=("--version",))
 
     def write_input(self, case, folder, ledger):
-        """script.py, and the folder yade_output/ where it writes its files at YADE's precision."""
+        """The driver (script.py), its case file (case.json), and the folder yade_output/ where
+        it writes its files at YADE's precision."""
+        data = case_data(case)
         raw = folder / "yade_output"
         raw.mkdir(exist_ok=True)
-        (folder / "script.py").write_text(render_script(case))
-        return raw
+        install_driver(folder)
+        (folder / CASE_FILE).write_text(data_text(data))
+        return Inputs(raw, tuple(ledger_columns(rotation=data["shear"])))
 
-    def arguments(self, raw, ledger, procs):
-        # without the ledger, no per-step contact loop: the work terms are NaN
-        return [f"-j{int(procs)}", "-n", "-x", "script.py", str(raw), *([] if ledger else ["--no-energy"])]
+    def arguments(self, inputs, ledger, procs):
+        # OUTDIR first: a stand-in yade in the tests takes the fifth argument as its output folder.
+        # Without the ledger, no per-step contact loop: the work terms are NaN
+        return [f"-j{int(procs)}", "-n", "-x", SCRIPT, str(inputs.output), CASE_FILE,
+                *([] if ledger else ["--no-energy"])]
 
-    def read_results(self, case, folder, raw):
+    def read_results(self, case, folder, inputs):
+        """The driver's files, with the ledger's balance_error computed from its measured terms
+        (scarab.energy.with_balance, the one formula of every code) and the columns in order."""
         stop, steps, t_end, ratio, loop_s = self._summary(folder)
-        missing = [name for name in OUTPUTS if not (raw / name).exists()]
+        missing = [name for name in OUTPUTS if not (inputs.output / name).exists()]
         if missing:
-            raise RunError(f"YADE exited 0 but did not write {', '.join(missing)} in {raw}; see {folder / 'stdout.log'}")
-        result = read_result(raw)
+            raise RunError(f"YADE exited 0 but did not write {', '.join(missing)} in {inputs.output}; "
+                           f"see {folder / 'stdout.log'}")
+        result = read_result(inputs.output)
+        terms = with_balance(result.energy)
+        result.energy = {name: terms[name] for name in inputs.columns}
         result.info = {"steps": steps, "simulated_time": t_end, "loop_s": loop_s,
                        "equilibrium_reached": stop == "equilibrium", "unbalanced_ratio": ratio}
         return result
 
     @staticmethod
     def _summary(folder):
-        """(stop reason, steps, end time, unbalanced ratio, loop seconds) from stdout.log."""
+        """(stop reason, steps, end time, unbalanced ratio, loop seconds) from stdout.log; the
+        ratio is None where the run checked none or found no overlapping contact (inf)."""
         for line in (folder / "stdout.log").read_text(errors="replace").splitlines():
             match = RESULT_LINE.match(line)
             if match:
-                ratio = match.group(4)
+                ratio = None if match.group(4) == "None" else float(match.group(4))
                 return (
                     match.group(1), int(match.group(2)), float(match.group(3)),
-                    None if ratio == "None" else float(ratio), float(match.group(5)),
+                    ratio if ratio is not None and math.isfinite(ratio) else None, float(match.group(5)),
                 )
         raise RunError(f"YADE finished without its summary line; see {folder / 'stdout.log'} and {folder / 'stderr.log'}")
