@@ -63,10 +63,13 @@ import itertools
 import math
 import re
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from scarab.columns import ledger_columns
+from scarab.energy import with_balance
 from scarab.errors import NotSupportedError, RunError
 from scarab.results import Contacts, RunResult
 from scarab.schedule import schedule_of
@@ -86,6 +89,7 @@ LOC_POSITIONS = " c_pgl[1] c_pgl[2] c_pgl[3] c_pgl[4] c_pgl[5] c_pgl[6]"
 LOCFMT_FAST = "%.0f %.0f %.12g %.12g %.12g %.12g"
 LOCFMT_FULL = "%.0f %.0f %.17g %.17g %.17g %.17g"
 OVERLAP = 5  # the overlap's column in these rows
+TRACED = [0, 2, 3, 4, 5, 6, 7, 8, 9, 10]  # id, x, v and f: the columns of positions.dump a trace row holds
 # without the ledger the periodic dump holds the overlaps alone (for the elastic energy)
 LOC_OVERLAPS, LOCFMT_OVERLAPS = "c_pgl[13]", "%.12g"
 AXES = "xyz"
@@ -507,7 +511,7 @@ def dashpot_work(blocks, post, kbb, nmax):
     return np.concatenate([[0.0], np.cumsum(step_work)])
 
 
-def bb_ledger(folder, kbb, nmax, post, ledger):
+def pair_energies(folder, kbb, nmax, post, ledger):
     """{step: ball-ball elastic energy} and {step: cumulative dashpot dissipation} (J) from
     loc.dump (see the module docstring); post: {reset step: post-reset local dump rows}.
     Without the ledger the dump holds the overlaps alone, every energy_every steps: the
@@ -522,6 +526,247 @@ def bb_ledger(folder, kbb, nmax, post, ledger):
         return elastic, dict.fromkeys(blocks, math.nan)
     work = dashpot_work(list(blocks.items()), post, kbb, nmax)
     return elastic, dict(zip(blocks, work))
+
+
+def elastic_pair_energy(rows, kbb):
+    """1/2 kn sum delta^2 (J) of full ball-ball contact rows (the final and post-reset dumps)."""
+    return 0.5 * kbb * float(rows[:, OVERLAP] @ rows[:, OVERLAP]) if len(rows) else 0.0
+
+
+def final_state(folder, case):
+    """positions.dump, the state at the last step: one row a ball (id, mass, x y z, vx vy vz,
+    fx fy fz, wx wy wz), sorted by id. ValueError unless it holds every ball of `case` once,
+    each with the case's mass."""
+    rows = single_block(Path(folder) / "positions.dump")
+    ids = rows[:, 0].astype(np.int64)
+    if ids.tolist() != sorted(case.ids.tolist()):
+        raise ValueError("positions.dump does not hold every ball once")
+    if not np.array_equal(rows[:, 1], case.masses[case.index_of(ids)]):
+        raise ValueError("LIGGGHTS' masses differ from the case's (positions.dump)")
+    return rows
+
+
+def in_case_order(case, rows, first, last):
+    """Columns first..last-1 of per-ball `rows` (id in column 0), one row a ball of `case`
+    in the case's order."""
+    out = np.empty((case.n_balls, last - first))
+    out[case.index_of(rows[:, 0].astype(np.int64))] = rows[:, first:last]
+    return out
+
+
+def pair_contacts(rows, position_of):
+    """The ball-ball contacts of full contact rows (contacts.dump) that overlap or carry
+    force: (a, b, normal force N, overlap m, unit normal from a to b, shear force on a N),
+    a < b; the shear force is the force on a less its normal part."""
+    out = []
+    for row, fn in zip(rows, normal_force(rows)):
+        i, j = int(row[0]), int(row[1])
+        fn, overlap = float(fn), float(row[OVERLAP])
+        if not (fn > 0.0 or overlap > 0.0):
+            continue
+        a, b = min(i, j), max(i, j)
+        d = position_of[b] - position_of[a]
+        normal = d / math.sqrt(float(d @ d))
+        on_a = row[2:5] if a == i else -row[2:5]
+        out.append((a, str(b), fn, overlap, normal, on_a - (on_a @ normal) * normal))
+    return out
+
+
+def ball_wall_contacts(lg, rows, position_of, radius_of):
+    """The ball-wall contacts of walls.dump `rows` that overlap or carry force: (ball, wall
+    name, normal force N clamped at 0, overlap m, unit normal from the ball into the wall,
+    shear force on the ball N)."""
+    out = []
+    for row in rows:
+        i = int(row[0])
+        for wall, fn, overlap, shear in wall_contacts(lg, row, position_of[i], radius_of[i]):
+            if fn > 0.0 or overlap > 0.0:
+                out.append((i, wall["name"], max(fn, 0.0), overlap, -np.array(wall["normal"]), shear))
+    return out
+
+
+def wall_contacts(lg, row, x, radius):
+    """(wall, normal force N, overlap m, shear force N) of one ball against every wall, from its row of
+    walls.dump. A primitive wall's fix stores its own force on the ball; all mesh walls
+    share one fix (LIGGGHTS allows one mesh wall/gran), so their summed force F is split
+    over the mesh walls the ball overlaps by solving sum_w fn_w n_w = F (least squares;
+    exact for up to three walls of independent normals)."""
+    out, touching = [], []
+    for w in lg["walls"]:
+        normal = np.array(w["normal"])
+        overlap = radius - float((x - np.array(w["point"])) @ normal)
+        force = row[w["force_column"]: w["force_column"] + 3]
+        if w["mesh"]:
+            if overlap > 0.0:
+                touching.append((w, normal, overlap, force))
+        else:
+            fn = float(force @ normal)
+            out.append((w, fn, overlap, force - fn * normal))
+    if touching:
+        normals = np.array([t[1] for t in touching]).T
+        if np.linalg.matrix_rank(normals) < len(touching):
+            raise ValueError(f"a ball touches mesh walls with dependent normals at {x.tolist()}")
+        fn, *_ = np.linalg.lstsq(normals, touching[0][3], rcond=None)
+        # the shear force of one mesh wall is the rest of the shared force; of several, unknown
+        rest = touching[0][3] - normals @ fn if len(touching) == 1 else np.full(3, math.nan)
+        out += [(t[0], float(f), t[2], rest) for t, f in zip(touching, fn)]
+    return out
+
+
+def contacts_table(contacts, shear):
+    """The Contacts of (a, b, fn, overlap, normal, shear on a) tuples; shear forces only
+    where the scene has shear springs."""
+    a, b, fn, overlap, normal, on_a = zip(*contacts) if contacts else ((),) * 6
+    return Contacts(np.array(a, dtype=np.int64), np.array(b, dtype=object), np.array(fn), np.array(overlap),
+                    (np.array(normal) + 0.0).reshape(-1, 3), shear=np.array(on_a).reshape(-1, 3) if shear else None)
+
+
+@dataclass(frozen=True)
+class Reset:
+    """A relaxation reset the run made: the balls' rows just after it (id, x y z, vx vy vz,
+    fx fy fz; post_reset_pos_J.dump), the ball-ball contact rows just after it
+    (post_reset_J.dump) and the work (J) gravity and the loads, held at their value at the
+    reset's time t_r, did over the jump from x_before to the mean positions."""
+
+    state: np.ndarray
+    pairs: np.ndarray
+    work_gravity: float
+    work_loads: float
+
+
+def resets_made(folder, lg, case):
+    """{step: Reset} of the relaxation resets the run made (a run stopped in equilibrium
+    makes none after its stop)."""
+    made = {}
+    for j, reset in enumerate(lg["resets"], 1):
+        if (Path(folder) / f"post_reset_pos_{j}.dump").exists():
+            made[reset["step"]] = read_reset(folder, j, reset["step"] * case.dt, case, lg["bb_dump"])
+    return made
+
+
+def read_reset(folder, j, t, case, pairs):
+    """Reset number j, at time t (s), from its dumps; `pairs`: whether there are ball-ball
+    contacts to read."""
+    folder = Path(folder)
+    before = single_block(folder / f"pre_reset_pos_{j}.dump")
+    after = single_block(folder / f"post_reset_pos_{j}.dump")
+    jump = np.zeros((3, case.n_balls))
+    jump[:, case.index_of(before[:, 0].astype(np.int64))] = (after[:, 1:4] - before[:, 1:4]).T
+    work_gravity = case.gravity.factor(t) * float(case.gravity.vector @ (jump @ case.masses))
+    work_loads = sum(load.factor(t) * float(load.vector @ jump[:, case.index_of(load.balls)].sum(1))
+                     for load in case.loads)
+    rows = single_block(folder / f"post_reset_{j}.dump") if pairs else np.zeros((0, 6))
+    return Reset(after, rows, work_gravity, work_loads)
+
+
+@dataclass(frozen=True)
+class Thermo:
+    """LIGGGHTS' thermo output (log.liggghts): `column` (name -> index), each step's first
+    row (`rows`), at each reset made the row of the run 0 after it (`after_reset`: the
+    state after the reset) and the last step."""
+
+    column: dict
+    rows: dict
+    after_reset: dict
+    last_step: int
+
+
+def read_thermo(folder, resets):
+    """The Thermo of the run in `folder`, whose resets made were at the steps `resets`.
+    ValueError unless the running sums' sample count holds steps 0..n at every row n (the
+    running mean of the step number, nacc2, is n/2)."""
+    names, rows = parse_thermo(Path(folder) / LOG)
+    column = {name: k for k, name in enumerate(names)}
+    for row in rows:
+        if abs(row[column["nacc2"]] - 0.5 * row[0]) > 1e-9 * max(1.0, row[0]):
+            raise ValueError(f"accumulator sample count is not step+1 at step {int(row[0])}")
+    first, after = {}, {}
+    for row in rows:
+        step = int(row[0])
+        if step not in first:
+            first[step] = row
+        elif step in resets and step not in after:
+            after[step] = row
+    return Thermo(column, first, after, int(rows[-1][0]))
+
+
+def trace_table(folder, case, resets, state, last_step):
+    """The traced balls' rows (t, id, x y z, vx vy vz, fx fy fz) at every trace_every-th step
+    and the last: from trace.dump, at a reset step the state after the reset (as natively),
+    at the last step the final state."""
+    traced = set(int(b) for b in case.trace_balls)
+    if not traced:
+        return np.zeros((0, 11))
+    trace = {}
+    if (Path(folder) / "trace.dump").exists():
+        for step, rows in read_dump_blocks(Path(folder) / "trace.dump"):
+            if step <= last_step:
+                trace.setdefault(step, rows)
+    for step, rows in [(step, reset.state) for step, reset in resets.items()] + [(last_step, state[:, TRACED])]:
+        if step % case.trace_every == 0 or step == last_step:
+            trace[step] = rows[[int(i) in traced for i in rows[:, 0]]]
+    return np.concatenate([np.column_stack([np.full(len(rows), step * case.dt), rows])
+                           for step, rows in sorted(trace.items())])
+
+
+def pair_ledger(folder, lg, kbb, nmax, resets, final_pairs, thermo):
+    """{step: ball-ball elastic energy} and {step: cumulative ball-ball dashpot dissipation}
+    (J), NaN at steps a sampled dump skipped; zero with a single ball."""
+    if not lg["bb_dump"]:
+        zero = dict.fromkeys(thermo.rows, 0.0)
+        return zero, dict(zero)
+    elastic, dissipated = pair_energies(folder, kbb, nmax, {step: r.pairs for step, r in resets.items()},
+                                        lg["ledger"])
+    elastic.setdefault(thermo.last_step, elastic_pair_energy(final_pairs, kbb))
+    return defaultdict(lambda: math.nan, elastic), defaultdict(lambda: math.nan, dissipated)
+
+
+def measured_terms(case, lg, thermo, pairs, resets, kbb):
+    """The ledger's terms LIGGGHTS measures (column -> list over the rows, every energy_every-th
+    step and the last; see the module docstring). At a reset step the state terms are those
+    after the reset (as natively); the resets add the energy they took out and the work of the
+    external forces over their jumps."""
+    col, (elastic_pairs, dissipated_pairs) = thermo.column, pairs
+    terms = defaultdict(list)
+    removed = jump_gravity = jump_loads = 0.0
+    for step in sorted(thermo.rows):
+        sums = thermo.rows[step]  # the running sums of the work and of the wall dissipation
+        state = thermo.after_reset.get(step, sums)
+        kinetic, elastic_walls = state[col["ke"]], state[col["Ebw"]]
+        elastic = elastic_pairs[step]
+        if step in thermo.after_reset:
+            reset, after = resets[step], elastic_pair_energy(resets[step].pairs, kbb)
+            before = sums[col["ke"]] + elastic + sums[col["Ebw"]]
+            removed += before - (kinetic + after + elastic_walls) + reset.work_gravity + reset.work_loads
+            jump_gravity += reset.work_gravity
+            jump_loads += reset.work_loads
+            elastic = after
+        if step % case.energy_every and step != thermo.last_step:
+            continue
+        ledger = lg["ledger"]
+        terms["t"].append(step * case.dt)
+        terms["kinetic"].append(kinetic)
+        terms["elastic_ball_ball"].append(elastic)
+        terms["elastic_ball_wall"].append(elastic_walls)
+        terms["work_gravity"].append(sums[col["Wg"]] + jump_gravity if ledger else math.nan)
+        terms["work_loads"].append(sums[col["Wl"]] + jump_loads if ledger else math.nan)
+        terms["dissipated_damping"].append(sums[col["Dw"]] + dissipated_pairs[step] if ledger else math.nan)
+        terms["removed_by_relaxation"].append(removed)
+        if lg["rotation"]:
+            terms["kinetic_rotational"].append(state[col["erot"]])
+    return terms
+
+
+def energy_ledger(case, lg, thermo, pairs, resets, kbb):
+    """energy.csv's columns (scarab.energy.ledger_columns of the scene): the measured terms,
+    NaN for those LIGGGHTS does not measure (shear energy, friction and rolling losses), and
+    balance_error from scarab.energy.with_balance, as for every code."""
+    measured = measured_terms(case, lg, thermo, pairs, resets, kbb)
+    columns = ledger_columns(rotation=lg["rotation"], rolling=lg["rolling"])
+    rows = len(measured["t"])
+    terms = with_balance({name: np.array(measured[name]) if name in measured else np.full(rows, math.nan)
+                          for name in columns if name != "balance_error"})
+    return {name: terms[name] for name in columns}
 
 
 class LiggghtsAdapter(PeerAdapter):
@@ -568,188 +813,29 @@ class LiggghtsAdapter(PeerAdapter):
         missing = [n for n in needed if not (folder / n).exists()]
         if missing:
             raise RunError(f"LIGGGHTS exited 0 but did not write {', '.join(missing)}; see {folder / LOG}")
-        result = self._convert(case, values, folder)
-        log = (folder / LOG).read_text(errors="replace")
-        result.info.update({
-            "simulated_time": result.info["steps"] * case.dt,
-            "loop_s": sum(float(s) for s in re.findall(r"^Loop time of (\S+)", log, re.M)),
-            "equilibrium_reached": re.search(r"^SCARAB_EQUILIBRIUM step \d+", log, re.M) is not None,
-            "wall_ids": {w["id"]: w["name"] for w in lg["walls"]},
-        })
-        return result
-
-    @staticmethod
-    def _convert(case, values, folder):
-        lg = values["lg"]
-        dt = case.dt
         kbb = values["ball_ball"]["kn"]
-        ids = case.ids
-        nmax = int(ids.max())
-        index = {int(b): k for k, b in enumerate(ids)}
-        radius = dict(zip(ids.tolist(), case.radii.tolist()))
-
-        pos = single_block(folder / "positions.dump")
-        if pos[:, 0].astype(np.int64).tolist() != sorted(index):
-            raise ValueError("positions.dump does not hold every ball once")
-        order = np.array([index[int(i)] for i in pos[:, 0]])
-        if not np.array_equal(pos[:, 1], case.masses[order]):
-            raise ValueError("LIGGGHTS' masses differ from the case's (positions.dump)")
-        X = {int(r[0]): r[2:5] for r in pos}
-
-        # contacts: ball-ball from pair/gran/local, ball-wall from positions + store_force;
-        # with shear springs also the shear force on ball a (the force less its normal part)
-        a_, b_, fn_, ov_, n_, ft_ = [], [], [], [], [], []
-        final_contacts = single_block(folder / "contacts.dump") if lg["bb_dump"] else np.zeros((0, 6))
-        for r, fn in zip(final_contacts, normal_force(final_contacts)):
-            i, j = int(r[0]), int(r[1])
-            fn, overlap = float(fn), float(r[5])
-            if not (fn > 0.0 or overlap > 0.0):
-                continue
-            a, b = min(i, j), max(i, j)
-            d = X[b] - X[a]
-            normal = d / math.sqrt(float(d @ d))
-            on_a = r[2:5] if a == i else -r[2:5]
-            a_.append(a), b_.append(str(b)), fn_.append(fn), ov_.append(overlap), n_.append(normal)
-            ft_.append(on_a - (on_a @ normal) * normal)
-        if lg["walls"]:
-            for r in single_block(folder / "walls.dump"):
-                i = int(r[0])
-                for w, fn, overlap, shear in wall_contacts(lg, r, X[i], radius[i]):
-                    if fn > 0.0 or overlap > 0.0:
-                        a_.append(i), b_.append(w["name"]), fn_.append(max(fn, 0.0)), ov_.append(overlap)
-                        n_.append(-np.array(w["normal"]))
-                        ft_.append(shear)
-        contacts = Contacts(np.array(a_, dtype=np.int64), np.array(b_, dtype=object), np.array(fn_),
-                            np.array(ov_), (np.array(n_) + 0.0).reshape(-1, 3),
-                            shear=np.array(ft_).reshape(-1, 3) if lg["rotation"] else None)
-
-        # relaxation resets that happened: states before and after
-        post_local, post_pos, jump_g, jump_l = {}, {}, {}, {}
-        for j, reset in enumerate(lg["resets"], 1):
-            step = reset["step"]
-            after_path = folder / f"post_reset_pos_{j}.dump"
-            if not after_path.exists():
-                continue  # stopped in equilibrium before this reset
-            before, after = single_block(folder / f"pre_reset_pos_{j}.dump"), single_block(after_path)
-            post_pos[step] = after
-            post_local[step] = single_block(folder / f"post_reset_{j}.dump") if lg["bb_dump"] else np.zeros((0, 6))
-            jump = np.zeros((3, len(ids)))
-            rows = np.array([index[int(i)] for i in before[:, 0]])
-            jump[:, rows] = (after[:, 1:4] - before[:, 1:4]).T
-            t = step * dt
-            jump_g[step] = case.gravity.factor(t) * float(case.gravity.vector @ (jump @ case.masses))
-            jump_l[step] = sum(load.factor(t) * float(load.vector @ jump[:, case.index_of(load.balls)].sum(1))
-                               for load in case.loads)
-
-        # trace: the dumped rows, post-reset state at reset steps, final state at the end
-        cols, rows = parse_thermo(folder / LOG)
-        ci = {c: k for k, c in enumerate(cols)}
-        last_step = int(rows[-1][0])
-        traced = set(int(b) for b in case.trace_balls)
-        trace = {}
-        if traced and (folder / "trace.dump").exists():
-            for step, arr in read_dump_blocks(folder / "trace.dump"):
-                if step <= last_step:
-                    trace.setdefault(step, arr)
-        for step, arr in list(post_pos.items()) + [(last_step, pos[:, [0, 2, 3, 4, 5, 6, 7, 8, 9, 10]])]:
-            if traced and (step % case.trace_every == 0 or step == last_step):
-                trace[step] = arr[[int(i) in traced for i in arr[:, 0]]]
-        trace_rows = [np.column_stack([np.full(len(arr), step * dt), arr]) for step, arr in sorted(trace.items())]
-        trace_table = np.concatenate(trace_rows) if trace_rows else np.zeros((0, 11))
-
-        # energy ledger
-        if lg["bb_dump"]:
-            elastic_bb, dissipated_bb = bb_ledger(folder, kbb, nmax, post_local, lg["ledger"])
-            final = elastic_bb_post(single_block(folder / "contacts.dump"), kbb)
-            elastic_bb.setdefault(last_step, final)
-            elastic_bb = defaultdict(lambda: math.nan, elastic_bb)  # steps a sampled dump skipped
-            dissipated_bb = defaultdict(lambda: math.nan, dissipated_bb)
-        else:
-            elastic_bb = {int(r[0]): 0.0 for r in rows}
-            dissipated_bb = dict(elastic_bb)
-        for r in rows:
-            if abs(r[ci["nacc2"]] - 0.5 * r[0]) > 1e-9 * max(1.0, r[0]):
-                raise ValueError(f"accumulator sample count is not step+1 at step {int(r[0])}")
-        first, after = {}, {}
-        for r in rows:
-            s = int(r[0])
-            if s not in first:
-                first[s] = r
-            elif s in post_pos and s not in after:
-                after[s] = r
-        removed = wg_jump = wl_jump = 0.0
-        ee = case.energy_every
-        table = []
-        e0 = None
-        for s in sorted(first):
-            r = first[s]
-            ke, ebb, ebw = r[ci["ke"]], elastic_bb[s], r[ci["Ebw"]]
-            if s in after:  # the row of a reset step shows the state after the reset (as natively)
-                ra = after[s]
-                ke_a, ebb_a, ebw_a = ra[ci["ke"]], elastic_bb_post(post_local[s], kbb), ra[ci["Ebw"]]
-                removed += (ke + ebb + ebw) - (ke_a + ebb_a + ebw_a) + jump_g[s] + jump_l[s]
-                wg_jump += jump_g[s]
-                wl_jump += jump_l[s]
-                ke, ebb, ebw = ke_a, ebb_a, ebw_a
-            if e0 is None:
-                e0 = ke + ebb + ebw
-            if s % ee == 0 or s == last_step:
-                if lg["ledger"]:
-                    wg, wl = r[ci["Wg"]] + wg_jump, r[ci["Wl"]] + wl_jump
-                    dd = r[ci["Dw"]] + dissipated_bb[s]
-                else:
-                    wg = wl = dd = math.nan
-                row = (s * dt, ke, ebb, ebw, wg, wl, dd, removed, ke + ebb + ebw + dd + removed - wg - wl - e0)
-                if lg["rotation"]:  # shear spring energy, friction and rolling losses are not measured here
-                    row = row[:-1] + (math.nan, r[ci["erot"]], math.nan, math.nan) + (math.nan,) * lg["rolling"]
-                table.append(row)
-        from scarab.columns import LEDGER_COLUMNS, ROTATION_COLUMNS
-
-        table = np.array(table)
-        columns = LEDGER_COLUMNS + (ROTATION_COLUMNS if lg["rotation"] else []) + ["dissipated_rolling"] * lg["rolling"]
-        energy = {name: table[:, k].copy() for k, name in enumerate(columns)}
+        state = final_state(folder, case)
+        final_pairs = single_block(folder / "contacts.dump") if lg["bb_dump"] else np.zeros((0, 6))
+        position_of = {int(row[0]): row[2:5] for row in state}
+        radius_of = dict(zip(case.ids.tolist(), case.radii.tolist()))
+        walls = single_block(folder / "walls.dump") if lg["walls"] else np.zeros((0, 1))
+        contacts = pair_contacts(final_pairs, position_of) + ball_wall_contacts(lg, walls, position_of, radius_of)
+        resets = resets_made(folder, lg, case)
+        thermo = read_thermo(folder, resets)
+        pairs = pair_ledger(folder, lg, kbb, int(case.ids.max()), resets, final_pairs, thermo)
+        log = (folder / LOG).read_text(errors="replace")
         return RunResult(
-            ids=ids.copy(), positions=_by_case_order(pos, index, 2, 5),
-            velocities=_by_case_order(pos, index, 5, 8), contacts=contacts, energy=energy, trace=trace_table,
-            info={"steps": last_step, "unbalanced_ratio": float(first[last_step][ci["ratio"]])},
-            spins=_by_case_order(pos, index, 11, 14) if lg["rotation"] else None,
+            ids=case.ids.copy(), positions=in_case_order(case, state, 2, 5),
+            velocities=in_case_order(case, state, 5, 8), contacts=contacts_table(contacts, lg["rotation"]),
+            energy=energy_ledger(case, lg, thermo, pairs, resets, kbb),
+            trace=trace_table(folder, case, resets, state, thermo.last_step),
+            spins=in_case_order(case, state, 11, 14) if lg["rotation"] else None,
+            info={
+                "steps": thermo.last_step,
+                "unbalanced_ratio": float(thermo.rows[thermo.last_step][thermo.column["ratio"]]),
+                "simulated_time": thermo.last_step * case.dt,
+                "loop_s": sum(float(s) for s in re.findall(r"^Loop time of (\S+)", log, re.M)),
+                "equilibrium_reached": re.search(r"^SCARAB_EQUILIBRIUM step \d+", log, re.M) is not None,
+                "wall_ids": {w["id"]: w["name"] for w in lg["walls"]},
+            },
         )
-
-
-def wall_contacts(lg, row, x, radius):
-    """(wall, normal force N, overlap m, shear force N) of one ball against every wall, from its row of
-    walls.dump. A primitive wall's fix stores its own force on the ball; all mesh walls
-    share one fix (LIGGGHTS allows one mesh wall/gran), so their summed force F is split
-    over the mesh walls the ball overlaps by solving sum_w fn_w n_w = F (least squares;
-    exact for up to three walls of independent normals)."""
-    out, touching = [], []
-    for w in lg["walls"]:
-        normal = np.array(w["normal"])
-        overlap = radius - float((x - np.array(w["point"])) @ normal)
-        force = row[w["force_column"]: w["force_column"] + 3]
-        if w["mesh"]:
-            if overlap > 0.0:
-                touching.append((w, normal, overlap, force))
-        else:
-            fn = float(force @ normal)
-            out.append((w, fn, overlap, force - fn * normal))
-    if touching:
-        normals = np.array([t[1] for t in touching]).T
-        if np.linalg.matrix_rank(normals) < len(touching):
-            raise ValueError(f"a ball touches mesh walls with dependent normals at {x.tolist()}")
-        fn, *_ = np.linalg.lstsq(normals, touching[0][3], rcond=None)
-        # the shear force of one mesh wall is the rest of the shared force; of several, unknown
-        rest = touching[0][3] - normals @ fn if len(touching) == 1 else np.full(3, math.nan)
-        out += [(t[0], float(f), t[2], rest) for t, f in zip(touching, fn)]
-    return out
-
-
-def elastic_bb_post(arr, kbb):
-    return 0.5 * kbb * float(arr[:, 5] @ arr[:, 5]) if len(arr) else 0.0
-
-
-def _by_case_order(pos, index, c0, c1):
-    out = np.empty((len(index), c1 - c0))
-    for row in pos:
-        out[index[int(row[0])]] = row[c0:c1]
-    return out
