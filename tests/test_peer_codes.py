@@ -9,14 +9,15 @@ import numpy as np
 import pytest
 
 import scarab.adapters.base as base
-from scarab.adapters import run_case
+from scarab.adapters import availability, run_case
 from scarab.adapters.liggghts import render_deck
 from scarab.adapters.yade import render_script
 from scarab.case import load_case
 from scarab.checks import check_references
 from scarab.errors import NotSupportedError, RunError
+from scarab.solver import run
 
-from conftest import case_path
+from conftest import CASES, case_path
 
 CODES = [
     pytest.param(code, marks=pytest.mark.skipif(shutil.which(code) is None, reason=f"{code} is not installed"))
@@ -163,3 +164,29 @@ def test_garbled_output_is_a_clear_error_and_kept(code, paper_case, tmp_path, mo
         run_case(paper_case, code, folder)
     assert str(folder) in str(info.value)
     assert (folder / "stdout.log").read_text().startswith("ITEM")  # nothing the run produced is lost
+
+
+def _equilibrium_cases():
+    """The reference cases (hard ones too) that stop at an equilibrium and settle."""
+    names = []
+    for path in sorted(CASES.glob("*.toml")) + sorted((CASES / "hard").glob("*.toml")):
+        case = load_case(path)
+        if case.equilibrium is not None and case.stability.expect != "unstable":
+            names.append(str(path.relative_to(CASES).with_suffix("")))
+    return names
+
+
+@pytest.mark.parametrize("code", CODES)
+@pytest.mark.parametrize("name", _equilibrium_cases())
+def test_peers_stop_at_the_native_step(tmp_path, code, name):
+    """One schedule and one criterion: each peer checks the equilibrium at the schedule's
+    steps with scarab.schedule's criterion, so it stops at the very step the native solver
+    does, with the same unbalanced ratio up to round-off."""
+    case = load_case(CASES / f"{name}.toml")
+    if availability(code, case) is not None:
+        pytest.skip(availability(code, case))
+    result = run_case(case, code, tmp_path / code, ledger=False)
+    native = run(case)
+    assert native.info["equilibrium_reached"] and result.info["equilibrium_reached"]
+    assert result.info["steps"] == native.info["steps"]
+    assert result.info["unbalanced_ratio"] == pytest.approx(native.info["unbalanced_ratio"], rel=1e-3)

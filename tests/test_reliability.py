@@ -185,8 +185,11 @@ def _interrupt(args, number, after, env=None, ready=None):
 
 @pytest.mark.parametrize("number", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_an_interrupted_native_run_keeps_its_results_up_to_the_step_it_stopped_at(tmp_path, number):
-    folder = tmp_path / "run"
-    code, _, err = _interrupt(["run", case_path("hard/long_undamped"), "--out", folder], number, 3.0)
+    folder, case = tmp_path / "run", tmp_path / "longer.toml"
+    # ten times the hard case's 1e6 steps, so that the signal at 3 s finds the run in its loop
+    case.write_text(f'[case]\nextends = "{case_path("hard/long_undamped")}"\nname = "longer"\n'
+                    '[control]\nend_time = 20.0\n')
+    code, _, err = _interrupt(["run", case, "--out", folder], number, 3.0)
     assert code == 130 and err.count("\n") == 1 and "interrupted at step" in err and str(folder) in err
     manifest = _manifest(folder)
     step = manifest["interrupted"]["step"]
