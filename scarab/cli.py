@@ -19,7 +19,7 @@ import time
 import traceback
 from pathlib import Path
 
-from .compare import ComparisonError
+from .verification import ComparisonError
 from .errors import CaseError, ScarabError, SweepError, TimeStepError, UsageError
 from .interrupts import EXIT_CODE, Interrupted, terminate_as_interrupt
 from .runfolder import usable_file, usable_folder

@@ -6,12 +6,14 @@ baseline; it returns a `Comparison` whose checks form the verdict. Rendering (HT
 JSON, CSV, JUnit) reads only this model.
 """
 
+import dataclasses
 import math
 import platform
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 
 import numpy as np
+import pandas as pd
 
 from .accuracy import contact_forces, energy_error, force_deviation, position_deviation
 from .checks import check_references
@@ -73,6 +75,12 @@ class Comparison:
 
     def ran(self):
         return [r for r in self.runs if r.status == "ran"]
+
+    def checks_table(self):
+        """The verdict as a DataFrame, one row a check: code, name, tier, measured,
+        tolerance, status (PASS, FAIL, SKIP) and detail."""
+        return pd.DataFrame([dataclasses.asdict(check) for check in self.checks],
+                            columns=[f.name for f in dataclasses.fields(VerdictLine)])
 
 
 def _shear_forces(result):

@@ -44,7 +44,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
 
-from . import __version__
+from .version import __version__
 from .errors import ScarabError
 from .forces import normal_contacts, row_dot, sum_onto_balls
 from .neighbours import build

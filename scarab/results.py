@@ -15,12 +15,13 @@ A run folder holds
 Floats are written with 17 significant digits (round-trip exact for float64).
 """
 
-import csv
+import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from .columns import TRACE_COLUMNS
 from .runfolder import open_atomic, write_manifest
@@ -84,16 +85,11 @@ class RunResult:
         return {name: rows[:, k] for k, name in enumerate(TRACE_COLUMNS)}
 
 
-def _fmt(value):
-    return format(float(value), ".17g")
-
-
-def _write_csv(path, header, rows):
-    """A CSV file written atomically, its rows streamed from an iterable."""
+def _write_csv(path, table):
+    """A DataFrame written atomically as CSV, every float with the 17 significant digits
+    that read back bit for bit."""
     with open_atomic(path) as handle:
-        writer = csv.writer(handle)
-        writer.writerow(header)
-        writer.writerows(rows)
+        table.to_csv(handle, index=False, float_format="%.17g", lineterminator="\n")
 
 
 def contacts_in_touch(case, contacts, state, shear=None):
@@ -143,48 +139,49 @@ def write_result(result, folder, status="completed", reason=None):
     (scarab.runfolder)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    header = ["id", "x", "y", "z"] + (["vx", "vy", "vz"] if result.velocities is not None else [])
-    header += ["wx", "wy", "wz"] if result.spins is not None else []
-    columns = [result.positions] + [a for a in (result.velocities, result.spins) if a is not None]
-    _write_csv(folder / "positions.csv", header,
-               ([ball] + [_fmt(v) for v in values] for ball, values in zip(result.ids.tolist(), np.hstack(columns))))
+    axes = ("x", "y", "z")
+    balls = {"id": result.ids, **dict(zip(axes, result.positions.T))}
+    for prefix, values in (("v", result.velocities), ("w", result.spins)):
+        if values is not None:
+            balls.update({prefix + axis: column for axis, column in zip(axes, values.T)})
+    _write_csv(folder / "positions.csv", pd.DataFrame(balls))
     c = result.contacts
-    empty = np.zeros((len(c.fn), 0))
-    shear = c.shear if c.shear is not None else empty
-    point = c.point if c.point is not None else empty
-    _write_csv(
-        folder / "contacts.csv",
-        ["a", "b", "fn", "overlap", "nx", "ny", "nz"] + (["px", "py", "pz"] if c.point is not None else [])
-        + (["ft", "ftx", "fty", "ftz"] if c.shear is not None else []),
-        ([a, b, _fmt(f), _fmt(o)] + [_fmt(v) for v in n] + [_fmt(v) for v in q]
-         + ([_fmt(np.linalg.norm(t))] + [_fmt(v) for v in t] if c.shear is not None else [])
-         for a, b, f, o, n, q, t in zip(c.a.tolist(), c.b.tolist(), c.fn, c.overlap, c.normal, point, shear)),
-    )
+    contacts = {"a": c.a, "b": c.b.astype(str), "fn": c.fn, "overlap": c.overlap,
+                **{"n" + axis: column for axis, column in zip(axes, c.normal.reshape(-1, 3).T)}}
+    if c.point is not None:
+        contacts.update({"p" + axis: column for axis, column in zip(axes, c.point.T)})
+    if c.shear is not None:
+        contacts["ft"] = np.linalg.norm(c.shear, axis=1)
+        contacts.update({"ft" + axis: column for axis, column in zip(axes, c.shear.T)})
+    _write_csv(folder / "contacts.csv", pd.DataFrame(contacts))
     if result.energy is not None:
-        names = list(result.energy)
-        columns = [result.energy[name] for name in names]
-        _write_csv(folder / "energy.csv", names, ([_fmt(v) for v in row] for row in zip(*columns)))
+        _write_csv(folder / "energy.csv", pd.DataFrame(result.energy))
     if result.trace is not None:
-        _write_csv(
-            folder / "trace.csv", TRACE_COLUMNS,
-            ([_fmt(row[0]), int(row[1])] + [_fmt(v) for v in row[2:]] for row in result.trace),
-        )
+        trace = pd.DataFrame(np.asarray(result.trace).reshape(-1, len(TRACE_COLUMNS)), columns=TRACE_COLUMNS)
+        _write_csv(folder / "trace.csv", trace.astype({"id": np.int64}))
     write_manifest(folder, result.info, status, reason)
 
 
-def _read_table(path):
-    """(header, rows) of a CSV file that is whole: it ends with a line end (a file cut off in
-    the middle of a number would still parse) and every row has the header's fields."""
-    text = Path(path).read_text()
+def read_table(path):
+    """A CSV file of a run folder as a DataFrame (floats read back bit for bit, as pandas 3
+    parses them; contacts' b, a ball id or a wall name, as text), if the file is whole: it ends with a line end (a
+    file cut off in the middle of a number would still parse) and every row has the header's
+    fields (pandas would fill a short row with NaN). ValueError naming the file otherwise."""
+    path = Path(path)
+    text = path.read_text()
     if not text:
         raise ValueError(f"{path} is empty")
     if not text.endswith("\n"):
         raise ValueError(f"{path} is truncated: its last line has no end")
-    rows = list(csv.reader(text.splitlines()))
-    for number, row in enumerate(rows[1:], 2):
-        if len(row) != len(rows[0]):
-            raise ValueError(f"{path} line {number} has {len(row)} fields, its header {len(rows[0])}")
-    return rows[0], rows[1:]
+    lines = np.array(text.splitlines())
+    fields = np.char.count(lines, ",") + 1
+    short = np.flatnonzero(fields != fields[0])
+    if len(short):
+        raise ValueError(f"{path} line {short[0] + 1} has {fields[short[0]]} fields, its header {fields[0]}")
+    try:
+        return pd.read_csv(io.StringIO(text), dtype={"b": str})
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise ValueError(f"{path} does not parse as a table of numbers: {exc}") from None
 
 
 def check_against(case, result):
@@ -210,37 +207,25 @@ def check_against(case, result):
 
 
 def read_result(folder):
-    """Read a run folder written by `write_result` (or by an adapter)."""
+    """Read a run folder written by `write_result` (or by an adapter) into a RunResult."""
     folder = Path(folder)
-    header, rows = _read_table(folder / "positions.csv")
-    data = np.array([[float(v) for v in row] for row in rows]).reshape(-1, len(header))
-    ids = data[:, 0].astype(np.int64)
-    velocities = data[:, 4:7] if "vx" in header else None
-    spins = data[:, 7:10] if "wx" in header else None
-    header, rows = _read_table(folder / "contacts.csv")
+    balls = read_table(folder / "positions.csv")
+    contacts = read_table(folder / "contacts.csv")
 
-    def columns(*names):
-        if names[0] not in header:
-            return None
-        at = [header.index(name) for name in names]
-        return np.array([[float(r[k]) for k in at] for r in rows]).reshape(-1, len(names))
+    def columns(table, *names):
+        return table[list(names)].to_numpy(dtype=float) if names[0] in table else None
 
-    contacts = Contacts(
-        a=np.array([int(r[0]) for r in rows], dtype=np.int64),
-        b=np.array([r[1] for r in rows], dtype=object),
-        fn=np.array([float(r[2]) for r in rows]),
-        overlap=np.array([float(r[3]) for r in rows]),
-        normal=columns("nx", "ny", "nz"),
-        shear=columns("ftx", "fty", "ftz"),
-        point=columns("px", "py", "pz"),
+    found = Contacts(
+        a=contacts["a"].to_numpy(dtype=np.int64), b=contacts["b"].to_numpy(dtype=object),
+        fn=contacts["fn"].to_numpy(dtype=float), overlap=contacts["overlap"].to_numpy(dtype=float),
+        normal=columns(contacts, "nx", "ny", "nz"), shear=columns(contacts, "ftx", "fty", "ftz"),
+        point=columns(contacts, "px", "py", "pz"),
     )
     energy = trace = None
     if (folder / "energy.csv").exists():
-        header, rows = _read_table(folder / "energy.csv")
-        values = np.array([[float(v) for v in row] for row in rows]).reshape(-1, len(header))
-        energy = {name: values[:, k] for k, name in enumerate(header)}
+        energy = {name: values.to_numpy(dtype=float) for name, values in read_table(folder / "energy.csv").items()}
     if (folder / "trace.csv").exists():
-        header, rows = _read_table(folder / "trace.csv")
-        trace = np.array([[float(v) for v in row] for row in rows]).reshape(-1, len(TRACE_COLUMNS))
+        trace = read_table(folder / "trace.csv")[TRACE_COLUMNS].to_numpy(dtype=float)
     info = json.loads((folder / "run.json").read_text()) if (folder / "run.json").exists() else {}
-    return RunResult(ids, data[:, 1:4], velocities, contacts, energy, trace, info, spins)
+    return RunResult(balls["id"].to_numpy(dtype=np.int64), columns(balls, "x", "y", "z"),
+                     columns(balls, "vx", "vy", "vz"), found, energy, trace, info, columns(balls, "wx", "wy", "wz"))

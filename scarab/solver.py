@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from . import __version__
+from .version import __version__
 from .columns import TRACE_COLUMNS, ledger_columns
 from .energy import STORED, Ledger, kinetic_energy
 from .limits import RowTable

@@ -215,8 +215,12 @@ def test_an_interrupted_comparison_writes_the_report_of_what_finished(tmp_path):
     pids = tmp_path / "child.pid"
     env = _fake(tmp_path / "bin", "yade", VERSION + f"sleep 300 & echo $! > {pids}; wait")
     out = tmp_path / "out"
+    def ready():  # the peer hangs and the native run has finished (they run side by side)
+        native = out / "scarab" / "run.json"
+        return pids.exists() and native.exists() and json.loads(native.read_text())["status"] == "completed"
+
     code, printed, _ = _interrupt(["compare", case_path("resting_ball"), "--codes", "scarab,yade", "--out", out],
-                                  signal.SIGINT, 0.5, env=env, ready=pids.exists)
+                                  signal.SIGINT, 0.5, env=env, ready=ready)
     assert code == 130 and "INTERRUPTED" in printed
     data = json.loads((out / "report.json").read_text())
     statuses = {r["code"]: r["status"] for r in data["runs"]}

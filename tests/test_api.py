@@ -1,0 +1,68 @@
+"""The Python API (scarab.load_case, run, read_run, compare): README.md's example runs as
+written, and a run folder reads back bit for bit through pandas."""
+
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import scarab
+from scarab.solver import run as native_run
+
+from conftest import CASES, case_path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _readme_example():
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Python API"):]
+    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+
+
+@pytest.mark.skipif(shutil.which("liggghts") is None, reason="liggghts is not installed (.ci/install installs it)")
+def test_the_readme_example_runs_as_written(tmp_path, monkeypatch, capsys):
+    (tmp_path / "reference_cases").symlink_to(CASES)
+    monkeypatch.chdir(tmp_path)
+    names = {}
+    exec(compile(_readme_example(), "README.md", "exec"), names)
+    assert names["exit_code"] == 0 and names["run"].info["equilibrium_reached"]
+    assert len(names["checks"]) > 10 and set(names["checks"].status) <= {"pass", "skipped"}
+    z = names["run"].positions.set_index("id").loc[46, "z"]
+    assert abs(z - 0.052391) < 1e-6  # the paper's ball 46 (m), printed
+    assert f"{z:.6f}" in capsys.readouterr().out
+
+
+def test_a_run_folder_reads_back_bit_for_bit(tmp_path, paper_case):
+    run = scarab.run(paper_case, out=tmp_path / "paper")
+    result = native_run(paper_case)
+    assert np.array_equal(run.positions[["x", "y", "z"]].to_numpy(), result.positions)
+    assert np.array_equal(run.positions["id"].to_numpy(), result.ids)
+    assert np.array_equal(run.contacts["fn"].to_numpy(), result.contacts.fn)
+    assert list(run.contacts["b"]) == [str(b) for b in result.contacts.b]
+    for term, values in result.energy.items():
+        assert np.array_equal(run.energy[term].to_numpy(), values, equal_nan=True), term
+    assert np.array_equal(run.trace.to_numpy(), result.trace)
+    again = scarab.read_run(tmp_path / "paper").result()
+    assert np.array_equal(again.velocities, result.velocities) and again.info["status"] == "completed"
+
+
+def test_read_run_names_what_is_missing_or_cut_off(tmp_path):
+    scarab.run(case_path("resting_ball"), out=tmp_path / "run")
+    energy = tmp_path / "run" / "energy.csv"
+    energy.write_text(energy.read_text()[:-5])
+    with pytest.raises(ValueError, match="energy.csv is truncated"):
+        scarab.read_run(tmp_path / "run")
+    (tmp_path / "run" / "positions.csv").unlink()
+    with pytest.raises(ValueError, match="has no positions.csv"):
+        scarab.read_run(tmp_path / "run")
+
+
+def test_import_scarab_loads_no_solver():
+    import subprocess
+    import sys
+
+    code = "import scarab, sys; print('scarab.solver' in sys.modules, 'pandas' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.split() == ["False", "False"]
