@@ -1,6 +1,6 @@
 """The `scarab` command line.
 
-    scarab run CASE [--code scarab|yade|liggghts] --out DIR
+    scarab run CASE [--code scarab|yade|liggghts] --out DIR [--save-state FILE]
     scarab equilibrium CASE --out DIR
     scarab compare CASE [--codes LIST]   (every code, the exact equilibrium, a report)
     scarab sweep CASE --dt LIST [--codes LIST] (error against cost over time steps)
@@ -88,6 +88,31 @@ def _sweep(case, args):
     return 1 if sweep.failed else 0
 
 
+def _state_file(path, out):
+    """The --save-state file, checked before the run: a file that can be written, with a
+    suffix that gives its format, outside the run folder (whose run.json lists only the
+    run's own files)."""
+    from .case.ballfiles import SAVED_FORMATS, saved_format
+
+    path = usable_file(path, "--save-state")
+    if saved_format(path) is None:
+        raise UsageError(f"--save-state {path}: give a file ending in "
+                         f"{', '.join('.' + kind for kind in SAVED_FORMATS)} (its format)")
+    if path.resolve().is_relative_to(out.resolve()):
+        raise UsageError(f"--save-state {path}: lies in the run folder {out}; give a path outside it")
+    return path
+
+
+def _save_state(case, result, path):
+    """Write the run's final packing to `path` (scarab.case.ballfiles.write_packing)."""
+    from .case.ballfiles import write_packing
+
+    index = case.index_of(result.ids)
+    spins = result.spins if result.spins is not None else case.angular_velocities[index]  # no torques: as given
+    write_packing(path, result.ids, result.positions, result.velocities, case.radii[index], case.masses[index], spins)
+    print(f"  final packing of {len(result.ids)} balls in {path}")
+
+
 def _positive_int(text):
     try:
         value = int(text)
@@ -115,6 +140,9 @@ def _parser():
                           "file then has NaN for dissipation and balance); the native ledger is always kept")
     run.add_argument("--procs", type=_positive_int, default=1,
                      help="parallel workers: native kernel threads, LIGGGHTS MPI processes (mpirun), YADE threads")
+    run.add_argument("--save-state", type=Path, default=None,
+                     help="also write the final packing (id, x, y, z, radius, mass, vx, vy, vz, wx, wy, wz) "
+                          "as .csv, .npy or .parquet, for a later case's [[balls.file]]")
     run.add_argument("--kernel", default="auto", choices=["auto", "numpy", "compiled"],
                      help="native solver only: the compiled step (auto: where built) or the NumPy reference")
     eq = commands.add_parser("equilibrium", help="exact static equilibrium under the final loads")
@@ -225,6 +253,7 @@ def _command(args):
         else:
             from .adapters import run_case
 
+            state = _state_file(args.save_state, args.out) if args.save_state is not None else None
             native = {"kernel": args.kernel} if args.code == "scarab" else {}
             result = run_case(
                 case, args.code, args.out, progress=_progress, unsafe_dt=args.unsafe_dt,
@@ -233,6 +262,8 @@ def _command(args):
             )
             if sys.stderr.isatty():
                 sys.stderr.write("\n")
+            if state is not None:
+                _save_state(case, result, state)
         print(_summary(result, args.out))
         return 0
     except (CaseError, TimeStepError, ComparisonError, SweepError, UsageError) as exc:

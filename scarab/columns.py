@@ -20,3 +20,7 @@ def ledger_columns(rotation=False, rolling=False, bonds=False):
     """The ledger's columns, in order, of a scene with those effects: the same in every code."""
     return (LEDGER_COLUMNS + (ROTATION_COLUMNS if rotation else []) + (ROLLING_COLUMNS if rolling else [])
             + (BOND_COLUMNS if bonds else []))
+
+# A packing file (`[[balls.file]]`, `scarab run --save-state`): ball id, position (m), radius (m),
+# mass (kg), velocity (m/s), angular velocity (rad/s)
+STATE_COLUMNS = ["id", "x", "y", "z", "radius", "mass", "vx", "vy", "vz", "wx", "wy", "wz"]

@@ -27,6 +27,7 @@ TEXT_VALUE_BYTES = 80        # per value of energy.csv and trace.csv: results.wr
 ROW_BUFFER_BYTES = 32 * 2**20  # rows of a RowTable kept in memory; the rest go to its temporary file
 MAX_STEPS = 2**53            # steps of a run: t = n dt with n held exactly as a float64
 MAX_CASE_BYTES = 64 * 2**20  # a case file (some 800 000 listed balls; generators have no such bound)
+MAX_BALL_FILE_BYTES = 2**30  # a [[balls.file]] data file (some 5e6 balls at 17 digits in 12 columns)
 MAX_EXTENDS = 16             # case files a chain of `extends` may pass through beyond the first
 
 

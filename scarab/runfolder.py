@@ -107,18 +107,19 @@ def write_text(path, text):
         raise
 
 
-def open_atomic(path):
-    """A context manager: a text file to write that replaces `path` when closed cleanly."""
-    return _AtomicFile(Path(path))
+def open_atomic(path, binary=False):
+    """A context manager: a text (or `binary`) file to write that replaces `path` when
+    closed cleanly."""
+    return _AtomicFile(Path(path), binary)
 
 
 class _AtomicFile:
-    def __init__(self, path):
-        self.path = path
+    def __init__(self, path, binary):
+        self.path, self.binary = path, binary
 
     def __enter__(self):
         handle, self.temporary = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".part")
-        self.handle = os.fdopen(handle, "w", newline="")
+        self.handle = os.fdopen(handle, "wb") if self.binary else os.fdopen(handle, "w", newline="")
         return self.handle
 
     def __exit__(self, kind, value, trace):

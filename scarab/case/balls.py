@@ -1,6 +1,6 @@
-"""The balls of a case file: `[[balls.list]]` entries and the generators' balls, checked
-(unique ids a float64 holds, finite masses, inertias and energies) and made into the
-Case's arrays in id order.
+"""The balls of a case file: `[[balls.list]]` entries, the generators' balls and those of
+`[[balls.file]]` tables, checked (unique ids a float64 holds, finite masses, inertias and
+energies) and made into the Case's arrays in id order.
 """
 
 import dataclasses
@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..tomlschema import MAX_INTEGER
+from .ballfiles import file_balls
 from .checks import check_ball_memory
 from .generators import grid_balls, random_balls
 from .model import Ball
@@ -34,24 +35,51 @@ class BallArrays:
 
 def read_balls(table):
     """The balls of the `[balls]` table: explicit `[[balls.list]]` entries, then those of
-    the `[[balls.grid]]` and `[[balls.random]]` generators, as BallArrays."""
+    the `[[balls.grid]]` and `[[balls.random]]` generators, then `[[balls.file]]` tables,
+    as BallArrays."""
     balls = [_listed_ball(entry) for entry in table.tables("list")]
     check_ball_memory(len(balls), table, "list")
     for grid in table.tables("grid"):
         balls.extend(grid_balls(grid, _last_id(balls), len(balls)))
     for cloud in table.tables("random"):
         balls.extend(random_balls(cloud, _last_id(balls), len(balls)))
+    files = []
+    for entry in table.tables("file"):
+        last = max([_last_id(balls)] + [int(f.ids.max()) for f in files])
+        files.append(file_balls(entry, last, len(balls) + sum(len(f.ids) for f in files)))
     table.finish()
-    if not balls:
-        raise table.error("list", "the case has no balls: give [[balls.list]], [[balls.grid]] or [[balls.random]] entries")
-    _check_unique_ids(balls, table)
-    balls.sort(key=lambda ball: ball.id)
-    if balls[-1].id > MAX_INTEGER:
-        raise table.error_at(balls[-1].key, f"ball ids run up to {balls[-1].id}, beyond 2**53 = {MAX_INTEGER} "
-                                            "(the largest integer a float64 holds exactly)")
-    arrays = _arrays(balls)
-    _check_ball_products(arrays, [ball.key for ball in balls], table)
+    if not balls and not files:
+        raise table.error("list", "the case has no balls: give [[balls.list]], [[balls.grid]], [[balls.random]] "
+                                  "or [[balls.file]] entries")
+    arrays, where = _joined(_arrays(balls), [ball.key for ball in balls], files)
+    _check_unique_ids(arrays.ids, where, table)
+    order = np.argsort(arrays.ids, kind="stable")
+    arrays = BallArrays(**{name: values[order] for name, values in arrays.fields().items()})
+    if arrays.ids[-1] > MAX_INTEGER:
+        key, _ = where(order[-1])
+        raise table.error_at(key, f"ball ids run up to {arrays.ids[-1]}, beyond 2**53 = {MAX_INTEGER} "
+                                  "(the largest integer a float64 holds exactly)")
+    _check_ball_products(arrays, lambda k: where(order[k]), table)
     return arrays
+
+
+def _joined(listed, keys, files):
+    """(BallArrays of the listed and generated balls then each file's, in that order;
+    where(k): (the dotted key, the place in its data file or "") of ball k of them)."""
+    with np.errstate(over="ignore", under="ignore"):
+        parts = [listed] + [BallArrays(f.ids, f.positions, f.velocities, f.radii, f.masses,
+                                       0.4 * f.masses * f.radii * f.radii, f.angular_velocities) for f in files]
+        arrays = BallArrays(**{name: np.concatenate([getattr(part, name) for part in parts])
+                               for name in listed.fields()})
+    starts = np.cumsum([len(keys)] + [len(f.ids) for f in files])
+
+    def where(k):
+        if k < len(keys):
+            return keys[k], ""
+        block = int(np.searchsorted(starts, k, side="right")) - 1
+        return files[block].key, f" ({files[block].row(int(k - starts[block]))})"
+
+    return arrays, where
 
 
 def _listed_ball(entry):
@@ -75,17 +103,19 @@ def _last_id(balls):
     return max((ball.id for ball in balls), default=0)
 
 
-def _check_unique_ids(balls, table):
-    """Refuse the first ball whose id an earlier one has, naming both keys."""
-    seen = {}
-    for ball in balls:
-        if ball.id in seen:
-            raise table.error_at(ball.key, f"duplicate ball id {ball.id} (also at {seen[ball.id]})")
-        seen[ball.id] = ball.key
+def _check_unique_ids(ids, where, table):
+    """Refuse the first ball whose id an earlier one has, naming both places."""
+    order = np.argsort(ids, kind="stable")
+    repeated = np.flatnonzero(ids[order][1:] == ids[order][:-1]) + 1  # in `order`, each after its equal
+    if len(repeated):
+        j = repeated[np.argmin(order[repeated])]
+        later, earlier = where(order[j]), where(order[j - 1])
+        raise table.error_at(later[0], f"duplicate ball id {ids[order[j]]}{later[1]} (also at "
+                                       f"{earlier[0]}{earlier[1]})")
 
 
 def _arrays(balls):
-    """BallArrays of `balls` (in id order), default inertias 2/5 m R^2."""
+    """BallArrays of `balls` (in their order), default inertias 2/5 m R^2."""
     radii = np.array([ball.radius for ball in balls], dtype=float)
     masses = np.array([ball.mass for ball in balls], dtype=float)
     with np.errstate(over="ignore"):
@@ -93,18 +123,18 @@ def _arrays(balls):
                              for ball, m, r in zip(balls, masses, radii)])
     return BallArrays(
         ids=np.array([ball.id for ball in balls], dtype=np.int64),
-        positions=np.array([ball.position for ball in balls], dtype=float),
-        velocities=np.array([ball.velocity for ball in balls], dtype=float),
-        radii=radii, masses=masses, inertias=inertias,
-        angular_velocities=np.array([ball.angular_velocity for ball in balls], dtype=float),
+        positions=np.array([ball.position for ball in balls], dtype=float).reshape(-1, 3),
+        velocities=np.array([ball.velocity for ball in balls], dtype=float).reshape(-1, 3),
+        radii=radii, masses=masses, inertias=inertias.astype(float),
+        angular_velocities=np.array([ball.angular_velocity for ball in balls], dtype=float).reshape(-1, 3),
     )
 
 
-def _check_ball_products(balls, keys, table):
+def _check_ball_products(balls, where, table):
     """Each ball's mass and moment of inertia positive and finite (generated masses are
     density times volume, default inertias 2/5 m R^2: either may overflow or underflow),
     and its kinetic energies 1/2 m |v|^2 and 1/2 I |w|^2 (J) finite; `balls`: BallArrays,
-    `keys`: each ball's dotted key."""
+    `where(k)`: ball k's dotted key and its place in a data file."""
     with np.errstate(over="ignore", invalid="ignore"):
         energies = {
             "kinetic energy 1/2 m |v|^2 (J)": 0.5 * balls.masses * np.einsum("ij,ij->i", balls.velocities,
@@ -118,6 +148,8 @@ def _check_ball_products(balls, keys, table):
     for what, values, good in checks:
         if not good.all():
             k = int(np.argmin(good))
-            raise table.error_at(keys[k].rsplit(".", 1)[0], f"the {what} of ball {balls.ids[k]} is "
-                                                          f"{float(values[k])!r}: its mass, radius and velocities "
-                                                          "must keep it a finite float64 (masses and inertias above 0)")
+            key, place = where(k)
+            key = key if place else key.rsplit(".", 1)[0]
+            raise table.error_at(key, f"the {what} of ball {balls.ids[k]}{place} is {float(values[k])!r}: its mass, "
+                                      "radius and velocities must keep it a finite float64 (masses and inertias "
+                                      "above 0)")

@@ -52,19 +52,33 @@ def _read_case_file(path, chain):
         pointing = chain[-1][0]
         return CaseError(pointing, "case.extends", f"the base case file {str(path)!r} {problem}")
 
+    return read_bounded(path, MAX_CASE_BYTES, "a case file", error,
+                        " (generate many balls with [[balls.grid]] or [[balls.random]])")
+
+
+def check_bounded(path, limit, what, error, hint=""):
+    """Refuse `path` unless it is a regular file of at most `limit` bytes; error(problem)
+    makes the exception, `what` names the kind of file ("a case file")."""
     try:
         status = path.stat()
-        if not stat.S_ISREG(status.st_mode):
-            raise error("is not a regular file")
-        if status.st_size > MAX_CASE_BYTES:
-            raise error(f"has {status.st_size} bytes, more than the {MAX_CASE_BYTES} a case file may have "
-                        "(generate many balls with [[balls.grid]] or [[balls.random]])")
-        with open(path, "rb") as handle:
-            text = handle.read(MAX_CASE_BYTES + 1)
     except OSError as exc:
         raise error(f"cannot be read: {exc.strerror}") from None
-    if len(text) > MAX_CASE_BYTES:
-        raise error(f"grew beyond the {MAX_CASE_BYTES} bytes a case file may have while it was read")
+    if not stat.S_ISREG(status.st_mode):
+        raise error("is not a regular file")
+    if status.st_size > limit:
+        raise error(f"has {status.st_size} bytes, more than the {limit} {what} may have{hint}")
+
+
+def read_bounded(path, limit, what, error, hint=""):
+    """The bytes of `path`, a regular file of at most `limit` bytes (check_bounded)."""
+    check_bounded(path, limit, what, error, hint)
+    try:
+        with open(path, "rb") as handle:
+            text = handle.read(limit + 1)
+    except OSError as exc:
+        raise error(f"cannot be read: {exc.strerror}") from None
+    if len(text) > limit:
+        raise error(f"grew beyond the {limit} bytes {what} may have while it was read")
     return text
 
 
