@@ -7,7 +7,8 @@ the file and key. The package, one job a module:
 - `model`: the dataclasses of a case and the vocabularies a case file is checked against;
 - `files`: case files read within their limits, `extends` chains merged, each key's file;
 - `reading`: `load_case`, every table read into the model and the rules between them;
-- `balls`: listed and generated balls made into the case's arrays and checked;
+- `balls`: listed, generated and file balls made into the case's arrays and checked;
+- `ballfiles`: `[[balls.file]]` packings read from data files, and packings written (`--save-state`);
 - `generators`: `[[balls.grid]]` and `[[balls.random]]`;
 - `geometry`: walls from points, balls inside walls, initial overlaps, what touches;
 - `checks`: what a run can count and hold (steps, resets, memory and disk, contact rates);

@@ -84,10 +84,11 @@ def file_balls(entry, last_id, made):
         raise fail("has no rows: a packing needs at least one ball")
     balls = _Columns(entry, data_file, first_line, frame, names, mapped)
     ids = balls.ids(first_id, last_id)
+    positions = balls.vector("x", "y", "z", required=True)
     radii = _radii(balls, defaults["radius"])
     masses = _masses(balls, radii, defaults)
-    return FileBalls(entry.key("path"), data_file, first_line, ids, balls.vector("x", "y", "z", required=True),
-                     balls.vector("vx", "vy", "vz"), radii, masses, balls.vector("wx", "wy", "wz"))
+    return FileBalls(entry.key("path"), data_file, first_line, ids, positions, balls.vector("vx", "vy", "vz"),
+                     radii, masses, balls.vector("wx", "wy", "wz"))
 
 
 def _data_file(entry):
@@ -268,7 +269,7 @@ def _read_csv(data_file, fail, check_rows):
 
 def _read_npy(data_file, fail, check_rows):
     """A structured array (its field names the columns) or a 2-D numeric array whose
-    columns are, in order, id, x, y, z, radius, mass, vx, vy, vz, wx, wy, wz (the first k)."""
+    columns are, in order, id, x, y, z, radius, mass, vx, vy, vz, wx, wy, wz (the first 4 to 12)."""
     try:
         array = np.load(data_file, mmap_mode="r", allow_pickle=False)
     except (OSError, ValueError, EOFError) as exc:
@@ -278,12 +279,12 @@ def _read_npy(data_file, fail, check_rows):
     if array.dtype.names is not None and array.ndim == 1:
         check_rows(len(array))
         fields = {name: array[name] for name in array.dtype.names}
-    elif array.dtype.names is None and array.ndim == 2 and 3 <= array.shape[1] <= len(STATE_COLUMNS):
+    elif array.dtype.names is None and array.ndim == 2 and 4 <= array.shape[1] <= len(STATE_COLUMNS):
         check_rows(len(array))
         fields = {name: array[:, j] for j, name in enumerate(STATE_COLUMNS[: array.shape[1]])}
     else:
         raise fail(f"holds a {array.ndim}-D array of {array.dtype} with shape {array.shape}: give a structured "
-                   f"array or a 2-D one of 3 to {len(STATE_COLUMNS)} columns ({', '.join(STATE_COLUMNS)})")
+                   f"array or a 2-D one of 4 to {len(STATE_COLUMNS)} columns ({', '.join(STATE_COLUMNS)})")
     for name, values in fields.items():
         if values.ndim != 1 or values.dtype.kind not in "iuf":
             raise fail(f"field {name!r} is {values.dtype} of shape {values.shape[1:]}: columns are plain numbers")

@@ -53,7 +53,7 @@ def _read_case_file(path, chain):
         return CaseError(pointing, "case.extends", f"the base case file {str(path)!r} {problem}")
 
     return read_bounded(path, MAX_CASE_BYTES, "a case file", error,
-                        " (generate many balls with [[balls.grid]] or [[balls.random]])")
+                        " (generate many balls with [[balls.grid]] or [[balls.random]], or read them with [[balls.file]])")
 
 
 def check_bounded(path, limit, what, error, hint=""):
