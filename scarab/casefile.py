@@ -120,7 +120,8 @@ def case_document(case):
                    "ramp_time": float(load.ramp_time)} for load in case.loads],
         "control": {"dt": case.dt, "end_time": case.end_time, "max_initial_overlap": case.max_initial_overlap},
         "output": {"trace_balls": [int(b) for b in case.trace_balls], "trace_every": case.trace_every,
-                   "energy_every": case.energy_every},
+                   "energy_every": case.energy_every,
+                   **({"vtk_every": case.vtk_every} if case.vtk_every is not None else {})},
         "tolerances": _tolerances(case.tolerances),
     }
     if not doc["walls"]:

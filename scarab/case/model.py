@@ -258,6 +258,7 @@ class Case:
     tolerances: Tolerances = field(default_factory=Tolerances)
     stability: StabilityLimits = field(default_factory=StabilityLimits)
     sweep: SweepGrid = None
+    vtk_every: int = None  # steps between ParaView frames of a native run (scarab.paraview); None: no frames
 
     @property
     def n_balls(self):

@@ -80,6 +80,7 @@ def _build(path, sha256, root):
     _check_ids_exist(trace_balls, ids, output, "trace_balls")
     trace_every = output.integer("trace_every", 1, minimum=1)
     energy_every = output.integer("energy_every", 10, minimum=1)
+    vtk_every = output.integer("vtk_every", None, minimum=1)
     output.finish()
 
     references = tuple(_read_reference(t, ids, walls) for t in root.tables("references"))
@@ -93,7 +94,7 @@ def _build(path, sha256, root):
         **balls.fields(), walls=walls, ball_ball=ball_ball, ball_wall=ball_wall, damping_may_pull=damping_may_pull,
         gravity=gravity_ramp, loads=loads, dt=dt, end_time=end_time,
         max_initial_overlap=max_overlap, relaxation=relaxation, equilibrium=equilibrium, bonds=None,
-        trace_balls=trace_balls, trace_every=trace_every, energy_every=energy_every,
+        trace_balls=trace_balls, trace_every=trace_every, energy_every=energy_every, vtk_every=vtk_every,
         references=references, tolerances=tolerances, stability=stability, sweep=sweep,
     )
     check_spread(case, root.error_at)

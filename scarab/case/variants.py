@@ -43,6 +43,7 @@ def with_time_step(case, dt, trace_interval=None):
     stepped = dataclasses.replace(
         case, dt=dt, trace_every=max(1, round(interval / dt)), energy_every=max(1, round(case.energy_every * scale)),
         equilibrium=equilibrium,
+        vtk_every=None if case.vtk_every is None else max(1, round(case.vtk_every * scale)),
     )
     check_resources(stepped, error)
     return stepped
