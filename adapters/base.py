@@ -161,10 +161,12 @@ class Adapter:
         """Raise NotSupportedError for a case feature the code cannot express."""
 
     def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True,
-            procs=1):
+            procs=1, vtk=False):
         """Run `case` into `folder`. Without `ledger` a peer code skips the per-step energy
         sums that slow it down; ledger terms that need them are NaN. `procs`: parallel
-        workers (native: kernel threads; LIGGGHTS: MPI processes; YADE: threads)."""
+        workers (native: kernel threads; LIGGGHTS: MPI processes; YADE: threads). With `vtk`
+        or the case's [output] vtk_every, ParaView files (scarab.paraview): the native solver
+        a frame every vtk_every steps, a peer its final state."""
         raise NotImplementedError
 
 
@@ -201,7 +203,7 @@ class PeerAdapter(Adapter):
         raise NotImplementedError
 
     def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True,
-            procs=1):
+            procs=1, vtk=False):
         from scarab.timestep import time_step_limit
 
         dt_limit = time_step_limit(case, unsafe_dt)
@@ -228,8 +230,22 @@ class PeerAdapter(Adapter):
         own = result.info
         result.info = provenance(self.name, version, argv[0], folder, case, dt_limit, wall)
         result.info.update({"precision": precision, "procs": procs, **own})
-        write_result(attach_contact_points(case, result), folder)
+        attach_contact_points(case, result)
+        frames = _frames(case, folder, vtk)
+        if frames is not None:
+            frames.write_result(case, result)
+        write_result(result, folder)
         return result
+
+
+def _frames(case, folder, vtk):
+    """The ParaView series (scarab.paraview.Frames) of a run of `case` into `folder` if it asks
+    for one (`vtk`, or the case's [output] vtk_every), else None."""
+    if not vtk and case.vtk_every is None:
+        return None
+    from scarab.paraview import Frames, frame_every
+
+    return Frames(folder, frame_every(case), case.n_steps)
 
 
 class NativeAdapter(Adapter):
@@ -238,12 +254,13 @@ class NativeAdapter(Adapter):
     name = "scarab"
 
     def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True,
-            procs=1, kernel="auto"):
+            procs=1, vtk=False, kernel="auto"):
         from scarab.solver import run
 
         if precision not in (None, "double"):
             raise NotSupportedError(f"not supported by scarab: precision {precision!r} (it computes in double)")
-        result = run(case, progress=progress, unsafe_dt=unsafe_dt, kernel=kernel, threads=procs)
+        result = run(case, progress=progress, unsafe_dt=unsafe_dt, kernel=kernel, threads=procs,
+                     frames=_frames(case, folder, vtk))
         write_result(result, folder)
         return result
 

@@ -1,6 +1,6 @@
 """The `scarab` command line.
 
-    scarab run CASE [--code scarab|yade|liggghts] --out DIR [--save-state FILE]
+    scarab run CASE [--code scarab|yade|liggghts] --out DIR [--save-state FILE] [--vtk]
     scarab equilibrium CASE --out DIR
     scarab compare CASE [--codes LIST]   (every code, the exact equilibrium, a report)
     scarab sweep CASE --dt LIST [--codes LIST] (error against cost over time steps)
@@ -143,6 +143,9 @@ def _parser():
     run.add_argument("--save-state", type=Path, default=None,
                      help="also write the final packing (id, x, y, z, radius, mass, vx, vy, vz, wx, wy, wz) "
                           "as .csv, .npy or .parquet, for a later case's [[balls.file]]")
+    run.add_argument("--vtk", action="store_true",
+                     help="ParaView files: the native solver a frame every [output] vtk_every steps "
+                          "(default: a hundredth of the run), a peer code its final state")
     run.add_argument("--kernel", default="auto", choices=["auto", "numpy", "compiled"],
                      help="native solver only: the compiled step (auto: where built) or the NumPy reference")
     eq = commands.add_parser("equilibrium", help="exact static equilibrium under the final loads")
@@ -258,7 +261,7 @@ def _command(args):
             result = run_case(
                 case, args.code, args.out, progress=_progress, unsafe_dt=args.unsafe_dt,
                 timeout=args.timeout, precision=args.precision, ledger=not args.no_ledger, procs=args.procs,
-                overwrite=args.overwrite, **native,
+                overwrite=args.overwrite, vtk=args.vtk, **native,
             )
             if sys.stderr.isatty():
                 sys.stderr.write("\n")

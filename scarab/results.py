@@ -123,13 +123,17 @@ def contacts_in_touch(case, contacts, state, shear=None):
     )
 
 
+def contact_points(centres, radii, overlap, normal):
+    """Contact points p = r_a + (R_a - overlap/2) n (m, the paper's r_K, eq. 6) of contacts
+    whose ball a is at `centres` ((m, 3), m) with radii R_a (m), overlaps (m) and unit normals."""
+    return centres + (radii - 0.5 * overlap)[:, None] * normal
+
+
 def attach_contact_points(case, result):
-    """Set the contact points of `result` (any code's) from its own final positions:
-    p = r_a + (R_a - overlap/2) n, the paper's r_K (eq. 6)."""
+    """Set the contact points of `result` (any code's) from its own final positions (`contact_points`)."""
     c = result.contacts
-    index = case.index_of(c.a)
-    lever = case.radii[index] - 0.5 * c.overlap
-    c.point = result.positions[np.searchsorted(result.ids, c.a)] + lever[:, None] * c.normal
+    c.point = contact_points(result.positions[np.searchsorted(result.ids, c.a)], case.radii[case.index_of(c.a)],
+                             c.overlap, c.normal)
     return result
 
 

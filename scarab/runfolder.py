@@ -13,6 +13,7 @@ each is either the old one or the new one, whole.
 import json
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 from .errors import UsageError
@@ -101,6 +102,21 @@ def write_text(path, text):
     try:
         with os.fdopen(handle, "w", newline="") as out:
             out.write(text)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+@contextmanager
+def atomic_path(path):
+    """A temporary path beside `path` for a library to write a file to; it replaces `path`
+    when the block ends cleanly and is removed otherwise."""
+    path = Path(path)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    os.close(handle)
+    try:
+        yield temporary
         os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)

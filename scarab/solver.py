@@ -227,10 +227,11 @@ def _relaxation_reset(scene, stepper, ledger, mean, t):
     ledger.remove(before - after + jump_gravity + jump_loads)
 
 
-def _loop(case, scene, stepper, ledger, record, watch, resets, progress, interrupt, schedule):
+def _loop(case, scene, stepper, ledger, record, watch, resets, progress, interrupt, schedule, every_frame):
     """The time loop of `_run`, to the end time, the equilibrium stop, the first sign of
     instability or an interrupt (`interrupt.requested`, read once a step); returns the last
-    step, the last unbalanced ratio, whether equilibrium was reached and the problem found."""
+    step, the last unbalanced ratio, whether equilibrium was reached and the problem found.
+    `every_frame`: steps between ParaView frames, 0 for none."""
     dt, n_steps, stop = case.dt, case.n_steps, case.equilibrium
     step, every_energy, every_trace = stepper.step, case.energy_every, case.trace_every
     ratio, reached, problem, n = np.inf, False, None, 0
@@ -244,7 +245,7 @@ def _loop(case, scene, stepper, ledger, record, watch, resets, progress, interru
             ratio = equilibrium_ratio(stepper)
             reached = ratio < stop.tolerance
         final = reached or n == n_steps
-        if final or n % every_energy == 0 or n % every_trace == 0:
+        if final or n % every_energy == 0 or n % every_trace == 0 or (every_frame and n % every_frame == 0):
             record(t, n, final)
         problem = watch.problem() if final or n % CHECK_EVERY == 0 else None
         if problem is not None:
@@ -263,7 +264,7 @@ def _loop(case, scene, stepper, ledger, record, watch, resets, progress, interru
     return n, ratio, reached, problem
 
 
-def run(case, progress=None, unsafe_dt=False, kernel="auto", threads=1):
+def run(case, progress=None, unsafe_dt=False, kernel="auto", threads=1, frames=None):
     """Integrate `case` to its end time or to equilibrium; return a RunResult.
 
     progress(step, n_steps, t) is called about twice a second of wall time.
@@ -271,19 +272,22 @@ def run(case, progress=None, unsafe_dt=False, kernel="auto", threads=1):
     kernel: "numpy" (the reference), "compiled" or "auto" (compiled where built);
     threads: OpenMP threads of the compiled kernel, and the most NumPy's BLAS may use
     (its idle threads would otherwise spin on the other cores between calls).
+    frames: a scarab.paraview.Frames that gets the state every `frames.every` steps and the
+    last one (ParaView output), or None.
     """
     # a value that overflows is not warned about: the instability checks report the
     # non-finite state or ledger it leads to, in one message
     quiet = np.errstate(over="ignore", invalid="ignore", divide="ignore")
     with threadpool_limits(limits=threads, user_api="blas"), quiet:
-        return _run(case, progress, unsafe_dt, kernel, threads)
+        return _run(case, progress, unsafe_dt, kernel, threads, frames)
 
 
-def _run(case, progress, unsafe_dt, kernel, threads):
+def _run(case, progress, unsafe_dt, kernel, threads, frames):
     started = time.perf_counter()
     original, order = case, numbering_for(case)
     if order is not None:  # big cases run numbered along a space-filling curve (scarab.ordering)
         case = case.renumbered(order)
+    back = slice(None) if order is None else np.argsort(order)  # the case's balls in the run's numbering
     dt_limit = time_step_limit(case, unsafe_dt)
     scene = Setup.of(case)
     stepper = stepper_for(case, scene, kernel, threads)
@@ -291,7 +295,14 @@ def _run(case, progress, unsafe_dt, kernel, threads):
     ledger = Ledger(ledger_columns(scene.rotation, scene.rolling, case.bonds is not None))
     trace = Trace(case)
 
-    recorded = {"energy": -1, "trace": -1}  # the last step written to each
+    recorded = {"energy": -1, "trace": -1, "frame": -1}  # the last step written to each
+
+    def frame(t, n):
+        spins = stepper.whole_step_spin().T[back] if scene.rotation else None
+        contacts = contacts_in_touch(case, stepper.contacts, stepper.state,
+                                     stepper.shear_per_contact if scene.shear else None)
+        frames.write(n, t, original.ids, stepper.x.T[back], original.radii, stepper.whole_step_velocity().T[back],
+                     spins, contacts, case.wall_names())
 
     def record(t, n, final):
         if (n % case.energy_every == 0 or final) and recorded["energy"] < n:
@@ -302,6 +313,9 @@ def _run(case, progress, unsafe_dt, kernel, threads):
         if (n % case.trace_every == 0 or final) and recorded["trace"] < n and len(trace.index):
             trace.record(t, stepper.x, stepper.whole_step_velocity(), stepper.forces)
             recorded["trace"] = n
+        if frames is not None and (n % frames.every == 0 or final) and recorded["frame"] < n:
+            frame(t, n)
+            recorded["frame"] = n
 
     record(0.0, 0, False)
     schedule = schedule_of(case)
@@ -309,12 +323,13 @@ def _run(case, progress, unsafe_dt, kernel, threads):
     loop_started = time.perf_counter()
     watch = StabilityWatch(case, stepper, ledger)
     with deferred() as interrupt:
-        outcome = _loop(case, scene, stepper, ledger, record, watch, resets, progress, interrupt, schedule)
-    return _finish(case, original, order, scene, stepper, ledger, trace, started,
+        outcome = _loop(case, scene, stepper, ledger, record, watch, resets, progress, interrupt, schedule,
+                        0 if frames is None else frames.every)
+    return _finish(case, original, back, scene, stepper, ledger, trace, started,
                    time.perf_counter() - loop_started, dt_limit, threads, outcome, interrupt)
 
 
-def _finish(case, original, order, scene, stepper, ledger, trace, started, loop_seconds, dt_limit, threads, outcome,
+def _finish(case, original, back, scene, stepper, ledger, trace, started, loop_seconds, dt_limit, threads, outcome,
             interrupt):
     """The RunResult of a run that ended as `outcome` (last step, ratio, reached, problem)
     says; InstabilityError or Interrupted, carrying it, where the run did not end well."""
@@ -350,7 +365,6 @@ def _finish(case, original, order, scene, stepper, ledger, trace, started, loop_
         **({"unstable": unstable} if unstable else {}),
         **({"interrupted": {"step": n, "t": n * dt, "signal": interrupt.signal_name}} if interrupt.requested else {}),
     }
-    back = slice(None) if order is None else np.argsort(order)  # the case's balls in the run's numbering
     result = attach_contact_points(original, RunResult(
         ids=original.ids.copy(),
         positions=stepper.x.T[back].copy(),

@@ -123,6 +123,7 @@ def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=F
                 if code not in runs:
                     runs[code] = _outcome(code, future, out, started, progress)
     ordered = [runs[code] for code in codes]
+    _write_final_states(case, ordered, equilibrium, out)
 
     path = baseline_path(case)
     baseline = json.loads(path.read_text()) if path.exists() else None
@@ -147,6 +148,16 @@ def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=F
 def default_folder(case):
     """Where a comparison of `case` goes by default: runs/<case name>."""
     return Path("runs") / case.name
+
+
+def _write_final_states(case, runs, equilibrium, out):
+    """OUT/vtk/<code>_balls.vtu and <code>_contacts.vtu: the final state of every code that
+    ran and of the exact equilibrium, to overlay in ParaView (scarab.paraview)."""
+    from scarab.paraview import KINDS, write_result_state
+
+    states = [(run.code, run.result) for run in runs if run.result is not None]
+    for name, result in states + ([("equilibrium", equilibrium)] if equilibrium is not None else []):
+        write_result_state([out / "vtk" / f"{name}_{kind}.vtu" for kind in KINDS], case, result)
 
 
 def _exact_reference(case, folder, overwrite, progress):

@@ -5,11 +5,14 @@ import shutil
 import subprocess
 import xml.etree.ElementTree as ET
 
+import meshio
+import numpy as np
 import pytest
 
 from scarab.case import load_case
 from scarab.cli import main
 from scarab.api import compare
+from scarab.results import read_result
 
 from conftest import CASES, case_path
 
@@ -65,6 +68,19 @@ def test_paper_report_files_and_junit(paper_comparison):
     assert [row[0] for row in comparison.published] == [1, 31, 46]
     assert {c.code for c in comparison.checks if "contact_force of contact 31-46" in c.name} == {
         "scarab", "yade", "liggghts", "exact"}
+
+
+def test_paper_final_states_overlay_in_paraview(paper_comparison):
+    """Every code's final state and the exact equilibrium as VTU files: the positions and
+    contact forces of each run folder, exactly."""
+    _, _, out = paper_comparison
+    for name in ALL_CODES + ("equilibrium",):
+        result = read_result(out / name)
+        balls = meshio.read(out / "vtk" / f"{name}_balls.vtu")
+        rows = np.searchsorted(balls.point_data["id"], result.ids, sorter=np.argsort(balls.point_data["id"]))
+        assert np.array_equal(balls.points[rows], result.positions), name
+        lines = meshio.read(out / "vtk" / f"{name}_contacts.vtu")
+        assert np.array_equal(lines.cell_data["fn"][0], result.contacts.fn), name
 
 
 def _page_network_requests(netlog):
