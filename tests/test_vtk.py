@@ -125,3 +125,24 @@ def test_compare_writes_every_final_state(tmp_path, paper_case):
         assert ("velocity" in balls.point_data) == (result.velocities is not None)
         lines = meshio.read(tmp_path / "vtk" / f"{name}_contacts.vtu")
         assert np.array_equal(lines.cell_data["fn"][0], result.contacts.fn)
+
+
+def test_frames_of_a_renumbered_run_are_in_the_case_numbering(tmp_path, monkeypatch):
+    """A big case runs numbered along a Morton curve (scarab.ordering); its frames still hold
+    each ball under its own id, with the final positions, velocities and forces exactly."""
+    import scarab.ordering
+
+    monkeypatch.setattr(scarab.ordering, "ORDER_MIN", 1)
+    case = load_case(_case(tmp_path))
+    order = scarab.ordering.numbering_for(case)
+    assert order is not None and not np.array_equal(order, np.arange(case.n_balls))
+    result = run_case(case, "scarab", tmp_path / "run")
+    steps = result.info["steps"]
+    balls = meshio.read(tmp_path / "run" / f"vtk/balls_{steps:06d}.vtu")
+    rows = _by_id(balls, result.ids)
+    assert np.array_equal(balls.points[rows], result.positions)
+    assert np.array_equal(balls.point_data["spin"][rows], result.spins)
+    lines = meshio.read(tmp_path / "run" / f"vtk/contacts_{steps:06d}.vtu")
+    assert np.array_equal(lines.cell_data["fn"][0], result.contacts.fn)
+    start = lines.points[lines.cells_dict["line"][:, 0]]
+    assert np.array_equal(start, result.positions[np.searchsorted(result.ids, result.contacts.a)])
