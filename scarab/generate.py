@@ -37,7 +37,11 @@ from .casefile import write_case
 GRAVITY = 9.80665  # m/s^2
 PREP_STRAIN = 1e-7  # overlap per smallest radius of all the case's loads on one contact: where it starts
 SETTLE_STRAIN = 1e-2  # overlap per smallest radius of a column's load, where the balls rearrange
-DYNAMIC_TOLERANCE = 1e-9  # the equilibrium stop of a dynamic run, max |F_unbalanced| / mean contact force
+# The equilibrium stop of a dynamic run, max |F_unbalanced| / mean contact force: well above
+# the criterion's round-off, so that turning, relabelling or rescaling a member, or running
+# it in another code, stops it at the same step (at 1e-9, seed 3 of the small family stopped
+# at step 15040, turned at 18900, in YADE turned at 16940, in LIGGGHTS at 17560)
+DYNAMIC_TOLERANCE = 1e-7
 # The peers' ledgers sum the dashpot work by the midpoint rule (first order in dt); the
 # generated cases' dashpots are critical for the heaviest balls, so the peers' balance
 # errors are larger than in the reference cases (YADE 1.3e-5 on seed 3 of the small family).

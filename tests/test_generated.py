@@ -219,3 +219,14 @@ def test_every_peer_keeps_the_invariances(chosen, peer_runs, tmp_path, peer, cha
         other, expected, scale = rescaled(case, 1e3, 1e-3, 1e-2), original.positions * 1e3, 1e3
     again = run_case(load_case(write_case(other, tmp_path / f"{change}.toml")), peer, tmp_path / "run")
     assert np.abs(again.positions - expected).max() / scale < 1e-12
+    assert again.info["steps"] == original.info["steps"]  # the same stop, in any frame, numbering or units
+
+
+@pytest.mark.parametrize("peer", PEERS)
+def test_every_peer_stops_at_the_native_step(chosen, peer_runs, peer):
+    """The one schedule and criterion on a case nobody wrote: the peer stops where the native
+    solver does, with the same unbalanced ratio up to round-off."""
+    native, theirs = chosen[2], peer_runs[peer]
+    assert native.info["equilibrium_reached"] and theirs.info["equilibrium_reached"]
+    assert theirs.info["steps"] == native.info["steps"]
+    assert theirs.info["unbalanced_ratio"] == pytest.approx(native.info["unbalanced_ratio"], rel=1e-3)
