@@ -180,15 +180,16 @@ def _code_checks(case, run, reference, native, baseline):
     return out
 
 
-def baseline_of(comparison):
-    """The regression baseline of every code that ran: positions and contact forces."""
+def baseline_of(runs):
+    """The regression baseline of every one of `runs` (CodeRun list) that ran: positions and
+    contact forces."""
     return {
         run.code: {
             "version": run.result.info.get("version", ""),
             "positions": run.result.positions.tolist(),
             "contact_forces": {f"{a}-{b}": f for (a, b), f in contact_forces(run.result).items()},
         }
-        for run in comparison.ran()
+        for run in runs if run.status == "ran"
     }
 
 

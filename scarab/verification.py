@@ -26,7 +26,7 @@ from .comparison import CodeRun, baseline_of, build_comparison
 from .errors import ScarabError
 from .executors import executor
 from .interrupts import EXIT_CODE
-from .runfolder import claim, usable_folder, write_manifest
+from .runfolder import claim, usable_folder, write_manifest, write_text
 
 
 
@@ -47,15 +47,15 @@ def _worker_signals():
     signal.signal(signal.SIGINT, interrupt)
 
 
-def _run_one(case_path, code, folder, ledger, timeout, overwrite):
-    """In a worker process: load the case, run one code, return (code, RunResult)."""
+def _run_one(case, code, folder, ledger, timeout, overwrite):
+    """In a worker process: run one code on `case` (the Case itself, which may differ from its
+    file: a variant, a generated or moved case), return (code, RunResult)."""
     from scarab.adapters import run_case
-    from scarab.case import load_case
 
     options = {} if code == "scarab" else {"ledger": ledger, "timeout": timeout}
     _RUNNING.append(code)
     try:
-        return code, run_case(load_case(case_path), code, folder, overwrite=overwrite, **options)
+        return code, run_case(case, code, folder, overwrite=overwrite, **options)
     finally:
         _RUNNING.remove(code)
 
@@ -106,7 +106,7 @@ def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=F
     started = time.perf_counter()
     equilibrium, reference_failure, interrupted = None, None, False
     with executor(scheduler, max(1, min(len(todo), os.cpu_count() or 1)), _worker_signals) as pool:
-        futures = {pool.submit(_run_one, str(case.path), code, str(out / code), ledger, timeout, overwrite): code
+        futures = {pool.submit(_run_one, case, code, str(out / code), ledger, timeout, overwrite): code
                    for code in todo}
         try:
             # frictional and bonded statics depend on the loading path: the exact solver is no
@@ -127,12 +127,13 @@ def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=F
 
     path = baseline_path(case)
     baseline = json.loads(path.read_text()) if path.exists() else None
-    result = build_comparison(case, ordered, equilibrium, baseline, reference_failure)
-    if update_baseline:
+    if update_baseline and not interrupted:
+        # the codes that ran replace their entries; a code that failed keeps its old one
+        baseline = {**(baseline or {}), **baseline_of(ordered)}
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(baseline_of(result), indent=1) + "\n")
+        write_text(path, json.dumps(baseline, indent=1) + "\n")
         progress(f"  baseline written: {path}")
-        result = build_comparison(case, ordered, equilibrium, json.loads(path.read_text()), reference_failure)
+    result = build_comparison(case, ordered, equilibrium, baseline, reference_failure)
     if sweep and case.sweep is not None and not interrupted:
         from scarab.sweep import run_sweep
 

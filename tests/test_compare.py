@@ -9,7 +9,7 @@ import meshio
 import numpy as np
 import pytest
 
-from scarab.case import load_case
+from scarab.case import load_case, with_time_step
 from scarab.cli import main
 from scarab.api import compare
 from scarab.results import read_result
@@ -77,7 +77,8 @@ def test_paper_final_states_overlay_in_paraview(paper_comparison):
     for name in ALL_CODES + ("equilibrium",):
         result = read_result(out / name)
         balls = meshio.read(out / "vtk" / f"{name}_balls.vtu")
-        rows = np.searchsorted(balls.point_data["id"], result.ids, sorter=np.argsort(balls.point_data["id"]))
+        order = np.argsort(balls.point_data["id"])  # the file's rows, whatever order it holds them in
+        rows = order[np.searchsorted(balls.point_data["id"], result.ids, sorter=order)]
         assert np.array_equal(balls.points[rows], result.positions), name
         lines = meshio.read(out / "vtk" / f"{name}_contacts.vtu")
         assert np.array_equal(lines.cell_data["fn"][0], result.contacts.fn), name
@@ -184,6 +185,23 @@ def test_drift_beyond_the_regression_tolerance_fails_naming_what_moved(tmp_path,
     # an intended change is stored on purpose, and then passes
     assert main(["compare", str(path), "--codes", "scarab", "--out", str(tmp_path / "out"), "--update-baseline"]) == 0
     assert main(["compare", str(path), "--codes", "scarab", "--out", str(tmp_path / "out")]) == 0
+
+
+def test_a_case_changed_in_memory_is_the_case_every_code_runs(tmp_path):
+    """A variant (here half the time step) is compared as it is, not as its file says."""
+    case = with_time_step(load_case(case_path("resting_ball")), 5e-6)
+    compare(case, ("scarab",), tmp_path / "out", progress=lambda message: None)
+    info = json.loads((tmp_path / "out" / "scarab" / "run.json").read_text())
+    assert info["dt"] == 5e-6 and info["steps"] * 5e-6 == pytest.approx(info["simulated_time"])
+
+
+def test_updating_the_baseline_keeps_the_entries_of_codes_that_did_not_run(tmp_path):
+    path = _copy_case("resting_ball", tmp_path)
+    stored = path.parent / "baselines" / "resting_ball.json"
+    before = json.loads(stored.read_text())
+    compare(load_case(path), ("scarab",), tmp_path / "out", update_baseline=True, progress=lambda message: None)
+    after = json.loads(stored.read_text())
+    assert set(after) == set(before) and after["yade"] == before["yade"] and after["liggghts"] == before["liggghts"]
 
 
 def test_codes_not_installed_are_shown_and_can_be_required(tmp_path, monkeypatch, capsys):
