@@ -2,17 +2,18 @@
 autoescaped, figures embedded as data URIs), JSON and CSV next to it, and a JUnit XML
 summary of a comparison."""
 
-import csv
 import json
 import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import jinja2
+import pandas as pd
 
 from scarab.accuracy import METRICS
 
 from scarab.comparison import BUDGET_TERMS
+from scarab.runfolder import open_atomic, write_table, write_text
 from .figures import all_figures
 from .sweep import HEADER as SWEEP_HEADER
 from .sweep import all_figures as sweep_figures
@@ -68,9 +69,9 @@ def write_sweep_report(sweep, report):
     row per run) and <stem>.json (everything the report shows)."""
     report = Path(report)
     report.parent.mkdir(parents=True, exist_ok=True)
-    report.write_text(render_sweep_html(sweep))
-    write_csv(report.with_suffix(".csv"), SWEEP_HEADER, sweep_rows(sweep))
-    report.with_suffix(".json").write_text(json.dumps(plain(sweep_dict(sweep)), indent=1) + "\n")
+    write_text(report, render_sweep_html(sweep))
+    write_table(report.with_suffix(".csv"), pd.DataFrame(sweep_rows(sweep), columns=SWEEP_HEADER))
+    write_text(report.with_suffix(".json"), json.dumps(plain(sweep_dict(sweep)), indent=1) + "\n")
 
 
 def plain(value):
@@ -110,7 +111,7 @@ def write_tables(cmp, stem):
     """report.json and report_<table>.csv files next to the HTML report (stem: path without suffix)."""
     stem = Path(stem)
     data = as_dict(cmp)
-    stem.with_suffix(".json").write_text(json.dumps(data, indent=1) + "\n")
+    write_text(stem.with_suffix(".json"), json.dumps(data, indent=1) + "\n")
     others = [r.code for r in cmp.ran() if r.result is not cmp.extras["reference"]]
     tables = {
         "checks": (["code", "check", "tier", "measured", "tolerance", "status", "detail"],
@@ -127,15 +128,7 @@ def write_tables(cmp, stem):
     if cmp.extras.get("sweep") is not None:
         tables["sweep"] = (SWEEP_HEADER, sweep_rows(cmp.extras["sweep"]))
     for name, (header, rows) in tables.items():
-        write_csv(f"{stem}_{name}.csv", header, rows)
-
-
-def write_csv(path, header, rows):
-    """A CSV table with floats to 17 significant digits (exact round trip)."""
-    with open(path, "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(header)
-        writer.writerows([[format(v, ".17g") if isinstance(v, float) else v for v in row] for row in rows])
+        write_table(f"{stem}_{name}.csv", pd.DataFrame(rows, columns=header))
 
 
 def write_report(cmp, report, junit=None):
@@ -143,7 +136,7 @@ def write_report(cmp, report, junit=None):
     with `junit` a JUnit XML file."""
     report = Path(report)
     report.parent.mkdir(parents=True, exist_ok=True)
-    report.write_text(render_html(cmp))
+    write_text(report, render_html(cmp))
     write_tables(cmp, report.with_suffix(""))
     if junit is not None:
         write_junit(cmp, junit)
@@ -161,4 +154,5 @@ def write_junit(cmp, path):
             ET.SubElement(case, "failure", message=text).text = text
         elif c.status == "skipped":
             ET.SubElement(case, "skipped", message=text)
-    ET.ElementTree(suite).write(path, encoding="utf-8", xml_declaration=True)
+    with open_atomic(path, binary=True) as handle:
+        ET.ElementTree(suite).write(handle, encoding="utf-8", xml_declaration=True)

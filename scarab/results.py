@@ -24,8 +24,9 @@ import numpy as np
 import pandas as pd
 
 from .columns import TRACE_COLUMNS
-from .runfolder import open_atomic, write_manifest
+from .runfolder import write_manifest, write_table
 
+INTEGER_COLUMNS = ("id", "a")  # ball ids in the run folders' tables
 
 
 @dataclass
@@ -85,13 +86,6 @@ class RunResult:
         return {name: rows[:, k] for k, name in enumerate(TRACE_COLUMNS)}
 
 
-def _write_csv(path, table):
-    """A DataFrame written atomically as CSV, every float with the 17 significant digits
-    that read back bit for bit."""
-    with open_atomic(path) as handle:
-        table.to_csv(handle, index=False, float_format="%.17g", lineterminator="\n")
-
-
 def contacts_in_touch(case, contacts, state, shear=None):
     """The `Contacts` table of candidate contacts that overlap or carry force; with `shear`
     (the shear force on each contact's second body, (3, m)) also the shear force on ball a.
@@ -148,7 +142,7 @@ def write_result(result, folder, status="completed", reason=None):
     for prefix, values in (("v", result.velocities), ("w", result.spins)):
         if values is not None:
             balls.update({prefix + axis: column for axis, column in zip(axes, values.T)})
-    _write_csv(folder / "positions.csv", pd.DataFrame(balls))
+    write_table(folder / "positions.csv", pd.DataFrame(balls))
     c = result.contacts
     contacts = {"a": c.a, "b": c.b.astype(str), "fn": c.fn, "overlap": c.overlap,
                 **{"n" + axis: column for axis, column in zip(axes, c.normal.reshape(-1, 3).T)}}
@@ -157,33 +151,31 @@ def write_result(result, folder, status="completed", reason=None):
     if c.shear is not None:
         contacts["ft"] = np.linalg.norm(c.shear, axis=1)
         contacts.update({"ft" + axis: column for axis, column in zip(axes, c.shear.T)})
-    _write_csv(folder / "contacts.csv", pd.DataFrame(contacts))
+    write_table(folder / "contacts.csv", pd.DataFrame(contacts))
     if result.energy is not None:
-        _write_csv(folder / "energy.csv", pd.DataFrame(result.energy))
+        write_table(folder / "energy.csv", pd.DataFrame(result.energy))
     if result.trace is not None:
         trace = pd.DataFrame(np.asarray(result.trace).reshape(-1, len(TRACE_COLUMNS)), columns=TRACE_COLUMNS)
-        _write_csv(folder / "trace.csv", trace.astype({"id": np.int64}))
+        write_table(folder / "trace.csv", trace.astype({"id": np.int64}))
     write_manifest(folder, result.info, status, reason)
 
 
 def read_table(path):
-    """A CSV file of a run folder as a DataFrame (floats read back bit for bit, as pandas 3
-    parses them; contacts' b, a ball id or a wall name, as text), if the file is whole: it ends with a line end (a
-    file cut off in the middle of a number would still parse) and every row has the header's
-    fields (pandas would fill a short row with NaN). ValueError naming the file otherwise."""
+    """A CSV file of a run folder as a DataFrame (floats read back bit for bit; contacts' b, a
+    ball id or a wall name, as text), if the file is whole: it ends with a line end (a file
+    cut off in the middle of a number would still parse), every row has the header's fields
+    and every column but b holds numbers (ball ids as integers). ValueError naming the file
+    otherwise."""
     path = Path(path)
-    text = path.read_text()
-    if not text:
+    data = path.read_bytes()
+    if not data:
         raise ValueError(f"{path} is empty")
-    if not text.endswith("\n"):
+    if not data.endswith(b"\n"):
         raise ValueError(f"{path} is truncated: its last line has no end")
-    lines = np.array(text.splitlines())
-    fields = np.char.count(lines, ",") + 1
-    short = np.flatnonzero(fields != fields[0])
-    if len(short):
-        raise ValueError(f"{path} line {short[0] + 1} has {fields[short[0]]} fields, its header {fields[0]}")
-    try:
-        return pd.read_csv(io.StringIO(text), dtype={"b": str})
+    header = data[:data.index(b"\n")].decode(errors="replace").split(",")
+    kinds = {name: str if name == "b" else np.int64 if name in INTEGER_COLUMNS else float for name in header}
+    try:  # pyarrow's parser refuses a row with more or fewer fields than the header, or a word for a number
+        return pd.read_csv(io.BytesIO(data), engine="pyarrow", dtype=kinds)
     except (ValueError, pd.errors.ParserError) as exc:
         raise ValueError(f"{path} does not parse as a table of numbers: {exc}") from None
 

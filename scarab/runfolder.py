@@ -95,23 +95,10 @@ def _remove_empty_folders(folder):
             sub.rmdir()
 
 
-def write_text(path, text):
-    """Write `text` to `path` atomically (a temporary file beside it, then a rename)."""
-    path = Path(path)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
-    try:
-        with os.fdopen(handle, "w", newline="") as out:
-            out.write(text)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-
-
 @contextmanager
 def atomic_path(path):
-    """A temporary path beside `path` for a library to write a file to; it replaces `path`
-    when the block ends cleanly and is removed otherwise."""
+    """A temporary path beside `path` to write a file to: it replaces `path` when the block
+    ends cleanly and is removed otherwise. Every atomic write goes through here."""
     path = Path(path)
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     os.close(handle)
@@ -123,28 +110,26 @@ def atomic_path(path):
         raise
 
 
+@contextmanager
 def open_atomic(path, binary=False):
-    """A context manager: a text (or `binary`) file to write that replaces `path` when
-    closed cleanly."""
-    return _AtomicFile(Path(path), binary)
+    """A text (or `binary`) file to write that replaces `path` when the block ends cleanly."""
+    with atomic_path(path) as temporary, open(temporary, "wb" if binary else "w",
+                                              **({} if binary else {"newline": ""})) as handle:
+        yield handle
 
 
-class _AtomicFile:
-    def __init__(self, path, binary):
-        self.path, self.binary = path, binary
+def write_text(path, text):
+    """Write `text` to `path` atomically."""
+    with open_atomic(path) as handle:
+        handle.write(text)
 
-    def __enter__(self):
-        handle, self.temporary = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".part")
-        self.handle = os.fdopen(handle, "wb") if self.binary else os.fdopen(handle, "w", newline="")
-        return self.handle
 
-    def __exit__(self, kind, value, trace):
-        self.handle.close()
-        if kind is None:
-            os.replace(self.temporary, self.path)
-        else:
-            Path(self.temporary).unlink(missing_ok=True)
-        return False
+def write_table(path, table):
+    """A pandas DataFrame written atomically as CSV: every float with the 17 significant
+    digits that read back bit for bit, a value not measured as nan. The one CSV writer of
+    the run folders, the reports and saved packings."""
+    with open_atomic(path) as handle:
+        table.to_csv(handle, index=False, float_format="%.17g", na_rep="nan", lineterminator="\n")
 
 
 def write_manifest(folder, info, status, reason=None, not_ours=None):

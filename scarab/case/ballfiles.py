@@ -19,7 +19,7 @@ import pyarrow.parquet
 
 from ..columns import STATE_COLUMNS
 from ..limits import MAX_BALL_FILE_BYTES
-from ..runfolder import open_atomic
+from ..runfolder import open_atomic, write_table
 from ..tomlschema import MAX_INTEGER, shown
 from .checks import check_ball_memory
 from .files import check_bounded, read_bounded
@@ -369,9 +369,7 @@ def write_packing(path, ids, positions, velocities, radii, masses, spins):
                                        *np.asarray(velocities, dtype=float).T, *np.asarray(spins, dtype=float).T]))
     kind = saved_format(path)
     if kind == "csv":
-        with open_atomic(path) as handle:
-            np.savetxt(handle, np.column_stack(list(columns.values())), delimiter=",",
-                       fmt=["%d"] + ["%.17g"] * (len(STATE_COLUMNS) - 1), header=",".join(STATE_COLUMNS), comments="")
+        write_table(path, pd.DataFrame(columns))
     elif kind == "npy":
         array = np.empty(len(ids), dtype=[(name, np.int64 if name == "id" else float) for name in STATE_COLUMNS])
         for name, values in columns.items():
