@@ -176,6 +176,17 @@ class PeerAdapter(Adapter):
 
     label = "the program"  # its name in messages
 
+    def refuse_shared_gaps(self, case, friction_model):
+        """What neither peer exports: bonds, and a static friction coefficient apart from the
+        sliding one on contacts with shear springs (`friction_model` has one coefficient)."""
+        if case.bonds is not None:
+            raise NotSupportedError(f"not supported by {self.label}: bonds are not exported to {self.label} yet")
+        for kind, law in (("ball-ball", case.ball_ball), ("ball-wall", case.ball_wall)):
+            if law.shear_stiffness > 0.0 and law.static_limit != law.friction:
+                raise NotSupportedError(
+                    f"not supported by {self.label}: {kind} static_friction {law.static_limit!r} different from "
+                    f"friction {law.friction!r} ({friction_model} has one Coulomb coefficient)")
+
     def profile(self, precision):
         """The Profile that runs `precision` ("double" or a higher one); NotSupportedError else."""
         raise NotImplementedError

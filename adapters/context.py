@@ -51,7 +51,7 @@ def exact_argument(function, target, guess, tries=64):
 
 def _law(law):
     return {"kn": float(law.normal_stiffness), "cn": float(law.normal_damping),
-            "kt": float(law.shear_stiffness), "mu": float(law.friction), "mu_static": float(law.static_limit),
+            "kt": float(law.shear_stiffness), "mu": float(law.friction),
             "ct": float(law.tangential_damping), "mur": float(law.rolling_friction)}
 
 
@@ -84,8 +84,6 @@ def case_context(case):
     return {
         "name": _safe_name(case.name),
         "dt": float(case.dt),
-        "end_time": float(case.end_time),
-        "n_steps": int(case.n_steps),
         "balls": balls,
         "walls": walls,
         "ball_ball": _law(case.ball_ball),
@@ -96,14 +94,8 @@ def case_context(case):
             {"balls": [int(b) for b in load.balls], "force": _floats(load.vector), "ramp_time": float(load.ramp_time)}
             for load in case.loads
         ],
-        "relaxation": None if case.relaxation is None else {
-            "average_from": float(case.relaxation.average_from),
-            "reset_at": _floats(case.relaxation.reset_at),
-        },
-        "equilibrium": None if case.equilibrium is None else {
-            "tolerance": float(case.equilibrium.tolerance),
-            "check_every": int(case.equilibrium.check_every),
-        },
+        # the steps of ramps, resets and checks are scarab.schedule's, handed to each peer
+        "equilibrium": None if case.equilibrium is None else {"tolerance": float(case.equilibrium.tolerance)},
         "trace": {"balls": [int(b) for b in case.trace_balls], "every": int(case.trace_every)},
         "energy_every": int(case.energy_every),
     }

@@ -200,13 +200,7 @@ def load_values(loads, balls, dt):
 def reset_values(schedule):
     """The relaxation resets of `schedule`: step n_r and nrep, the number of whole steps of
     its averaging window (`fix ave/atom 1 nrep n_r` averages steps n_r - nrep + 1 .. n_r)."""
-    resets = []
-    for first, step in schedule.windows():
-        if first > step or step > schedule.end:
-            raise NotSupportedError(f"not supported by LIGGGHTS: relaxation reset at step {step} "
-                                    "(needs average_from < reset times <= end_time, increasing)")
-        resets.append(dict(step=step, nrep=step - first + 1))
-    return resets
+    return [dict(step=step, nrep=step - first + 1) for first, step in schedule.windows()]
 
 
 def run_segments(schedule):
@@ -769,6 +763,15 @@ def energy_ledger(case, lg, thermo, pairs, resets, kbb):
     return {name: terms[name] for name in columns}
 
 
+def unbalanced_ratio(case, thermo):
+    """The equilibrium criterion at the last step, as the native solver reports it: None
+    without an equilibrium stop or without an overlapping contact (the deck's 1e300)."""
+    row = thermo.rows[thermo.last_step]
+    if case.equilibrium is None or row[thermo.column["ncon"]] == 0:
+        return None
+    return float(row[thermo.column["ratio"]])
+
+
 class LiggghtsAdapter(PeerAdapter):
     """Runs a case in LIGGGHTS-PUBLIC 3.8.0 (Debian package), double precision."""
 
@@ -776,17 +779,8 @@ class LiggghtsAdapter(PeerAdapter):
     label = "LIGGGHTS"
 
     def check_supported(self, case):
-        if case.bonds is not None:
-            raise NotSupportedError("not supported by LIGGGHTS: bonds are not exported to LIGGGHTS yet")
-        for law in (case.ball_ball, case.ball_wall):
-            if law.static_limit != law.friction:
-                raise NotSupportedError(
-                    f"not supported by LIGGGHTS: static_friction {law.static_limit!r} different from friction "
-                    f"{law.friction!r} (hooke/stiffness has one Coulomb coefficient)"
-                )
+        self.refuse_shared_gaps(case, "hooke/stiffness")
         template_values(case)  # walls, masses, relaxation schedule
-        if case.n_balls < 1:
-            raise NotSupportedError("not supported by LIGGGHTS: a case without balls")
 
     def profile(self, precision):
         if precision != "double":
@@ -832,7 +826,7 @@ class LiggghtsAdapter(PeerAdapter):
             spins=in_case_order(case, state, 11, 14) if lg["rotation"] else None,
             info={
                 "steps": thermo.last_step,
-                "unbalanced_ratio": float(thermo.rows[thermo.last_step][thermo.column["ratio"]]),
+                "unbalanced_ratio": unbalanced_ratio(case, thermo),
                 "simulated_time": thermo.last_step * case.dt,
                 "loop_s": sum(float(s) for s in re.findall(r"^Loop time of (\S+)", log, re.M)),
                 "equilibrium_reached": re.search(r"^SCARAB_EQUILIBRIUM step \d+", log, re.M) is not None,

@@ -276,14 +276,8 @@ class YadeAdapter(PeerAdapter):
     label = "YADE"
 
     def check_supported(self, case):
-        if case.bonds is not None:
-            raise NotSupportedError("not supported by YADE: bonds are not exported to YADE yet")
+        self.refuse_shared_gaps(case, "Law2_ScGeom_ViscElPhys_Basic")
         for kind, law in (("ball-ball", case.ball_ball), ("ball-wall", case.ball_wall)):
-            if law.shear_stiffness > 0.0 and law.static_limit != law.friction:
-                raise NotSupportedError(
-                    f"not supported by YADE: {kind} static_friction {law.static_limit!r} different from friction "
-                    f"{law.friction!r} (Law2_ScGeom_ViscElPhys_Basic has one friction angle)"
-                )
             if law.rolling_friction > 0.0:
                 raise NotSupportedError(
                     f"not supported by YADE: {kind} rolling_friction (Law2_ScGeom_ViscElPhys_Basic has no "

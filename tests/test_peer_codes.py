@@ -190,3 +190,13 @@ def test_peers_stop_at_the_native_step(tmp_path, code, name):
     assert native.info["equilibrium_reached"] and result.info["equilibrium_reached"]
     assert result.info["steps"] == native.info["steps"]
     assert result.info["unbalanced_ratio"] == pytest.approx(native.info["unbalanced_ratio"], rel=1e-3)
+
+
+@pytest.mark.parametrize("code", CODES)
+@pytest.mark.parametrize("name", ["free_fall", "sliding_ball"])
+def test_without_an_equilibrium_stop_no_code_reports_a_ratio(tmp_path, code, name):
+    """The unbalanced ratio is the equilibrium stop's: a case without one reports none, in
+    every code as natively (free fall: no contact either; the sliding ball: one)."""
+    case = load_case(case_path(name))
+    assert case.equilibrium is None and run(case).info["unbalanced_ratio"] is None
+    assert run_case(case, code, tmp_path / code, ledger=False).info["unbalanced_ratio"] is None

@@ -76,7 +76,7 @@ def test_what_the_peers_cannot_run_is_refused_before_running():
         get_adapter(code).check_supported(load_case(case_path("sliding_ball")))
     with pytest.raises(NotSupportedError, match="not supported by YADE: ball-wall static_friction"):
         get_adapter("yade").check_supported(load_case(case_path("incline_static")))
-    with pytest.raises(NotSupportedError, match="not supported by LIGGGHTS: static_friction"):
+    with pytest.raises(NotSupportedError, match="not supported by LIGGGHTS: ball-wall static_friction"):
         get_adapter("liggghts").check_supported(load_case(case_path("incline_static")))
 
 
