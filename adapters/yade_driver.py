@@ -662,12 +662,19 @@ class Ledger:
         if self.shear:
             self.friction += self.friction_increment(n % self.energy_every == 0)
         if scene.gravity_ramp > 0 and self.grav_abel is None and t >= scene.gravity_ramp:
-            self.grav_abel = self.abel_sum()
+            self.grav_abel = self.abel_sum(last=n)
 
-    def abel_sum(self):
+    def abel_sum(self, last=None):
+        """gravity_ramp_correction at the current step; at the ramp's `last` step K, where the
+        factor rose by 1 - ramp((K-1) dt) and not by dt / T (a ramp time that is no whole
+        number of steps), that step's displacement v_{K-1/2} dt at its own rise."""
         scene = self.scene
-        return gravity_ramp_correction(scene.dt, scene.gravity_ramp, scene.gravity, scene.masses,
-                                       [st.pos for st in scene.states], self.starts)
+        total = gravity_ramp_correction(scene.dt, scene.gravity_ramp, scene.gravity, scene.masses,
+                                        [st.pos for st in scene.states], self.starts)
+        if last is not None:
+            rise = 1.0 - ramp((last - 1) * scene.dt, scene.gravity_ramp) - scene.dt / scene.gravity_ramp
+            total += rise * scene.dt * sum(m * scene.gravity.dot(st.vel) for m, st in zip(scene.masses, scene.states))
+        return total
 
     def gravity_work(self, n):
         """Work of gravity on the balls from t=0 to whole step n (J, trapezoid rule)."""

@@ -12,7 +12,7 @@ import scarab.adapters.base as base
 from scarab.adapters import availability, run_case
 from scarab.adapters.liggghts import render_deck
 from scarab.adapters.yade import render_script
-from scarab.case import load_case
+from scarab.case import Ramp, load_case
 from scarab.checks import check_references
 from scarab.errors import NotSupportedError, RunError
 from scarab.solver import run
@@ -200,3 +200,15 @@ def test_without_an_equilibrium_stop_no_code_reports_a_ratio(tmp_path, code, nam
     case = load_case(case_path(name))
     assert case.equilibrium is None and run(case).info["unbalanced_ratio"] is None
     assert run_case(case, code, tmp_path / code, ledger=False).info["unbalanced_ratio"] is None
+
+
+@pytest.mark.parametrize("code", CODES)
+@pytest.mark.parametrize("steps", [40.0, 40.5], ids=["whole-steps", "half-step"])
+def test_gravity_work_over_a_ramp_is_the_trapezoid_rule(tmp_path, code, steps):
+    """Free fall under gravity ramped over `steps` steps: each code's work of gravity is the
+    native trapezoid sum to round-off, also where the ramp ends between two steps (YADE's
+    correction of its own sum once assumed a rise of dt / T at every step of the ramp)."""
+    case = load_case(case_path("free_fall"))
+    case = dataclasses.replace(case, gravity=Ramp(case.gravity.vector, steps * case.dt))
+    native, theirs = run(case).energy["work_gravity"], run_case(case, code, tmp_path / code).energy["work_gravity"]
+    assert np.abs(theirs - native).max() < 1e-13 * np.abs(native).max()
