@@ -32,9 +32,9 @@ modes (a dense eigenproblem of some 100 degrees of freedom) have frequencies no 
 the whole packing's (Cauchy's interlacing) and their own damping rates. The highest patch
 mode, put into the whole packing, is refined by power iteration until its residual
 |K v - theta v| is below POWER_TOLERANCE theta, and counts with theta + |K v - theta v|
-(some eigenvalue lies within the residual of theta). The smallest damped limit of all these
-modes is the estimate: it weighs the most damped modes of every patch, where ARPACK's MODES
-highest may not reach one.
+(some eigenvalue lies within the residual of theta, though not surely the highest). The
+smallest damped limit of all these modes, less LOCALISED_MARGIN of it, is the estimate: it
+weighs the most damped modes of every patch, where ARPACK's MODES highest may not reach one.
 """
 
 import math
@@ -61,6 +61,10 @@ MODES = 8  # highest modes whose damped limits are compared (sparse solver)
 SPARSE_EXACT = 6000  # degrees of freedom up to which ARPACK finds the highest modes (2000 balls, the
 #                     largest generated cases, take it 0.3 s; 1e4 balls 2-4 s)
 PATCHES = 16  # balls around which the localised search looks (above SPARSE_EXACT)
+# the localised estimate's safety margin: forced onto 12 generated packings of 60-200 balls,
+# before the margin it came out up to 5.6e-4 above ARPACK's limit (the refined mode need not
+# be the highest one), and up to 1.7 % below it
+LOCALISED_MARGIN = 2e-3
 RINGS = 2  # contacts from such a ball to the edge of its patch
 POWER_TOLERANCE = 1e-5  # the residual, relative to the Rayleigh quotient, that ends the refinement
 POWER_STEPS = 500  # the refinement's most products with the matrix
@@ -229,7 +233,8 @@ def localised_limit(k_matrix, damping_matrix, network, n_balls):
     the whole packing, refined from the best patch's (see the module docstring)."""
     smallest, best = patch_limits(k_matrix, damping_matrix, network, n_balls)
     square, mode = refined(k_matrix, best)
-    return min(smallest, float(damped_limits(np.array([square]), mode[:, None], damping_matrix)[0]))
+    limit = min(smallest, float(damped_limits(np.array([square]), mode[:, None], damping_matrix)[0]))
+    return (1.0 - LOCALISED_MARGIN) * limit
 
 
 def critical_time_step(case):

@@ -2,6 +2,7 @@
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 from scarab.cli import main
@@ -62,17 +63,36 @@ def test_the_estimate_is_safe_and_within_a_factor_two_of_the_measured_critical_s
     assert unstable / estimate < 1.05  # the measured limit, to within 5 % of the estimate
 
 
-def test_the_localised_estimate_of_big_packings_is_safe_and_close_to_the_full_eigensolver(tmp_path, monkeypatch):
-    """Above SPARSE_EXACT degrees of freedom the highest modes are sought in patches around
-    the stiffest and most damped balls and refined in the whole packing: on a 4913-ball
-    block (here treated as big) it is no larger than ARPACK's estimate over the whole
-    matrix, and within 1 % of it."""
+def _localised_and_full(case, monkeypatch):
+    """network_limit of `case` as a big packing (the localised search) and by ARPACK."""
     import scarab.timestep as timestep
 
-    from conftest import block_case
-
-    case = block_case(tmp_path, 17, 17)
     full = timestep.network_limit(case)
-    monkeypatch.setattr(timestep, "SPARSE_EXACT", 300)
-    localised = timestep.network_limit(case)
-    assert 0.99 * full < localised <= full * (1.0 + 1e-9)
+    with monkeypatch.context() as patch:
+        patch.setattr(timestep, "SPARSE_EXACT", 30)
+        return timestep.network_limit(case), full
+
+
+def test_the_localised_estimate_of_big_packings_is_safe_and_close_to_the_full_eigensolver(tmp_path, monkeypatch):
+    """Above SPARSE_EXACT degrees of freedom the highest modes are sought in patches around
+    the stiffest and most damped balls and refined in the whole packing: the estimate, with
+    its margin, is no higher than ARPACK's over the whole matrix and within 2 % of it, on a
+    4913-ball block and on generated packings (seeds 1 and 4 came out above ARPACK's before
+    the margin), and the same turned and in other units."""
+    import scarab.timestep as timestep
+    from scipy.spatial.transform import Rotation
+
+    from conftest import block_case
+    from scarab.generate import Family, generated_case
+    from scarab.transform import moved, rescaled
+
+    for name, case in [("block", block_case(tmp_path, 17, 17))] + [
+            (f"seed {seed}", generated_case(seed, Family(balls=(60, 200)))) for seed in (0, 1, 3, 4, 7)]:
+        localised, full = _localised_and_full(case, monkeypatch)
+        assert 0.98 * full < localised <= full, (name, localised / full)
+    # the same packing turned, or in mm, g and ms, has the same limit (in ms: 1e3 times the number)
+    turn = Rotation.from_euler("zyx", [0.9, -0.4, 2.1]).as_matrix()
+    for other, factor in ((moved(case, turn, np.array([0.3, -1.2, 0.7])), 1.0), (rescaled(case, 1e3, 1e3, 1e3), 1e3)):
+        again, full_again = _localised_and_full(other, monkeypatch)
+        assert full_again == pytest.approx(factor * full, rel=1e-9)
+        assert again == pytest.approx(factor * localised, rel=timestep.POWER_TOLERANCE)
