@@ -109,7 +109,8 @@ def _save_state(case, result, path):
 
     index = case.index_of(result.ids)
     spins = result.spins if result.spins is not None else case.angular_velocities[index]  # no torques: as given
-    write_packing(path, result.ids, result.positions, result.velocities, case.radii[index], case.masses[index], spins)
+    write_packing(path, result.ids, result.positions, result.velocities, case.radii[index], case.masses[index], spins,
+                  case.inertias[index])
     print(f"  final packing of {len(result.ids)} balls in {path}")
 
 

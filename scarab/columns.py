@@ -22,5 +22,5 @@ def ledger_columns(rotation=False, rolling=False, bonds=False):
             + (BOND_COLUMNS if bonds else []))
 
 # A packing file (`[[balls.file]]`, `scarab run --save-state`): ball id, position (m), radius (m),
-# mass (kg), velocity (m/s), angular velocity (rad/s)
-STATE_COLUMNS = ["id", "x", "y", "z", "radius", "mass", "vx", "vy", "vz", "wx", "wy", "wz"]
+# mass (kg), velocity (m/s), angular velocity (rad/s), moment of inertia (kg m^2)
+STATE_COLUMNS = ["id", "x", "y", "z", "radius", "mass", "vx", "vy", "vz", "wx", "wy", "wz", "inertia"]

@@ -79,6 +79,30 @@ def test_save_state_round_trips_bit_for_bit(tmp_path, suffix):
     assert np.array_equal(case.inertias, settled.inertias)
 
 
+@pytest.mark.parametrize("suffix", ["csv", "npy", "parquet"])
+def test_save_state_keeps_a_given_moment_of_inertia(tmp_path, suffix):
+    """A ball whose inertia the case gives (a hollow one: 2/3 m R^2, not 2/5) keeps it through
+    --save-state and [[balls.file]], and spins the same: its spin under the same torque
+    follows from I, so a default 2/5 m R^2 on reloading would turn it faster."""
+    listed = ("[[balls.list]]\nid = 1\nposition = [0.0, 0.0, 0.0099]\nradius = 0.01\nmass = 0.02\n"
+              "inertia = 1.3333333333333333e-6\nangular_velocity = [0.0, 30.0, 0.0]\nvelocity = [0.2, 0.0, 0.0]")
+    state = tmp_path / f"rolled.{suffix}"
+    assert main(["run", str(_case(tmp_path, listed, end_time=0.01)), "--out", str(tmp_path / "roll"),
+                 "--save-state", str(state)]) == 0
+    again = load_case(_file_case(tmp_path, state.name))
+    assert again.inertias.tolist() == [1.3333333333333333e-6]
+    assert again.inertias[0] != 0.4 * again.masses[0] * again.radii[0] ** 2
+
+
+def test_a_yade_export_with_many_comment_lines_loads_in_linear_time(tmp_path):
+    """Comment lines are skipped in one pass (each once): 1e5 of them before two spheres."""
+    (tmp_path / "noted.txt").write_bytes(b"#format x_y_z_r\n" + b"# a note\n" * 100_000 + b"0.1 0.1 0.1 0.01\n"
+                                         b"0.15 0.1 0.1 0.02\n")
+    started = time.perf_counter()
+    case = load_case(_file_case(tmp_path, "noted.txt", "density = 2000.0"))
+    assert case.radii.tolist() == [0.01, 0.02] and time.perf_counter() - started < 5.0
+
+
 def _lattice(count, radius=0.001):
     """`count` balls of `radius` on a cubic lattice of spacing 2.2 R, random velocities."""
     side = int(np.ceil(count ** (1.0 / 3.0)))

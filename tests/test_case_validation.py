@@ -341,3 +341,14 @@ def test_a_spilled_ledger_and_trace_are_the_same_bits(name, monkeypatch, tmp_pat
         write_result(result, tmp_path / folder)
     for file in ("energy.csv", "trace.csv"):
         assert (tmp_path / "kept" / file).read_bytes() == (tmp_path / "spilled" / file).read_bytes()
+
+
+def test_a_bond_error_in_a_base_file_names_the_base(tmp_path):
+    """A ball bonded to itself in the file another extends: the error is the base's."""
+    base = tmp_path / "base.toml"
+    base.write_text(case_path("bonded_pair").read_text().replace('glue = "touching"', "pairs = [[1, 1]]"))
+    child = tmp_path / "child.toml"
+    child.write_text('[case]\nextends = "base.toml"\nname = "child"\n')
+    with pytest.raises(CaseError) as info:
+        load_case(child)
+    assert info.value.path == str(base) and info.value.key == "bonds.pairs" and "bonded to itself" in info.value.problem

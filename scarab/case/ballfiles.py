@@ -4,7 +4,7 @@ YADE `export.text` / `export.textExt` file), and a packing written as such a fil
 (`scarab run --save-state`), so that a later case starts from a settled one.
 
 Columns (SI): id, x, y, z (m), radius (m), mass (kg) or density (kg/m^3), vx, vy, vz (m/s),
-wx, wy, wz (rad/s). Every problem is a CaseError of the case file and the table's `path`
+wx, wy, wz (rad/s), inertia (kg m^2; default 2/5 m R^2). Every problem is a CaseError of the case file and the table's `path`
 key, naming the data file and the row and column at fault.
 """
 
@@ -23,6 +23,7 @@ from ..runfolder import open_atomic, write_table
 from ..tomlschema import MAX_INTEGER, shown
 from .checks import check_ball_memory
 from .files import check_bounded, read_bounded
+from .model import solid_sphere_inertias, sphere_masses
 
 FORMATS = ("csv", "npy", "parquet", "liggghts_dump", "yade_text")
 SUFFIXES = {".csv": "csv", ".npy": "npy", ".parquet": "parquet", ".dump": "liggghts_dump", ".txt": "yade_text"}
@@ -46,6 +47,7 @@ class FileBalls:
     radii: np.ndarray              # (n,) m
     masses: np.ndarray             # (n,) kg
     angular_velocities: np.ndarray  # (n, 3) rad/s
+    inertias: np.ndarray           # (n,) kg m^2: the inertia column, else 2/5 m R^2
 
     def row(self, k):
         """Where row k (from 0) is: the data file, its row (from 1) and, in a text file, its line."""
@@ -87,8 +89,9 @@ def file_balls(entry, last_id, made):
     positions = balls.vector("x", "y", "z", required=True)
     radii = _radii(balls, defaults["radius"])
     masses = _masses(balls, radii, defaults)
+    inertias = balls.positive("inertia") if balls.has("inertia") else solid_sphere_inertias(masses, radii)
     return FileBalls(entry.key("path"), data_file, first_line, ids, positions, balls.vector("vx", "vy", "vz"),
-                     radii, masses, balls.vector("wx", "wy", "wz"))
+                     radii, masses, balls.vector("wx", "wy", "wz"), inertias)
 
 
 def _data_file(entry):
@@ -148,8 +151,7 @@ def _masses(balls, radii, defaults):
     if given == ["mass"]:
         return np.full(balls.rows, defaults["mass"])
     density = balls.positive("density") if column == "density" else defaults["density"]
-    with np.errstate(over="ignore", under="ignore"):
-        return 4.0 * np.pi / 3.0 * radii * radii * radii * density  # LIGGGHTS' order, as [[balls.random]]
+    return sphere_masses(radii, density)
 
 
 class _Columns:
@@ -330,11 +332,12 @@ def _read_yade_text(data_file, fail, check_rows):
     comment lines, then one sphere a line; `x_y_z_r_attrs` names its columns in its last
     comment line ('# x y z r ...')."""
     data = _bytes(data_file, fail)
-    comments = []
-    while data.startswith(b"#", sum(len(c) + 1 for c in comments)):
-        at = sum(len(c) + 1 for c in comments)
+    comments, at = [], 0
+    while data.startswith(b"#", at):
         end = data.find(b"\n", at)
-        comments.append(data[at: len(data) if end < 0 else end])
+        end = len(data) if end < 0 else end
+        comments.append(data[at:end])
+        at = end + 1
     header = [c.decode("utf-8", "replace").lstrip("#").split() for c in comments]
     kind = header[0][1] if header and len(header[0]) == 2 and header[0][0] == "format" else "x_y_z_r"
     if kind == "x_y_z_r_attrs" and len(header) > 1:
@@ -360,13 +363,16 @@ def saved_format(path):
     return kind if kind in SAVED_FORMATS else None
 
 
-def write_packing(path, ids, positions, velocities, radii, masses, spins):
+def write_packing(path, ids, positions, velocities, radii, masses, spins, inertias=None):
     """Write a packing atomically as STATE_COLUMNS, in the format of `path`'s suffix (CSV at
     17 significant digits, a structured .npy array or Parquet): ids, positions (m),
-    velocities (m/s), radii (m), masses (kg), angular velocities (rad/s)."""
+    velocities (m/s), radii (m), masses (kg), angular velocities (rad/s), moments of
+    inertia (kg m^2; None: 2/5 m R^2)."""
+    masses, radii = np.asarray(masses, dtype=float), np.asarray(radii, dtype=float)
+    inertias = solid_sphere_inertias(masses, radii) if inertias is None else np.asarray(inertias, dtype=float)
     columns = dict(zip(STATE_COLUMNS, [np.asarray(ids, dtype=np.int64), *np.asarray(positions, dtype=float).T,
-                                       np.asarray(radii, dtype=float), np.asarray(masses, dtype=float),
-                                       *np.asarray(velocities, dtype=float).T, *np.asarray(spins, dtype=float).T]))
+                                       radii, masses, *np.asarray(velocities, dtype=float).T,
+                                       *np.asarray(spins, dtype=float).T, inertias]))
     kind = saved_format(path)
     if kind == "csv":
         write_table(path, pd.DataFrame(columns))

@@ -4,6 +4,7 @@ energies) and made into the Case's arrays in id order.
 """
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,7 +13,7 @@ from ..tomlschema import MAX_INTEGER
 from .ballfiles import file_balls
 from .checks import check_ball_memory
 from .generators import grid_balls, random_balls
-from .model import Ball
+from .model import Ball, solid_sphere_inertias
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ def _joined(listed, keys, files):
     where(k): (the dotted key, the place in its data file or "") of ball k of them)."""
     with np.errstate(over="ignore", under="ignore"):
         parts = [listed] + [BallArrays(f.ids, f.positions, f.velocities, f.radii, f.masses,
-                                       0.4 * f.masses * f.radii * f.radii, f.angular_velocities) for f in files]
+                                       f.inertias, f.angular_velocities) for f in files]
         arrays = BallArrays(**{name: np.concatenate([getattr(part, name) for part in parts])
                                for name in listed.fields()})
     starts = np.cumsum([len(keys)] + [len(f.ids) for f in files])
@@ -118,9 +119,8 @@ def _arrays(balls):
     """BallArrays of `balls` (in their order), default inertias 2/5 m R^2."""
     radii = np.array([ball.radius for ball in balls], dtype=float)
     masses = np.array([ball.mass for ball in balls], dtype=float)
-    with np.errstate(over="ignore"):
-        inertias = np.array([0.4 * m * r * r if ball.inertia is None else ball.inertia
-                             for ball, m, r in zip(balls, masses, radii)])
+    given = np.array([math.nan if ball.inertia is None else ball.inertia for ball in balls], dtype=float)
+    inertias = np.where(np.isnan(given), solid_sphere_inertias(masses, radii), given)
     return BallArrays(
         ids=np.array([ball.id for ball in balls], dtype=np.int64),
         positions=np.array([ball.position for ball in balls], dtype=float).reshape(-1, 3),

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..tomlschema import MAX_INTEGER
 from .checks import check_ball_memory
-from .model import Ball
+from .model import Ball, sphere_masses
 
 
 def grid_balls(grid, last_id, made):
@@ -68,7 +68,7 @@ def random_balls(cloud, last_id, made):
     radii = rng.uniform(low, high, count) if high > low else np.full(count, high)
     slack = 0.5 * cell - radii
     centres = box[0] + (index + 0.5) * cell + rng.uniform(-1.0, 1.0, (count, 3)) * slack[:, None]
-    masses = 4.0 * np.pi / 3.0 * radii * radii * radii * density  # LIGGGHTS' order: its densities stay exact
+    masses = sphere_masses(radii, density)
     key = cloud.key("count")
     return [Ball(id=first_id + k, position=centres[k].tolist(), velocity=velocity, radius=float(radii[k]),
                  mass=float(masses[k]), key=key)

@@ -47,6 +47,21 @@ class StabilityLimits:
     expect: str = None             # "stable" or "unstable": the property a hard case must keep
 
 
+def sphere_masses(radii, density):
+    """Masses (kg) of solid spheres of `radii` (m) and `density` (kg/m^3), 4/3 pi R^3 rho in
+    LIGGGHTS' order of operations, so that its densities give these masses exactly. A value
+    beyond float64 is inf, which the ball checks refuse with its key, not a warning."""
+    with np.errstate(over="ignore", under="ignore"):
+        return 4.0 * np.pi / 3.0 * radii * radii * radii * density
+
+
+def solid_sphere_inertias(masses, radii):
+    """Moments of inertia (kg m^2) of solid spheres, 2/5 m R^2 (inf or 0 beyond float64, refused
+    by the ball checks)."""
+    with np.errstate(over="ignore", under="ignore"):
+        return 0.4 * masses * radii * radii
+
+
 @dataclass(slots=True)
 class Ball:
     """One ball as a case file gives it, listed or generated, before the balls become the

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import CaseError
 from ..tomlschema import Table, shown
 from .balls import read_balls
 from .checks import check_rates, check_resets, check_resources, check_steps, ramp_times
@@ -199,7 +198,7 @@ def _read_bonds(table, case):
                                        f"got {shown(listed)}")
         bonded = [_read_pair(table.child(table.key(f"pairs[{k}]"), {"pair": p}), case.ids, case.walls)
                   for k, p in enumerate(listed)]
-        pairs, walls = _bond_indices(case, bonded, table.key("pairs"))
+        pairs, walls = _bond_indices(case, bonded, table)
     if len(pairs) + len(walls) == 0:
         raise table.error("glue", "nothing touches at the start: nothing to glue")
     count = len(pairs) + len(walls)
@@ -230,13 +229,14 @@ def _read_bonds(table, case):
     return bonds
 
 
-def _bond_indices(case, bonded, key):
-    """Index arrays of listed bonds ((ball id, ball id or wall name) tuples)."""
+def _bond_indices(case, bonded, table):
+    """Index arrays of listed bonds ((ball id, ball id or wall name) tuples) of the [bonds]
+    `table` (whose file errors name)."""
     names = case.wall_names()
     pairs = sorted({tuple(sorted(case.index_of([a, b]).tolist())) for a, b in bonded if not isinstance(b, str)})
     walls = sorted({(int(case.index_of([a])[0]), names.index(b)) for a, b in bonded if isinstance(b, str)})
     if any(a == b for a, b in pairs):
-        raise CaseError(case.path, key, "a ball cannot be bonded to itself")
+        raise table.error("pairs", "a ball cannot be bonded to itself")
     return np.array(pairs, dtype=int).reshape(-1, 2), np.array(walls, dtype=int).reshape(-1, 2)
 
 
@@ -350,7 +350,10 @@ def _is_id(value):
 
 
 def _check_ids_exist(balls, ids, table, key):
-    missing = sorted(set(balls) - set(ids.tolist()))
+    """Every one of `balls` among the case's `ids` (sorted), found by bisection."""
+    wanted = np.asarray(balls, dtype=np.int64)
+    found = ids[np.minimum(np.searchsorted(ids, wanted), len(ids) - 1)] == wanted
+    missing = sorted(set(wanted[~found].tolist()))
     if missing:
         raise table.error(key, f"ball id(s) {missing} do not exist; ids run from {ids.min()} to {ids.max()}")
 
