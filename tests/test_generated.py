@@ -2,8 +2,8 @@
 (scarab.generate) and the invariances every answer must keep.
 
 CI runs a sample of small members; `python benchmarks/equilibrium_family.py` runs 200 of
-10-2000 balls. A generated case that fails here is written to reference_cases/generated/
-(with its seed in its header), and every case kept there runs here too.
+10-2000 balls. A member is made again from its seed (`scarab.generate.generated_case`), so a
+seed that fails is its own reproducer.
 """
 
 import math
@@ -19,19 +19,9 @@ from scarab.generate import Family, generated_case
 from scarab.solver import run
 from scarab.transform import moved, relabelled, rescaled
 
-from conftest import CASES
 
 SMALL = Family(balls=(10, 40))
 SEEDS = range(8)
-KEPT = sorted((CASES / "generated").glob("*.toml"))
-
-
-def _keep(case, seed):
-    """Write a failing generated case where the suite will run it from now on."""
-    path = CASES / "generated" / f"generated_{seed}.toml"
-    write_case(case, path, header=f"Kept by tests/test_generated.py: scarab.generate seed {seed}, "
-                                  f"Family(balls={SMALL.balls}), failed a check.")
-    return path
 
 
 def _family_case(seed):
@@ -47,19 +37,9 @@ def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(seed):
     exact = solve_equilibrium(case)
     dynamic = run(case)
     found = agreement(case, exact, dynamic)
-    if not (exact.info["residual_per_round_off"] <= 1e3 and dynamic.info["equilibrium_reached"]
-            and found["verdict"] != "different"):
-        _keep(case, seed)
     assert exact.info["residual_per_round_off"] <= 1e3
     assert dynamic.info["equilibrium_reached"]
     assert found["verdict"] in ("same", "zero mode"), found
-
-
-@pytest.mark.parametrize("path", KEPT, ids=[p.stem for p in KEPT])
-def test_kept_generated_cases_converge_and_agree(path):
-    case = load_case(path)
-    exact = solve_equilibrium(case)
-    assert agreement(case, exact, run(case))["verdict"] in ("same", "zero mode")
 
 
 def test_a_loose_cloud_falls_into_an_equilibrium_through_the_energy_minimisation(tmp_path):
