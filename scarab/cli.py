@@ -19,6 +19,7 @@ import time
 import traceback
 from pathlib import Path
 
+from .adapters import CODES
 from .verification import ComparisonError
 from .errors import CaseError, ScarabError, SweepError, TimeStepError, UsageError
 from .interrupts import EXIT_CODE, Interrupted, terminate_as_interrupt
@@ -130,19 +131,20 @@ def _parser():
     run = commands.add_parser("run", help="run a case through one code")
     run.add_argument("case", type=Path)
     run.add_argument("--out", type=Path, required=True, help="run folder to write")
-    run.add_argument("--code", default="scarab", help="scarab (default), yade or liggghts")
+    run.add_argument("--code", default="scarab", help=f"one of {', '.join(CODES)} (default scarab)")
     run.add_argument("--unsafe-dt", action="store_true", help="skip the critical time step guard")
     run.add_argument("--timeout", type=float, default=3600.0, help="seconds an external code may run")
     run.add_argument("--overwrite", action="store_true",
                      help="run into a folder that holds files no run of it wrote (they are left as they are)")
-    run.add_argument("--precision", default=None, help="YADE precision: double, longdouble, float128")
+    run.add_argument("--precision", default=None, help=f"YADE precision: {', '.join(CODES['yade'].precisions)}")
     run.add_argument("--no-ledger", action="store_true",
-                     help="YADE and LIGGGHTS: skip the per-step energy sums (much faster; the energy "
-                          "file then has NaN for dissipation and balance); the native ledger is always kept")
+                     help="YADE and LIGGGHTS: skip the per-step energy sums (much faster; the energy file "
+                          "then has nan for the terms summed step by step, work, dissipation and removal by "
+                          "relaxation, and for the balance); the native ledger is always kept")
     run.add_argument("--procs", type=_positive_int, default=1,
                      help="parallel workers: native kernel threads, LIGGGHTS MPI processes (mpirun), YADE threads")
     run.add_argument("--save-state", type=Path, default=None,
-                     help="also write the final packing (id, x, y, z, radius, mass, vx, vy, vz, wx, wy, wz) "
+                     help="also write the final packing (id, x, y, z, radius, mass, vx, vy, vz, wx, wy, wz, inertia) "
                           "as .csv, .npy or .parquet, for a later case's [[balls.file]]")
     run.add_argument("--vtk", action="store_true",
                      help="ParaView files: the native solver a frame every [output] vtk_every steps "
@@ -155,7 +157,7 @@ def _parser():
     eq.add_argument("--overwrite", action="store_true", help="as for run")
     cmp = commands.add_parser("compare", help="run a case through every code and write a comparison report")
     cmp.add_argument("case", type=Path)
-    cmp.add_argument("--codes", default="scarab,yade,liggghts", help="comma-separated codes to run")
+    cmp.add_argument("--codes", default=",".join(CODES), help="comma-separated codes to run")
     cmp.add_argument("--out", type=Path, default=None, help="folder for the run folders (default runs/<case name>)")
     cmp.add_argument("--report", type=Path, default=None, help="HTML report path (default OUT/report.html)")
     cmp.add_argument("--require", action="store_true", help="a code that is not available is an error")
@@ -169,13 +171,14 @@ def _parser():
     cmp.add_argument("--overwrite", action="store_true", help="as for run, for every code's folder")
     sweep = commands.add_parser("sweep", help="run a case over a grid of time steps in each code: error against cost")
     sweep.add_argument("case", type=Path)
-    sweep.add_argument("--codes", default="scarab,yade,liggghts", help="comma-separated codes to run")
+    sweep.add_argument("--codes", default=",".join(CODES), help="comma-separated codes to run")
     sweep.add_argument("--dt", default=None, help="comma-separated time steps in s (default: the case's [sweep] dt)")
     sweep.add_argument("--damping", default=None,
                        help="comma-separated normal dashpots c_n (N s/m) to run every step with, "
                             "besides none: the case's own")
     sweep.add_argument("--precision", default=None,
-                       help="comma-separated YADE precisions: double, longdouble, float128 (the other codes run double)")
+                       help=f"comma-separated YADE precisions: {', '.join(CODES['yade'].precisions)} "
+                            "(the other codes run double)")
     sweep.add_argument("--out", type=Path, default=None, help="folder for the run folders (default runs/<case name>/sweep)")
     sweep.add_argument("--report", type=Path, default=None, help="HTML report path (default OUT/sweep.html)")
     sweep.add_argument("--metric", default=None,
