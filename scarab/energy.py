@@ -27,6 +27,7 @@ from .columns import LEDGER_COLUMNS, WIDEST
 from .limits import RowTable
 
 STORED = {"kinetic_rotational", "elastic_shear", "elastic_bonds"}
+STORED_ORDER = tuple(sorted(STORED, key=WIDEST.index))  # the order they are summed in, the ledger's
 LOST = ("dissipated_friction", "dissipated_rolling", "released_by_bonds")  # beyond dissipated_damping
 
 
@@ -34,7 +35,7 @@ def stored_energy(terms):
     """The energy stored (J) in ledger terms `terms` (column -> value or array): kinetic,
     elastic and, where the scene has them, rotational, shear and bond energy."""
     return (terms["kinetic"] + terms["elastic_ball_ball"] + terms["elastic_ball_wall"]
-            + sum(terms[name] for name in sorted(STORED, key=WIDEST.index) if name in terms))
+            + sum(terms[name] for name in STORED_ORDER if name in terms))
 
 
 def balance_error(terms, initial):

@@ -275,6 +275,7 @@ class CompiledStepper(NumpyStepper):
         if LIBRARY is None:
             raise RuntimeError("the compiled kernel scarab._kernel is not built")
         super().__init__(case, scene)
+        self._state = None  # the current step's ContactState, made on first use (`state`)
         n = case.n_balls
         if n >= 2**31:
             raise UsageError(f"the compiled kernel numbers balls with 32 bits: {n} balls are too many")
@@ -342,6 +343,7 @@ class CompiledStepper(NumpyStepper):
     def refresh_contacts(self):
         before = self.contacts
         super().refresh_contacts()
+        self._state = None
         if self.contacts is not before:
             started = time.perf_counter()
             self._bind_contacts()
@@ -351,8 +353,14 @@ class CompiledStepper(NumpyStepper):
     def state(self):
         """The contacts of the current step (on_balls is not kept: see `forces`); the
         kernel's steps keep neither the contact normals nor the spring part of fn, so they
-        are computed here (the normals with the step's own arithmetic)."""
-        LIBRARY.scarab_directions(self._ref)
+        are computed here (the normals with the step's own arithmetic), once a step: the
+        equilibrium check, the ledger and the stability check of one step share them."""
+        if self._state is None:
+            LIBRARY.scarab_directions(self._ref)
+            self._state = self._contact_state()
+        return self._state
+
+    def _contact_state(self):
         return ContactState(
             fn=self.fn, elastic_fn=spring_force(self.overlap, self.contacts.stiffness),
             overlap=self.overlap, direction=self.dir,
@@ -365,6 +373,7 @@ class CompiledStepper(NumpyStepper):
         if self.scene.rotation:
             self.wh[:] = 0.0 if w_whole is None else w_whole
         LIBRARY.scarab_forces(self._ref, t, t, 0)
+        self._state = None
         self.vh[:] = v_whole - 0.5 * self.forces * self.dt_over_m
         if self.scene.rotation:
             self.wh -= 0.5 * self.moments * self.dt_over_inertia
@@ -378,6 +387,7 @@ class CompiledStepper(NumpyStepper):
     friction_loss = property(lambda self: self.c.friction_loss)
 
     def step(self, t_prev, t):
+        self._state = None
         if LIBRARY.scarab_step(self._ref, t_prev, t):
             self.refresh_contacts()
             LIBRARY.scarab_forces(self._ref, t_prev, t, 1)
