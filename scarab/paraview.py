@@ -105,10 +105,20 @@ class Frames:
         self.written = []  # (t, step label) of each frame
 
     def write(self, step, t, ids, positions, radii, velocities, spins, contacts, wall_names):
-        """Frame `step` at time t (s): its two VTU files, and the two .pvd files updated."""
+        """Frame `step` at time t (s): its two VTU files; the two .pvd files are brought up to
+        date at the 1st, 2nd, 4th, 8th ... frame (a run killed outright keeps a series of at
+        least half its frames, and rewriting them costs no more than twice the frames) and
+        by `close`."""
         label = f"{int(step):0{self.width}d}"
-        write_state([self.folder / "vtk" / f"{kind}_{label}.vtu" for kind in KINDS], ids, positions, radii, velocities, spins, contacts, wall_names)
+        write_state([self.folder / "vtk" / f"{kind}_{label}.vtu" for kind in KINDS], ids, positions, radii,
+                    velocities, spins, contacts, wall_names)
         self.written.append((float(t), label))
+        count = len(self.written)
+        if count & (count - 1) == 0:
+            self.close()
+
+    def close(self):
+        """Write the two .pvd files of every frame written."""
         for kind in KINDS:
             write_series(self.folder / f"{kind}.pvd", [(t, f"vtk/{kind}_{name}.vtu") for t, name in self.written])
 

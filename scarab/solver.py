@@ -316,6 +316,8 @@ def _run(case, progress, unsafe_dt, kernel, threads, frames):
         if frames is not None and (n % frames.every == 0 or final) and recorded["frame"] < n:
             frame(t, n)
             recorded["frame"] = n
+        if frames is not None and final:
+            frames.close()
 
     record(0.0, 0, False)
     schedule = schedule_of(case)
