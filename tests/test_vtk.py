@@ -31,8 +31,9 @@ def _series(path):
 
 
 def _by_id(mesh, ids):
-    """Rows of a balls file in the order of `ids`."""
-    return np.searchsorted(mesh.point_data["id"], ids, sorter=np.argsort(mesh.point_data["id"]))
+    """Rows of a balls file in the order of `ids` (whatever order the file holds them in)."""
+    order = np.argsort(mesh.point_data["id"])
+    return order[np.searchsorted(mesh.point_data["id"], ids, sorter=order)]
 
 
 def test_frames_hold_the_run_exactly(tmp_path):
@@ -71,6 +72,20 @@ def test_frames_hold_the_run_exactly(tmp_path):
     assert wall.any() and (~wall).any()
     assert np.array_equal(end[wall], c.point[wall])
     assert np.array_equal(end[~wall], result.positions[np.searchsorted(result.ids, c.b[~wall].astype(int))])
+    # the geometry, independently of how the code found it: a pair's line is as long as the
+    # radii less the overlap; a wall's starts R_a - overlap from the wall's plane and ends
+    # overlap/2 behind it, along the wall's normal
+    radius = case.radii[case.index_of(c.a)]
+    other = case.radii[case.index_of(c.b[~wall].astype(int))]
+    length = np.linalg.norm(end[~wall] - start[~wall], axis=1)
+    assert np.abs(length - (radius[~wall] + other - c.overlap[~wall])).max() < 1e-15
+    walls = {w.name: w for w in case.walls}
+    normal = np.array([walls[name].normal for name in c.b[wall]])
+    plane = np.array([walls[name].point for name in c.b[wall]])
+    height = np.einsum("ij,ij->i", start[wall] - plane, normal)
+    assert np.abs(height - (radius[wall] - c.overlap[wall])).max() < 1e-15
+    assert np.abs(np.einsum("ij,ij->i", end[wall] - plane, normal) + 0.5 * c.overlap[wall]).max() < 1e-15
+    assert np.abs(np.cross(end[wall] - start[wall], normal)).max() < 1e-15
 
 
 def test_frames_inside_the_run_match_the_trace(tmp_path):
