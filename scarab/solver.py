@@ -136,6 +136,7 @@ class StabilityWatch:
 
     def __init__(self, case, stepper, ledger):
         self.case, self.stepper, self.ledger = case, stepper, ledger
+        self.inverse_masses, self.inverse_inertias = 1.0 / case.masses, 1.0 / case.inertias
 
     def _contact_name(self, k):
         c, ids = self.stepper.contacts, self.case.ids
@@ -150,11 +151,10 @@ class StabilityWatch:
         smaller = np.concatenate([np.minimum(radii[c.i], radii[c.j]), radii[c.wall_ball]])
         found = state_problem(self.case, s.x.T, s.whole_step_velocity().T, s.state.overlap / smaller,
                               self._contact_name, self.case.stability)
-        ends = self.ledger.ends()
-        s, dt = self.stepper, self.case.dt
-        half_kick = 0.125 * dt * dt * float(np.add.reduce(s.forces * s.forces, 0) @ (1.0 / self.case.masses))
+        ends, dt = self.ledger.ends(), self.case.dt
+        half_kick = 0.125 * dt * dt * float(np.add.reduce(s.forces * s.forces, 0) @ self.inverse_masses)
         if s.scene.rotation:
-            half_kick += 0.125 * dt * dt * float(np.add.reduce(s.moments * s.moments, 0) @ (1.0 / self.case.inertias))
+            half_kick += 0.125 * dt * dt * float(np.add.reduce(s.moments * s.moments, 0) @ self.inverse_inertias)
         return found or ledger_problem(ends) or energy_problem(ends, self.case.stability, half_kick)
 
 
