@@ -69,7 +69,7 @@ from pathlib import Path
 import numpy as np
 
 from scarab.columns import ledger_columns
-from scarab.energy import with_balance
+from scarab.energy import ledger_table
 from scarab.errors import NotSupportedError, RunError
 from scarab.results import Contacts, RunResult
 from scarab.schedule import schedule_of
@@ -753,14 +753,10 @@ def measured_terms(case, lg, thermo, pairs, resets, kbb):
 
 def energy_ledger(case, lg, thermo, pairs, resets, kbb):
     """energy.csv's columns (scarab.energy.ledger_columns of the scene): the measured terms,
-    NaN for those LIGGGHTS does not measure (shear energy, friction and rolling losses), and
-    balance_error from scarab.energy.with_balance, as for every code."""
+    nan for those LIGGGHTS does not measure (shear energy, friction and rolling losses), and
+    balance_error, by scarab.energy.ledger_table as every peer's."""
     measured = measured_terms(case, lg, thermo, pairs, resets, kbb)
-    columns = ledger_columns(rotation=lg["rotation"], rolling=lg["rolling"])
-    rows = len(measured["t"])
-    terms = with_balance({name: np.array(measured[name]) if name in measured else np.full(rows, math.nan)
-                          for name in columns if name != "balance_error"})
-    return {name: terms[name] for name in columns}
+    return ledger_table(measured, ledger_columns(rotation=lg["rotation"], rolling=lg["rolling"]))
 
 
 def unbalanced_ratio(case, thermo):

@@ -42,7 +42,7 @@ import numpy as np
 
 from scarab.case import Wall
 from scarab.columns import ledger_columns
-from scarab.energy import with_balance
+from scarab.energy import ledger_table
 from scarab.errors import NotSupportedError, RunError
 from scarab.results import read_result
 from scarab.schedule import schedule_of
@@ -318,16 +318,15 @@ class YadeAdapter(PeerAdapter):
                 *([] if ledger else ["--no-energy"])]
 
     def read_results(self, case, folder, inputs):
-        """The driver's files, with the ledger's balance_error computed from its measured terms
-        (scarab.energy.with_balance, the one formula of every code) and the columns in order."""
+        """The driver's files, the ledger completed from its measured terms by
+        scarab.energy.ledger_table, as every peer's."""
         stop, steps, t_end, ratio, loop_s = self._summary(folder)
         missing = [name for name in OUTPUTS if not (inputs.output / name).exists()]
         if missing:
             raise RunError(f"YADE exited 0 but did not write {', '.join(missing)} in {inputs.output}; "
                            f"see {folder / 'stdout.log'}")
         result = read_result(inputs.output)
-        terms = with_balance(result.energy)
-        result.energy = {name: terms[name] for name in inputs.columns}
+        result.energy = ledger_table(result.energy, inputs.columns)
         result.info = {"steps": steps, "simulated_time": t_end, "loop_s": loop_s,
                        "equilibrium_reached": stop == "equilibrium", "unbalanced_ratio": ratio}
         return result

@@ -51,6 +51,16 @@ def with_balance(terms):
     return {**terms, "balance_error": balance_error(terms, stored_energy(terms)[0])}
 
 
+def ledger_table(measured, columns):
+    """A peer's ledger: its `measured` terms (column -> array over records; a term it does
+    not measure is absent and becomes nan) as the scene's `columns` (scarab.columns.
+    ledger_columns), in that order, with balance_error by the one formula (with_balance)."""
+    rows = len(measured["t"])
+    terms = with_balance({name: np.asarray(measured[name], dtype=float) if name in measured else np.full(rows, np.nan)
+                          for name in columns if name != "balance_error"})
+    return {name: terms[name] for name in columns}
+
+
 def kinetic_energy(masses, velocities):
     """1/2 sum m |v|^2 (J) for velocities by component, (3, n)."""
     return 0.5 * float(np.add.reduce(velocities * velocities, 0) @ masses)
