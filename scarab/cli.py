@@ -20,7 +20,7 @@ import traceback
 from pathlib import Path
 
 from .adapters import CODES
-from .verification import ComparisonError
+from .verification import ComparisonError, default_folder
 from .errors import CaseError, ScarabError, SweepError, TimeStepError, UsageError
 from .interrupts import EXIT_CODE, Interrupted, terminate_as_interrupt
 from .runfolder import usable_file, usable_folder
@@ -240,23 +240,15 @@ def _command(args):
             for c in failed:
                 print(f"  FAIL {c.code}: {c.name}: measured {c.measured:.4g}, tolerance {c.tolerance:.4g} {c.detail}")
             verdict = "INTERRUPTED" if code == EXIT_CODE else "PASS" if comparison.passed else f"FAIL ({len(failed)} checks)"
-            report = args.report or (args.out or Path("runs") / case.name) / "report.html"
+            report = args.report or (args.out or default_folder(case)) / "report.html"
             print(f"{verdict}: {len(comparison.checks)} checks; report: {report}")
             return code
         if args.command == "sweep":
             return _sweep(case, args)
         if args.command == "equilibrium":
-            from .equilibrium import solve_equilibrium
-            from .results import write_result
-            from .runfolder import claim, write_manifest
+            from .equilibrium import solve_into
 
-            folder = claim(args.out, args.overwrite)
-            try:
-                result = solve_equilibrium(case)
-            except ScarabError as exc:
-                write_manifest(folder, {"code": "scarab-equilibrium", "case": case.name}, "failed", str(exc))
-                raise
-            write_result(result, folder)
+            result = solve_into(case, args.out, args.overwrite)
         else:
             from .adapters import run_case
 

@@ -48,7 +48,8 @@ from .version import __version__
 from .errors import ScarabError
 from .forces import normal_contacts, row_dot, sum_onto_balls
 from .neighbours import build
-from .results import RunResult, attach_contact_points, contacts_in_touch
+from .results import RunResult, attach_contact_points, contacts_in_touch, write_result
+from .runfolder import claim, write_manifest
 from .solver import Setup
 
 EPS = np.finfo(float).eps
@@ -411,6 +412,19 @@ def _fall_back(case, statics, x, start, size, force_tolerance, max_iterations, s
                                          f"{search.iterations} Newton iterations and {search.relaxation_steps} "
                                          "energy-minimisation steps in all") from None
             x = unfinished.x
+
+
+def solve_into(case, folder, overwrite=False):
+    """solve_equilibrium(case) written into the run folder `folder` (claimed as runs claim
+    theirs); where there is none, run.json says why and the ScarabError is raised."""
+    folder = claim(folder, overwrite)
+    try:
+        result = solve_equilibrium(case)
+    except ScarabError as exc:
+        write_manifest(folder, {"code": "scarab-equilibrium", "case": case.name}, "failed", str(exc))
+        raise
+    write_result(result, folder)
+    return result
 
 
 def solve_equilibrium(case, force_tolerance=None, max_iterations=2000):

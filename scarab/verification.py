@@ -26,7 +26,7 @@ from .comparison import CodeRun, baseline_of, build_comparison
 from .errors import ScarabError
 from .executors import executor
 from .interrupts import EXIT_CODE
-from .runfolder import claim, usable_folder, write_manifest, write_text
+from .runfolder import usable_folder, write_text
 
 
 
@@ -163,17 +163,13 @@ def _write_final_states(case, runs, equilibrium, out):
 
 def _exact_reference(case, folder, overwrite, progress):
     """(the exact equilibrium, written to `folder`, None), or (None, why it cannot be found)."""
-    from scarab.equilibrium import solve_equilibrium
-    from scarab.results import write_result
+    from scarab.equilibrium import solve_into
 
-    claim(folder, overwrite)
     try:
-        equilibrium = solve_equilibrium(case)
+        equilibrium = solve_into(case, folder, overwrite)
     except ScarabError as exc:
-        write_manifest(folder, {"code": "scarab-equilibrium", "case": case.name}, "failed", str(exc))
         progress(f"  exact equilibrium: FAILED ({exc})")
         return None, str(exc)
-    write_result(equilibrium, folder)
     progress(f"  exact equilibrium: residual {equilibrium.info['max_residual_force_N']:.2g} N")
     return equilibrium, None
 
