@@ -45,6 +45,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 
 from .version import __version__
+from .blocks import block_entries, projector_blocks
 from .errors import ScarabError
 from .forces import normal_contacts, row_dot, sum_onto_balls
 from .neighbours import build
@@ -141,25 +142,14 @@ class Statics:
         the geometric term k overlap / |l| (I - e e^T) of the ball pairs that overlap."""
         n, m = len(self.case.radii), contacts.n_pairs
         e = state.direction.T
-        outer = e[:, :, None] * e[:, None, :]
         dist = contacts.radius_sum - state.overlap[:m]
         geometric = np.zeros(len(e))
         geometric[:m] = contacts.stiffness[:m] * np.maximum(state.overlap[:m], 0.0) / dist
-        blocks = (contacts.stiffness[:, None, None] * outer
-                  - geometric[:, None, None] * (np.eye(3) - outer))[active]
-        first = np.concatenate([contacts.i, np.full(len(contacts.wall_ball), -1)])[active]
-        second = np.concatenate([contacts.j, contacts.wall_ball])[active]
-        pair = first >= 0
-        rows, cols, values = [], [], []
-        a3, b3 = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
-        for p, q, sign, blk in ((first[pair], first[pair], 1.0, blocks[pair]), (second, second, 1.0, blocks),
-                                (first[pair], second[pair], -1.0, blocks[pair]),
-                                (second[pair], first[pair], -1.0, blocks[pair])):
-            rows.append((3 * p[:, None, None] + a3).ravel())
-            cols.append((3 * q[:, None, None] + b3).ravel())
-            values.append(sign * blk.ravel())
-        return scipy.sparse.csc_matrix(
-            (np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n))
+        blocks = projector_blocks(contacts.stiffness, -geometric, e)
+        pairs, walls = active[:m], active[m:]
+        rows, cols, values = block_entries(contacts.i[pairs], contacts.j[pairs], blocks[:m][pairs],
+                                           contacts.wall_ball[walls], blocks[m:][walls])
+        return scipy.sparse.csc_matrix((values, (rows, cols)), shape=(3 * n, 3 * n))
 
     def damping_metric(self, contacts, state):
         """D of (H + lambda D), N/m per degree of freedom: the diagonal of the springs'

@@ -41,6 +41,7 @@ import math
 
 import numpy as np
 
+from .blocks import block_entries, projector_blocks
 from .case.rates import contact_coefficients, single_contact_rates
 from .errors import CaseError, TimeStepError
 from .limits import memory_problem, network_part
@@ -91,13 +92,6 @@ def _network(case):
     return i, j, e, np.concatenate(balls + [np.zeros(0, dtype=int)]), np.concatenate(normals + [np.zeros((0, 3))])
 
 
-def _blocks(coefficients, u):
-    """The 3 x 3 blocks k_n u u^T + k_t (1 - u u^T) of contacts with unit normals u ((m, 3));
-    coefficients = (normal, tangential)."""
-    projector = u[:, :, None] * u[:, None, :]
-    return coefficients[0] * projector + coefficients[1] * (np.eye(3) - projector)
-
-
 def _block_matrix(case, network, which):
     """The matrix of _assemble as a CSR matrix made from 3 x 3 blocks: one diagonal block a
     ball (summed by bincount) and one block a pair each way, so no entry is sorted or
@@ -107,7 +101,7 @@ def _block_matrix(case, network, which):
     i, j, e, wall_ball, wall_normal = network
     (pair, wall) = [coefficients[which] for coefficients in contact_coefficients(case)]
     n, inverse = case.n_balls, 1.0 / np.sqrt(case.masses)
-    pair_blocks, wall_blocks = _blocks(pair, e), _blocks(wall, wall_normal)
+    pair_blocks, wall_blocks = projector_blocks(*pair, e), projector_blocks(*wall, wall_normal)
     diagonal = np.zeros((9, n))
     for balls, blocks in ((i, pair_blocks), (j, pair_blocks), (wall_ball, wall_blocks)):
         weighted = blocks.reshape(-1, 9) * (inverse[balls] ** 2)[:, None]
@@ -126,15 +120,8 @@ def _assemble(case, network, which):
     the network, as COO (rows, cols, values) over 3 degrees of freedom per ball."""
     i, j, e, wall_ball, wall_normal = network
     (pair, wall) = [coefficients[which] for coefficients in contact_coefficients(case)]
-    pair_blocks, wall_blocks = _blocks(pair, e), _blocks(wall, wall_normal)
-    rows, cols, values = [], [], []
-    p, q = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
-    for a, b, block, sign in ((i, i, pair_blocks, 1.0), (j, j, pair_blocks, 1.0), (i, j, pair_blocks, -1.0),
-                              (j, i, pair_blocks, -1.0), (wall_ball, wall_ball, wall_blocks, 1.0)):
-        rows.append((3 * a[:, None, None] + p).ravel())
-        cols.append((3 * b[:, None, None] + q).ravel())
-        values.append(sign * block.ravel())
-    rows, cols, values = np.concatenate(rows), np.concatenate(cols), np.concatenate(values)
+    pair_blocks, wall_blocks = projector_blocks(*pair, e), projector_blocks(*wall, wall_normal)
+    rows, cols, values = block_entries(i, j, pair_blocks, wall_ball, wall_blocks)
     scale = np.repeat(1.0 / np.sqrt(case.masses), 3)
     return rows, cols, values * scale[rows] * scale[cols]
 
