@@ -2,6 +2,7 @@
 agree with the native dynamic run to that run's own accuracy, and what does it cost?
 
     python benchmarks/equilibrium_family.py [--cases 200] [--balls 10:2000] [--first-seed 0]
+                                            [--peers yade,liggghts]
 
 For each seed (scarab.generate): the case is generated, solved statically from its start
 (iterations, residual against its round-off, wall clock), run dynamically to its
@@ -10,23 +11,51 @@ with masses over decades settle slowly, their dashpots damping a mode in proport
 frequency), and solved statically again from the dynamic run's end, which tells how far
 that end was from an equilibrium (the dynamic run's own error).
 Agreement in positions and contact forces, "same", "zero mode" or "different", as
-`scarab.equilibrium.agreement` defines them. Runs go to local processes, one per core.
+`scarab.equilibrium.agreement` defines them. With --peers, each member also runs through
+those codes with the same step budget: the worst distance of each from the native run's end
+and from the exact answer. Runs go to local processes, one per core.
 """
 
 import argparse
 import dataclasses
 import os
 import statistics
+import tempfile
 import time
+from pathlib import Path
 from concurrent.futures import ProcessPoolExecutor
 
+import numpy as np
+
+from scarab.adapters import run_case
 from scarab.equilibrium import agreement, solve_equilibrium
 from scarab.errors import ScarabError
 from scarab.generate import Family, generated_case
 from scarab.solver import run
 
 
-def measure(seed, balls, ball_steps):
+def apart(a, b):
+    """The largest distance (m) between the same ball's positions in two results."""
+    return float(np.linalg.norm(a.positions - b.positions, axis=1).max())
+
+
+def peer_figures(case, peers, native, exact):
+    """Each peer's distance (m) from the native run's end and from the exact answer, and
+    whether it stopped at the native step."""
+    figures = {}
+    with tempfile.TemporaryDirectory() as folder:
+        for code in peers:
+            try:
+                theirs = run_case(case, code, Path(folder) / code)
+            except ScarabError as exc:
+                figures[code] = {"failure": str(exc)}
+                continue
+            figures[code] = {"native_m": apart(theirs, native), "exact_m": apart(theirs, exact),
+                             "same_step": theirs.info["steps"] == native.info["steps"]}
+    return figures
+
+
+def measure(seed, balls, ball_steps, peers=()):
     """One seed's figures, as a dict; the dynamic run stops at its equilibrium stop or after
     `ball_steps` ball-steps (steps times balls), whichever comes first. A member the
     generator cannot make, or the exact solver cannot solve, says so in `failure`."""
@@ -41,8 +70,9 @@ def measure(seed, balls, ball_steps):
     except ScarabError as exc:
         return dict(seed=seed, balls=case.n_balls, failure=f"exact solver: {exc}")
     steps = min(case.n_steps, max(1000, int(ball_steps // case.n_balls)))
-    dynamic = run(dataclasses.replace(case, end_time=steps * case.dt))
-    return dict(seed=seed, balls=case.n_balls, generate_s=generated, iterations=exact.info["newton_iterations"],
+    cut = dataclasses.replace(case, end_time=steps * case.dt)
+    dynamic = run(cut)
+    return dict(peers=peer_figures(cut, peers, dynamic, exact),seed=seed, balls=case.n_balls, generate_s=generated, iterations=exact.info["newton_iterations"],
                 relaxation_steps=exact.info["relaxation_steps"], round_off=exact.info["residual_per_round_off"],
                 static_s=exact.info["wall_clock_s"], dynamic_s=dynamic.info["wall_clock_s"],
                 steps=dynamic.info["steps"], reached=dynamic.info["equilibrium_reached"],
@@ -55,15 +85,18 @@ def main():
     parser.add_argument("--balls", default="10:2000", help="MIN:MAX balls (log-uniform)")
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--ball-steps", type=float, default=2e8, help="budget of a dynamic run, steps x balls")
+    parser.add_argument("--peers", default="", help="comma-separated peer codes each member also runs through")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: one per core)")
     args = parser.parse_args()
     balls = tuple(int(v) for v in args.balls.split(":"))
+    peers = tuple(code for code in args.peers.split(",") if code)
     seeds = range(args.first_seed, args.first_seed + args.cases)
     rows, failures = [], []
     print(f"{'seed':>5} {'balls':>5} {'iter':>4} {'FIRE':>6} {'res/rnd':>7} {'static s':>8} {'dyn s':>7} {'steps':>8} "
           f"{'dx m':>8} {'own dx':>8} {'df':>8} {'own df':>8}  verdict", flush=True)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        for r in pool.map(measure, seeds, [balls] * len(seeds), [args.ball_steps] * len(seeds)):
+        for r in pool.map(measure, seeds, [balls] * len(seeds), [args.ball_steps] * len(seeds),
+                          [peers] * len(seeds)):
             if "failure" in r:
                 failures.append(r)
                 print(f"{r['seed']:5d} {r.get('balls', '-'):>5} FAILED {r['failure']}", flush=True)
@@ -73,6 +106,10 @@ def main():
                   f"{r['static_s']:8.3f} {r['dynamic_s']:7.2f} {r['steps']:8d} {r['position_m']:8.1e} {r['own_position_m']:8.1e} "
                   f"{r['force']:8.1e} {r['own_force']:8.1e}  {r['verdict']}{'' if r['reached'] else ' (dynamic: no stop)'}",
                   flush=True)
+            for code, figures in r["peers"].items():
+                print(f"{'':11} {code}: " + (f"FAILED {figures['failure']}" if "failure" in figures else
+                      f"{figures['native_m']:.1e} m from the native end, {figures['exact_m']:.1e} m from the exact "
+                      f"answer, {'the same' if figures['same_step'] else 'another'} stop step"), flush=True)
     iterations = [r["iterations"] for r in rows]
     ratio = [r["static_s"] / r["dynamic_s"] for r in rows]
     verdicts = {v: sum(r["verdict"] == v for r in rows) for v in ("same", "zero mode", "different")}
@@ -84,6 +121,16 @@ def main():
     print(f"static / dynamic wall clock: median {statistics.median(ratio):.3g}, max {max(ratio):.3g}; "
           f"the dynamic run reached its stop in {sum(r['reached'] for r in rows)} cases")
     print("agreement with the dynamic run: " + ", ".join(f"{k} {v}" for k, v in verdicts.items()))
+    stopped = [r for r in rows if r["reached"]]
+    if stopped:
+        print(f"where the dynamic run stopped: native end to exact answer median "
+              f"{statistics.median(r['position_m'] for r in stopped):.2g} m, worst {max(r['position_m'] for r in stopped):.2g} m")
+    for code in peers:
+        ran = [r["peers"][code] for r in rows if "failure" not in r["peers"][code]]
+        if ran:
+            print(f"{code}: ran {len(ran)} of {len(rows)}, worst {max(f['native_m'] for f in ran):.2g} m from the "
+                  f"native end, worst {max(f['exact_m'] for f in ran):.2g} m from the exact answer, "
+                  f"{sum(f['same_step'] for f in ran)} at the native stop step")
 
 
 if __name__ == "__main__":
