@@ -1,11 +1,10 @@
 """The adapter interface, after ASE's calculators: a stateless template that
 writes input, executes and reads results (`PeerAdapter.run`), split from a `Profile`
 that knows how to launch one program (its executable, version query, environment, and
-whether it runs on N workers through mpirun). `CODES` is the one registry of codes: their
-adapters, executables and precisions, for the command line, compare and sweep alike.
+whether it runs on N workers through mpirun). The codes themselves are registered through
+entry points (`scarab.adapters.registry`); `run_case` runs any of them.
 """
 
-import importlib
 import math
 import os
 import shutil
@@ -16,12 +15,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from scarab.case import PRECISION_NAMES
 from scarab.errors import NotSupportedError, RunError, ScarabError, UsageError
 from scarab.interrupts import Interrupted
 from scarab.results import attach_contact_points, check_against, write_result
 from scarab.runfolder import claim, write_manifest
 from scarab.stability import InstabilityError, result_problem
+
+from .registry import get_adapter
 
 
 STOP_GRACE_S = 2.0  # s a stopped program's process group has between SIGTERM and SIGKILL
@@ -274,46 +274,6 @@ class NativeAdapter(Adapter):
                      frames=_frames(case, folder, vtk))
         write_result(result, folder)
         return result
-
-
-@dataclass(frozen=True)
-class Code:
-    """A code Scarab can run: where its adapter is (imported on demand, so that a native
-    run loads no templates), the program it needs on PATH (None: none) and the precisions
-    it computes in (names of scarab.case.PRECISION_NAMES)."""
-
-    name: str
-    module: str
-    adapter: str
-    executable: str = None
-    precisions: tuple = ("double",)
-
-
-CODES = {code.name: code for code in (
-    Code("scarab", __name__, "NativeAdapter"),
-    Code("yade", "scarab.adapters.yade", "YadeAdapter", "yade", PRECISION_NAMES),
-    Code("liggghts", "scarab.adapters.liggghts", "LiggghtsAdapter", "liggghts"),
-)}
-
-
-def availability(code, case):
-    """None if `code` can run `case` here, else the reason it cannot: its program is not on
-    PATH, or it cannot express the case."""
-    entry = CODES[code]
-    if entry.executable is not None and shutil.which(entry.executable) is None:
-        return f"{entry.executable} is not installed (not found on PATH)"
-    try:
-        get_adapter(code).check_supported(case)
-    except NotSupportedError as exc:
-        return str(exc)
-    return None
-
-
-def get_adapter(code):
-    if code not in CODES:
-        raise NotSupportedError(f"unknown code {code!r}; available: {', '.join(CODES)}")
-    entry = CODES[code]
-    return getattr(importlib.import_module(entry.module), entry.adapter)()
 
 
 def run_case(case, code, folder, overwrite=False, **options):

@@ -48,11 +48,12 @@ from scarab.results import read_result
 from scarab.schedule import schedule_of
 from scarab.transform import moved
 
-from .base import CODES, PeerAdapter, Profile, execute
+from .base import PeerAdapter, Profile, execute
+from .registry import YADE
 from .context import case_context, exact_argument, plane_triangle
 from .yade_driver import CASE_FORMAT
 
-PRECISIONS = dict(zip(CODES["yade"].precisions, ("yade", "yade-longdouble", "yade-float128")))  # -> executable
+PRECISIONS = dict(zip(YADE.precisions, ("yade", "yade-longdouble", "yade-float128")))  # -> executable
 OUTPUTS = ("positions.csv", "contacts.csv", "energy.csv", "trace.csv")
 DRIVER = Path(__file__).with_name("yade_driver.py")  # the program YADE runs, copied into each run folder
 SCRIPT = "script.py"  # the driver's name in a run folder

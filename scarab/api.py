@@ -60,9 +60,9 @@ def read_run(folder):
 
 
 def run(case, code="scarab", out=None, **options):
-    """Run `case` (a Case, or the path of a case file) in `code` ("scarab", "yade" or
-    "liggghts") into the run folder `out` (default runs/<case name>/<code>), as `scarab run`
-    does, and return it read back as a Run. `options` are those of scarab.adapters.run_case
+    """Run `case` (a Case, or the path of a case file) in `code` ("scarab", "yade",
+    "liggghts" or any registered code, scarab.adapters.CODES) into the run folder `out`
+    (default runs/<case name>/<code>), as `scarab run` does, and return it read back as a Run. `options` are those of scarab.adapters.run_case
     (ledger, procs, precision, timeout, overwrite, kernel, ...)."""
     from .adapters import run_case
 

@@ -1,6 +1,6 @@
 """The `scarab` command line.
 
-    scarab run CASE [--code scarab|yade|liggghts] --out DIR [--save-state FILE] [--vtk]
+    scarab run CASE [--code scarab|yade|liggghts|...] --out DIR [--save-state FILE] [--vtk]
     scarab equilibrium CASE --out DIR
     scarab compare CASE [--codes LIST]   (every code, the exact equilibrium, a report)
     scarab sweep CASE --dt LIST [--codes LIST] (error against cost over time steps)
@@ -20,6 +20,7 @@ import traceback
 from pathlib import Path
 
 from .adapters import CODES
+from .codenames import NATIVE
 from .verification import ComparisonError, default_folder
 from .errors import CaseError, ScarabError, SweepError, TimeStepError, UsageError
 from .interrupts import EXIT_CODE, Interrupted, terminate_as_interrupt
@@ -195,7 +196,12 @@ def _parser():
 
 
 def main(argv=None):
+    if NATIVE not in CODES:  # an install that predates the entry points, or is broken
+        print(f"scarab: error: {CODES.unusable([NATIVE])}", file=sys.stderr)
+        return 2
     args = _parser().parse_args(argv)
+    for problem in CODES.problems:  # another package's code that cannot be used; the others can
+        print(f"scarab: warning: {problem}", file=sys.stderr)
     terminate_as_interrupt()
     try:
         return _command(args)
@@ -252,6 +258,8 @@ def _command(args):
         else:
             from .adapters import run_case
 
+            if CODES.unusable([args.code]) is not None:
+                raise UsageError(CODES.unusable([args.code]))
             state = _state_file(args.save_state, args.out) if args.save_state is not None else None
             native = {"kernel": args.kernel} if args.code == "scarab" else {}
             result = run_case(

@@ -136,9 +136,9 @@ def parse_time_steps(text, option="--dt"):
 def plan(codes, time_steps, precisions, dampings=(None,)):
     """The grid: every code at every step and dashpot variant, YADE also in each precision
     asked."""
-    unknown = [code for code in codes if code not in CODES]
-    if unknown or not codes:
-        raise SweepError(f"unknown code(s) {unknown}; available: {', '.join(CODES)}")
+    problem = CODES.unusable(codes) if codes else f"no codes given; available: {', '.join(CODES)}"
+    if problem is not None:
+        raise SweepError(problem)
     bad = [p for p in precisions if p not in PRECISION_NAMES]
     if bad or not precisions:
         raise SweepError(f"unknown precision(s) {bad}; valid: {', '.join(PRECISION_NAMES)}")

@@ -87,9 +87,9 @@ def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=F
     from scarab.adapters.base import checked_timeout
     from scarab.equilibrium import has_exact_equilibrium
 
-    unknown = [code for code in codes if code not in CODES]
-    if unknown:
-        raise ComparisonError(f"unknown code(s) {unknown}; available: {', '.join(CODES)}")
+    problem = CODES.unusable(codes)
+    if problem is not None:
+        raise ComparisonError(problem)
     out = usable_folder(out if out is not None else default_folder(case), "--out")
     checked_timeout(timeout)
     out.mkdir(parents=True, exist_ok=True)

@@ -33,7 +33,7 @@ def test_hanging_program_is_stopped(tmp_path):
 
 
 def test_unknown_code_is_refused():
-    with pytest.raises(NotSupportedError, match="unknown code 'abaqus'"):
+    with pytest.raises(NotSupportedError, match=r"unknown code\(s\) \['abaqus'\]"):
         get_adapter("abaqus")
 
 

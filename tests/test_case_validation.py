@@ -147,7 +147,9 @@ def test_a_peer_can_have_tolerances_of_its_own(tmp_path):
     assert tolerances.of("liggghts").trace == 1e-12 and tolerances.of("scarab").trace == 1e-12
     error = error_of(tmp_path, text + "tracee = 1.0\n")
     assert error.key == "tolerances.yade.tracee" and "unknown key" in error.problem
-    assert error_of(tmp_path, text.replace("[tolerances.yade]", "[tolerances.lammps]")).key == "tolerances.lammps"
+    error = error_of(tmp_path, text.replace("[tolerances.yade]", "[tolerances.abaqus]"))  # no code registers it
+    assert error.key == "tolerances.abaqus" and "liggghts" in error.problem and "yade" in error.problem
+    assert error_of(tmp_path, text.replace("[tolerances.yade]", "[tolerances.scarab]")).key == "tolerances.scarab"
 
 
 def test_not_toml_and_missing_file(tmp_path):

@@ -17,7 +17,7 @@ the file and key. The package, one job a module:
 """
 
 from .model import (
-    BALL_QUANTITIES, METRIC_NAMES, PEER_CODES, PRECISION_NAMES, QUANTITIES, SCENE_QUANTITIES, VECTOR_QUANTITIES,
+    BALL_QUANTITIES, METRIC_NAMES, PRECISION_NAMES, QUANTITIES, SCENE_QUANTITIES, VECTOR_QUANTITIES,
     Bonds, Case, ContactLaw, EquilibriumStop, Load, Ramp, Reference, Relaxation, StabilityLimits, SweepGrid, Tolerances,
     Wall,
 )
@@ -25,7 +25,7 @@ from .reading import load_case
 from .variants import with_damping, with_time_step
 
 __all__ = [
-    "BALL_QUANTITIES", "METRIC_NAMES", "PEER_CODES", "PRECISION_NAMES", "QUANTITIES", "SCENE_QUANTITIES",
+    "BALL_QUANTITIES", "METRIC_NAMES", "PRECISION_NAMES", "QUANTITIES", "SCENE_QUANTITIES",
     "VECTOR_QUANTITIES", "Bonds", "Case", "ContactLaw", "EquilibriumStop", "Load", "Ramp", "Reference",
     "Relaxation", "StabilityLimits", "SweepGrid", "Tolerances", "Wall", "load_case", "with_damping", "with_time_step",
 ]

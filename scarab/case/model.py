@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-PEER_CODES = ("yade", "liggghts")  # the codes a case can give tolerances of their own
 PRECISION_NAMES = ("double", "longdouble", "float128")  # what a code may compute in ([sweep] precision)
 METRIC_NAMES = ("position", "force", "reference", "energy", "trajectory")  # scarab.accuracy.METRICS
 QUANTITIES = {

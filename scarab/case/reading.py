@@ -13,13 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..codenames import peer_names
 from ..tomlschema import Table, shown
 from .balls import read_balls
 from .checks import check_rates, check_resets, check_resources, check_steps, ramp_times
 from .files import read_tables
 from .geometry import check_initial_overlaps, check_inside_walls, check_spread, touching, wall_normal
 from .model import (
-    BALL_QUANTITIES, METRIC_NAMES, PEER_CODES, PRECISION_NAMES, QUANTITIES, SCENE_QUANTITIES, VECTOR_QUANTITIES,
+    BALL_QUANTITIES, METRIC_NAMES, PRECISION_NAMES, QUANTITIES, SCENE_QUANTITIES, VECTOR_QUANTITIES,
     Bonds, Case, ContactLaw, EquilibriumStop, Load, Ramp, Reference, Relaxation, StabilityLimits, SweepGrid, Tolerances,
     Wall,
 )
@@ -267,11 +268,12 @@ def _tolerance_values(table, defaults):
 
 
 def _read_tolerances(table):
-    """[tolerances], with [tolerances.yade] and [tolerances.liggghts] overriding any of its
-    keys for that code alone (where a peer's discretisation differs, with the reason)."""
+    """[tolerances], with [tolerances.NAME] overriding any of its keys for the code NAME alone
+    (where a peer's discretisation differs, with the reason): every registered code but the
+    native solver (scarab.codenames), YADE, LIGGGHTS and those of other packages."""
     if table is None:
         return Tolerances()
-    peers = {code: table.table(code) for code in PEER_CODES}
+    peers = {code: table.table(code) for code in peer_names()}
     shared = _tolerance_values(table, Tolerances())
     by_code = {code: _tolerance_values(own, shared) for code, own in peers.items() if own is not None}
     return dataclasses.replace(shared, by_code=by_code)
