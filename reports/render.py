@@ -93,7 +93,8 @@ def as_dict(cmp):
         "reference": cmp.reference_name,
         "runs": [{"code": r.code, "status": r.status, "reason": r.reason, "folder": r.folder} for r in cmp.runs],
         "checks": [{"code": c.code, "name": c.name, "tier": c.tier, "measured": plain(c.measured),
-                    "tolerance": c.tolerance, "status": c.status, "detail": c.detail} for c in cmp.checks],
+                    "tolerance": c.tolerance, "status": c.status, "detail": c.detail,
+                    "departure": plain(c.departure), "odd_one_out": c.odd_one_out or None} for c in cmp.checks],
         "positions": plain(cmp.positions),
         "published": plain(cmp.published),
         "contacts": plain(cmp.contacts),
@@ -114,8 +115,9 @@ def write_tables(cmp, stem):
     write_text(stem.with_suffix(".json"), json.dumps(data, indent=1) + "\n")
     others = [r.code for r in cmp.ran() if r.result is not cmp.extras["reference"]]
     tables = {
-        "checks": (["code", "check", "tier", "measured", "tolerance", "status", "detail"],
-                   [[c.code, c.name, c.tier, c.measured, c.tolerance, c.status, c.detail] for c in cmp.checks]),
+        "checks": (["code", "check", "tier", "measured", "tolerance", "status", "detail", "departure", "odd_one_out"],
+                   [[c.code, c.name, c.tier, c.measured, c.tolerance, c.status, c.detail, c.departure, c.odd_one_out]
+                    for c in cmp.checks]),
         "positions": (["id", "x", "y", "z"] + [f"deviation_{code}" for code in others], cmp.positions),
         "contacts": (["a", "b", "fn_reference"] + [f"{k}_{code}" for code in others for k in ("fn", "relative_deviation")],
                      cmp.contacts),

@@ -245,6 +245,10 @@ def _command(args):
             failed = [c for c in comparison.checks if c.status == "fail"]
             for c in failed:
                 print(f"  FAIL {c.code}: {c.name}: measured {c.measured:.4g}, tolerance {c.tolerance:.4g} {c.detail}")
+            for c in comparison.checks:
+                if c.code == c.odd_one_out:
+                    print(f"  odd one out: {c.code} in {c.name}: departs from the others by {c.departure:.4g} "
+                          f"(tolerance {c.tolerance:.4g})")
             verdict = "INTERRUPTED" if code == EXIT_CODE else "PASS" if comparison.passed else f"FAIL ({len(failed)} checks)"
             report = args.report or (args.out or default_folder(case)) / "report.html"
             print(f"{verdict}: {len(comparison.checks)} checks; report: {report}")

@@ -2,13 +2,17 @@
 
 `build_comparison` takes the case, each code's outcome (a RunResult, or why there is
 none), the exact equilibrium where the case has a static end state, and the stored
-baseline; it returns a `Comparison` whose checks form the verdict. Rendering (HTML,
-JSON, CSV, JUnit) reads only this model.
+baseline; it returns a `Comparison` whose checks form the verdict. Where three or more
+codes measured a check, each of its lines also says how far that code departs from the
+nearest of the others and which code, if any, is the odd one out (`odd_one_out`). Rendering (HTML, JSON,
+CSV, JUnit) reads only this model.
 """
 
 import dataclasses
 import math
 import platform
+from collections import Counter
+from itertools import combinations
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 
@@ -47,6 +51,8 @@ class VerdictLine:
     tolerance: float
     status: str               # PASS, FAIL or SKIP
     detail: str = ""
+    departure: float = math.nan  # distance to the nearest other code's measured value, where 3 or more measured it
+    odd_one_out: str = ""     # the code of this check that departs from the others' consensus ("": none)
 
 
 @dataclass
@@ -76,11 +82,63 @@ class Comparison:
     def ran(self):
         return [r for r in self.runs if r.status == "ran"]
 
+    def consensus(self):
+        """The checks three or more codes measured, in order: (name, tier, code -> departure,
+        the odd one out or "")."""
+        rows = {}
+        for check in self.checks:
+            if not math.isnan(check.departure):
+                row = rows.setdefault((check.name, check.tier), (check.name, check.tier, {}, check.odd_one_out))
+                row[2][check.code] = check.departure
+        return list(rows.values())
+
     def checks_table(self):
         """The verdict as a DataFrame, one row a check: code, name, tier, measured,
         tolerance, status (PASS, FAIL, SKIP) and detail."""
         return pd.DataFrame([dataclasses.asdict(check) for check in self.checks],
                             columns=[f.name for f in dataclasses.fields(VerdictLine)])
+
+
+def odd_one_out(measured, tolerances):
+    """Which code departs from the consensus of the others in one check. `measured`: code ->
+    the check's measured value, `tolerances`: code -> its tolerance (its own, from the case's
+    [tolerances.<code>] where it has one). Two codes agree when their values differ by at most
+    the larger of their two tolerances. Returns (code -> departure, the distance from its
+    value to the nearest of the others'; the odd one out or None): the code that agrees with
+    none of the others while the others all agree with each other (there is at most one; its
+    departure then exceeds its tolerance). With fewer than three codes there is no consensus:
+    ({}, None)."""
+    if len(measured) < 3:
+        return {}, None
+
+    def agree(a, b):
+        return abs(measured[a] - measured[b]) <= max(tolerances[a], tolerances[b])  # False where NaN (inf - inf)
+
+    departures = {code: min(abs(value - v) for other, v in measured.items() if other != code)
+                  for code, value in measured.items()}
+    odd = [code for code in measured
+           if not any(agree(code, other) for other in measured if other != code)
+           and all(agree(a, b) for a, b in combinations([other for other in measured if other != code], 2))]
+    return departures, odd[0] if len(odd) == 1 else None
+
+
+def with_consensus(checks):
+    """`checks` (VerdictLine list) with the departure and odd one out of every check that three
+    or more codes measured (a value, not skipped; the exact equilibrium's own lines aside),
+    the lines of one check matched by name, tier and their order within a code."""
+    seen, groups = Counter(), {}
+    for i, check in enumerate(checks):
+        key = (check.name, check.tier, seen[check.code, check.name, check.tier])
+        seen[check.code, check.name, check.tier] += 1
+        if check.code != "exact" and not math.isnan(check.measured):
+            groups.setdefault(key, []).append(i)
+    out = list(checks)
+    for lines in groups.values():
+        departures, odd = odd_one_out({checks[i].code: checks[i].measured for i in lines},
+                                      {checks[i].code: checks[i].tolerance for i in lines})
+        for i in lines if departures else ():
+            out[i] = dataclasses.replace(checks[i], departure=departures[checks[i].code], odd_one_out=odd or "")
+    return out
 
 
 def _shear_forces(result):
@@ -214,6 +272,7 @@ def build_comparison(case, runs, equilibrium=None, baseline=None, reference_fail
         for ref in check_references(case, equilibrium):
             checks.append(VerdictLine("exact", f"{ref.name} ({ref.source or 'reference'})", "reference", ref.deviation,
                                 ref.tolerance, PASS if ref.passed else FAIL, ""))
+    checks = with_consensus(checks)
 
     positions, position_summary = [], []
     if reference is not None:

@@ -7,6 +7,7 @@ import xml.etree.ElementTree as ET
 
 import meshio
 import numpy as np
+import pandas as pd
 import pytest
 
 from scarab.case import load_case, with_time_step
@@ -68,6 +69,29 @@ def test_paper_report_files_and_junit(paper_comparison):
     assert [row[0] for row in comparison.published] == [1, 31, 46]
     assert {c.code for c in comparison.checks if "contact_force of contact 31-46" in c.name} == {
         "scarab", "yade", "liggghts", "exact"}
+
+
+def test_three_codes_that_agree_have_no_odd_one_out(tmp_path):
+    """Each check that the native solver, YADE and LIGGGHTS all measured gets every code's
+    departure from the nearest other and, where they agree, no odd one out: in the model,
+    report.json, the checks CSV and the report; a check of two codes has no consensus."""
+    comparison, code = compare(load_case(case_path("head_on_undamped")), ALL_CODES, tmp_path, progress=_quiet)
+    assert code == 0
+    shared = comparison.consensus()
+    assert any(name.startswith("restitution") for name, _, _, _ in shared), shared
+    assert any(name.startswith("energy balance") for name, _, _, _ in shared), shared
+    for name, _, departures, odd in shared:
+        lines = {c.code: c for c in comparison.checks if c.name == name}
+        assert set(departures) == set(ALL_CODES) and odd == "", (name, departures)
+        assert all(0.0 <= departures[c] <= lines[c].tolerance for c in ALL_CODES), (name, departures)
+    traced = [c for c in comparison.checks if c.name.startswith("traced positions vs scarab")]
+    assert [c.code for c in traced] == ["yade", "liggghts"] and all(np.isnan(c.departure) for c in traced)
+    checks = json.loads((tmp_path / "report.json").read_text())["checks"]
+    assert sum(c["departure"] is not None for c in checks) == 3 * len(shared)
+    assert all(c["odd_one_out"] is None for c in checks)
+    table = pd.read_csv(tmp_path / "report_checks.csv", keep_default_na=False)
+    assert list(table.columns[-2:]) == ["departure", "odd_one_out"] and set(table["odd_one_out"]) == {""}
+    assert 'id="odd-one-out-table"' in (tmp_path / "report.html").read_text()
 
 
 def test_paper_final_states_overlay_in_paraview(paper_comparison):
