@@ -14,14 +14,18 @@ from functools import cache
 GROUP = "scarab.codes"
 NATIVE = "scarab"  # the native solver's name: the shared [tolerances] are its own
 HOME = "scarab-dem"  # the distribution of the built-in codes; its names win a clash
+OWN_ORDER = (NATIVE, "yade", "liggghts", "lammps")  # how Scarab's own codes are listed
 
 
 @cache
 def entry_points():
     """Every installed entry point of GROUP (each distribution once), in the order codes are
-    listed: the native solver, Scarab's other codes, then the others, each by name."""
-    found = importlib.metadata.entry_points(group=GROUP)
-    return tuple(sorted(found, key=lambda ep: (not is_home(ep) or ep.name != NATIVE, not is_home(ep), ep.name)))
+    listed: Scarab's own in OWN_ORDER, then the others by name."""
+    def rank(ep):
+        own = is_home(ep) and ep.name in OWN_ORDER
+        return (not own, OWN_ORDER.index(ep.name) if own else 0, ep.name)
+
+    return tuple(sorted(importlib.metadata.entry_points(group=GROUP), key=rank))
 
 
 def is_home(entry_point):
