@@ -1,5 +1,5 @@
 """The one registry of codes: every entry point of the group `scarab.codes`
-(`scarab.codenames`) loaded as a `Code`, Scarab's own (the native solver, YADE, LIGGGHTS)
+(`scarab.codenames`) loaded as a `Code`, Scarab's own (the native solver, YADE, LIGGGHTS, LAMMPS)
 the same way as those a user's package registers, for the command line, compare and sweep
 alike.
 
@@ -50,6 +50,7 @@ class Code:
 NATIVE_CODE = Code(NATIVE, "scarab.adapters.base", "NativeAdapter")
 YADE = Code("yade", "scarab.adapters.yade", "YadeAdapter", "yade", PRECISION_NAMES)
 LIGGGHTS = Code("liggghts", "scarab.adapters.liggghts", "LiggghtsAdapter", "liggghts")
+LAMMPS = Code("lammps", "scarab.adapters.lammps", "LammpsAdapter", "lmp")
 
 
 def _is_text(value):

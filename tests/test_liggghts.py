@@ -8,7 +8,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from scarab.adapters import run_case
-from scarab.adapters.liggghts import render_deck, run_deck, single_block, template_values, write_inputs
+from scarab.adapters.lammps_family import single_block
+from scarab.adapters.liggghts import render_deck, run_deck, template_values, write_inputs
 from scarab.case import EquilibriumStop, Ramp, load_case
 from scarab.errors import RunError
 from scarab.transform import moved
