@@ -30,7 +30,7 @@ from typing import Callable
 
 from scipy.spatial.transform import Rotation
 
-from scarab.adapters.liggghts import run_deck, template_values, write_inputs
+from scarab.adapters import lammps, liggghts
 from scarab.adapters.yade import run_bare_script
 from scarab.case import load_case
 from scarab.casefile import write_case
@@ -52,11 +52,15 @@ def scarab_run(code, case_file, folder, options):
     return elapsed, info["wall_clock_s"], info["steps"]
 
 
-def liggghts_bare(case, steps, folder):
-    """Seconds of the liggghts process running the bare deck of `case` for `steps` steps."""
-    folder.mkdir(parents=True, exist_ok=True)
-    write_inputs(folder, case, template_values(case, bare_steps=steps))
-    return run_deck(folder, timeout=3600.0)
+def deck_bare(adapter):
+    """bare(case, steps, folder) of a LAMMPS-family code (`adapter`: its adapter module):
+    seconds of its process running the bare deck of `case` for `steps` steps."""
+    def bare(case, steps, folder):
+        folder.mkdir(parents=True, exist_ok=True)
+        adapter.write_inputs(folder, case, adapter.template_values(case, bare_steps=steps))
+        return adapter.run_deck(folder, timeout=3600.0)
+
+    return bare
 
 
 def yade_bare(case, steps, folder):
@@ -74,7 +78,8 @@ class Peer:
 
 
 PEERS = {
-    "liggghts": Peer(bare=liggghts_bare, harness=functools.partial(scarab_run, "liggghts")),
+    "liggghts": Peer(bare=deck_bare(liggghts), harness=functools.partial(scarab_run, "liggghts")),
+    "lammps": Peer(bare=deck_bare(lammps), harness=functools.partial(scarab_run, "lammps")),
     "yade": Peer(bare=yade_bare, harness=functools.partial(scarab_run, "yade")),
 }
 

@@ -12,6 +12,7 @@ run to run):
   1 and 2 MPI processes: the anchor;
 - LIGGGHTS through the adapter without its ledger (`--no-ledger`: the deck's bookkeeping
   included), 1 process;
+- LAMMPS on its adapter's bare deck likewise (pair granular, wall/gran), 1 and 2 MPI processes;
 - YADE's bare script, one thread, up to 1e4 balls.
 Each figure is the median of --repeat runs of the code's own loop timer; the ratios are
 native throughput over each peer's on one core, and each code's 2-core speed-up. It also
@@ -39,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scarab.adapters.liggghts import run_deck, template_values, write_inputs
+from scarab.adapters import lammps, liggghts
 from scarab.adapters.yade import run_bare_script
 from scarab.casefile import open_box_walls
 
@@ -156,13 +157,21 @@ def scarab_run(code, path, folder, procs, steps):
     return info["loop_s"] / info["steps"], peak, cpu, info
 
 
-def liggghts_bare(case, folder, procs, steps):
-    """(seconds a step, None, None, {}) of LIGGGHTS' loop on the adapter's bare deck."""
-    folder.mkdir(parents=True, exist_ok=True)
-    write_inputs(folder, case, template_values(case, bare_steps=steps))
-    run_deck(folder, timeout=7200.0, procs=procs)
-    loop = sum(float(t) for t in re.findall(r"^Loop time of (\S+)", (folder / "log.liggghts").read_text(), re.M))
-    return loop / steps, None, None, {}
+def bare_deck(adapter, log):
+    """The runner of a LAMMPS-family code's bare deck (`adapter`: its adapter module, `log`:
+    its log file): (seconds a step, None, None, {}) of its loop."""
+    def run_bare(case, folder, procs, steps):
+        folder.mkdir(parents=True, exist_ok=True)
+        adapter.write_inputs(folder, case, adapter.template_values(case, bare_steps=steps))
+        adapter.run_deck(folder, timeout=7200.0, procs=procs)
+        loop = sum(float(t) for t in re.findall(r"^Loop time of (\S+)", (folder / log).read_text(), re.M))
+        return loop / steps, None, None, {}
+
+    return run_bare
+
+
+liggghts_bare = bare_deck(liggghts, liggghts.LOG)
+lammps_bare = bare_deck(lammps, lammps.LOG)
 
 
 def yade_bare(case, folder, procs, steps):
@@ -177,6 +186,8 @@ def runs_for(count):
             ("native", lambda *a: scarab_run("scarab", *a), True, 2),
             ("LIGGGHTS bare", liggghts_bare, False, 1), ("LIGGGHTS bare", liggghts_bare, False, 2),
             ("LIGGGHTS adapter", lambda *a: scarab_run("liggghts", *a), True, 1)]
+    if shutil.which(lammps.EXECUTABLE) is not None:
+        runs += [("LAMMPS bare", lammps_bare, False, 1), ("LAMMPS bare", lammps_bare, False, 2)]
     if count <= YADE_MAX and shutil.which("yade") is not None:
         runs.append(("YADE bare", yade_bare, False, 1))
     return runs
@@ -237,7 +248,7 @@ def print_size(count, model, row, repeat, contacts, bandwidth, load):
     for (label, cores), (per_step, _, _) in row.items():
         if cores == 1 and label != "native":
             print(f"{'':7} {'':>12} native / {label} (1 core): {per_step / native:.2f}")
-    for label in ("native", "LIGGGHTS bare"):
+    for label in [name for name in ("native", "LIGGGHTS bare", "LAMMPS bare") if (name, 2) in row]:
         print(f"{'':7} {'':>12} speed-up on 2 cores, {label}: {row[(label, 1)][0] / row[(label, 2)][0]:.2f}")
     print(f"{'':7} {'':>12} (median of {repeat}; load average {load[0]:.2f} before, {load[1]:.2f} after)")
     if model == "friction":

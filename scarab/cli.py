@@ -139,11 +139,12 @@ def _parser():
                      help="run into a folder that holds files no run of it wrote (they are left as they are)")
     run.add_argument("--precision", default=None, help=f"YADE precision: {', '.join(CODES['yade'].precisions)}")
     run.add_argument("--no-ledger", action="store_true",
-                     help="YADE and LIGGGHTS: skip the per-step energy sums (much faster; the energy file "
+                     help="YADE, LIGGGHTS and LAMMPS: skip the per-step energy sums (much faster; the energy file "
                           "then has nan for the terms summed step by step, work, dissipation and removal by "
                           "relaxation, and for the balance); the native ledger is always kept")
     run.add_argument("--procs", type=_positive_int, default=1,
-                     help="parallel workers: native kernel threads, LIGGGHTS MPI processes (mpirun), YADE threads")
+                     help="parallel workers: native kernel threads, LIGGGHTS and LAMMPS MPI processes (mpirun), "
+                          "YADE threads")
     run.add_argument("--save-state", type=Path, default=None,
                      help="also write the final packing (id, x, y, z, radius, mass, vx, vy, vz, wx, wy, wz, inertia) "
                           "as .csv, .npy or .parquet, for a later case's [[balls.file]]")
@@ -189,7 +190,7 @@ def _parser():
     sweep.add_argument("--scheduler", default=None, help="dask.distributed scheduler address to run on (default: local processes)")
     sweep.add_argument("--unsafe-dt", action="store_true", help="run steps above the estimated critical step too")
     sweep.add_argument("--peer-ledger", action="store_true",
-                       help="YADE and LIGGGHTS also keep the per-step energy sums (counted in their cost)")
+                       help="YADE, LIGGGHTS and LAMMPS also keep the per-step energy sums (counted in their cost)")
     check = commands.add_parser("check", help="validate a case file")
     check.add_argument("case", type=Path)
     return parser

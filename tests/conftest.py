@@ -1,19 +1,41 @@
 """Shared fixtures: reference cases and runs computed once per test session."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
-from scarab.case import load_case
+from scarab.case import Ramp, load_case
 from scarab.equilibrium import solve_equilibrium
 from scarab.solver import run
+from scarab.transform import moved
 
 CASES = Path(__file__).resolve().parent.parent / "reference_cases"
 
 
+TURN = Rotation.from_euler("xyz", [0.3, -0.7, 1.1]).as_matrix()
+SHIFT = np.array([0.5, -0.2, 0.1])  # m
+
+
 def case_path(name):
     return CASES / f"{name}.toml"
+
+
+def rotated(case):
+    """`case` turned about all three axes and shifted: no wall is normal to an axis."""
+    return moved(case, TURN, SHIFT, name=f"{case.name}_rotated")
+
+
+@pytest.fixture(scope="session")
+def sudden(paper_case):
+    """The rotated paper box, loaded without ramps, for 800 steps in one run."""
+    turned = rotated(paper_case)
+    return dataclasses.replace(
+        turned, end_time=800 * paper_case.dt, relaxation=None, equilibrium=None,
+        gravity=Ramp(turned.gravity.vector, 0.0),
+        loads=tuple(dataclasses.replace(load, ramp_time=0.0) for load in turned.loads))
 
 
 @pytest.fixture(scope="session")

@@ -1,6 +1,6 @@
-"""YADE and LIGGGHTS through their adapters, held to the same physics as the native solver.
+"""YADE, LIGGGHTS and LAMMPS through their adapters, held to the same physics as the native solver.
 
-Each test runs for every peer code that is installed (CI installs both)."""
+Each test runs for every peer code that is installed (CI installs all three)."""
 
 import dataclasses
 import shutil
@@ -10,6 +10,7 @@ import pytest
 
 import scarab.adapters.base as base
 from scarab.adapters import availability, run_case
+from scarab.adapters import lammps
 from scarab.adapters.liggghts import render_deck
 from scarab.adapters.yade import render_script
 from scarab.case import Ramp, load_case
@@ -20,20 +21,24 @@ from scarab.solver import run
 from conftest import CASES, case_path
 
 CODES = [
-    pytest.param(code, marks=pytest.mark.skipif(shutil.which(code) is None, reason=f"{code} is not installed"))
-    for code in ("yade", "liggghts")
+    pytest.param(code, marks=pytest.mark.skipif(shutil.which(base.CODES[code].executable) is None,
+                                                reason=f"{code} is not installed"))
+    for code in ("yade", "liggghts", "lammps")
 ]
 
 # Both codes apply the force of step n, computed from x_n and the dashpot on v(n-1/2), as the
 # native leapfrog does: the same recurrence. YADE kicks once (v + F dt/m) like the native
 # solver, LIGGGHTS' velocity Verlet in two halves, so only round-off separates the traces
-# (measured 3e-17 m for both on ball 46 over the whole run).
-TRACE_TOLERANCE = {"yade": 1e-15, "liggghts": 1e-14}  # m
+# (measured 3e-17 m for both on ball 46 over the whole run). LAMMPS' nve/sphere is LIGGGHTS'
+# (2.8e-17 m measured).
+TRACE_TOLERANCE = {"yade": 1e-15, "liggghts": 1e-14, "lammps": 1e-14}  # m
 
 ANALYTICAL = ["resting_ball", "free_fall", "head_on_undamped", "head_on_clamped_c14", "head_on_clamped_c43"]
-PULLING = ["head_on_c14", "head_on_c43"]  # a dashpot that may pull: LIGGGHTS only (limitForce off)
+PULLING = ["head_on_c14", "head_on_c43"]  # a dashpot that may pull: not YADE (LIGGGHTS limitForce off, LAMMPS
+# without limit_damping)
 
-RENDER = {"yade": render_script, "liggghts": lambda case: render_deck(case)[0]}
+RENDER = {"yade": render_script, "liggghts": lambda case: render_deck(case)[0],
+          "lammps": lambda case: lammps.render_deck(case)[0]}
 
 
 @pytest.fixture(scope="module", params=CODES)
@@ -76,8 +81,8 @@ def test_loading_phase_and_ledger_agree_with_scarab(peer_paper, paper_run):
     assert np.abs(f["balance_error"]).max() < 1e-6 * scale
 
 
-INPUT_FILE = {"yade": "script.py", "liggghts": "deck"}  # the generated input in a run folder
-INCLINED_WALL_MARKER = {"yade": "utils.facet", "liggghts": "mesh/surface"}
+INPUT_FILE = {"yade": "script.py", "liggghts": "deck", "lammps": "deck"}  # the generated input in a run folder
+INCLINED_WALL_MARKER = {"yade": "utils.facet", "liggghts": "mesh/surface", "lammps": "wall/gran/region"}
 
 
 @pytest.mark.parametrize("code", CODES)
@@ -100,16 +105,17 @@ def test_analytical_cases(tmp_path, code, name):
     assert checks and all(c.passed for c in checks), [(c.name, c.measured, c.expected) for c in checks]
 
 
+@pytest.mark.parametrize("code", ["liggghts", "lammps"])
 @pytest.mark.parametrize("name", PULLING)
-def test_pulling_dashpot_cases_in_liggghts(tmp_path, name):
-    if shutil.which("liggghts") is None:
-        pytest.skip("liggghts is not installed")
+def test_pulling_dashpot_cases(tmp_path, code, name):
+    if shutil.which(base.CODES[code].executable) is None:
+        pytest.skip(f"{code} is not installed")
     case = load_case(case_path(name))
-    checks = check_references(case, run_case(case, "liggghts", tmp_path / name))
+    checks = check_references(case, run_case(case, code, tmp_path / name))
     assert checks and all(c.passed for c in checks)
 
 
-@pytest.mark.parametrize("code", ["yade", "liggghts"])
+@pytest.mark.parametrize("code", ["yade", "liggghts", "lammps"])
 def test_a_name_that_bypassed_the_case_loader_cannot_reach_the_input(code, paper_case):
     """Names are validated when a case is loaded; the renderers check them again."""
     hostile = dataclasses.replace(paper_case, name='x"); import os; os.system("touch /tmp/pwned") #')
@@ -128,7 +134,7 @@ def test_without_the_ledger_the_motion_is_the_same(peer_paper, paper_case, tmp_p
     assert np.all(np.isnan(bare.energy["dissipated_damping"])) and np.all(np.isnan(bare.energy["balance_error"]))
 
 
-@pytest.mark.parametrize("code", ["yade", "liggghts"])
+@pytest.mark.parametrize("code", ["yade", "liggghts", "lammps"])
 def test_missing_program_is_a_clear_error(code, paper_case, tmp_path, monkeypatch):
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))
     with pytest.raises(RunError, match="not installed"):
@@ -147,13 +153,14 @@ def test_a_run_past_its_timeout_is_stopped_and_its_files_kept(code, paper_case, 
 
 def _garbage(argv, folder, timeout, **kwargs):
     """Stands in for a program that exits 0 but writes garbage."""
-    for name in ("stdout.log", "stderr.log", "log.liggghts", "positions.dump", "walls.dump", "contacts.dump"):
+    for name in ("stdout.log", "stderr.log", "log.liggghts", "log.lammps", "positions.dump", "walls.dump",
+                 "contacts.dump"):
         (folder / name).write_text("ITEM: TIMESTEP\n\x00\x07 garbled ###\n")
     (folder / "command.txt").write_text(" ".join(map(str, argv)) + "\n")
     return 0.0
 
 
-@pytest.mark.parametrize("code", ["yade", "liggghts"])
+@pytest.mark.parametrize("code", ["yade", "liggghts", "lammps"])
 def test_garbled_output_is_a_clear_error_and_kept(code, paper_case, tmp_path, monkeypatch):
     monkeypatch.setattr(base, "execute", _garbage)
     monkeypatch.setattr(f"scarab.adapters.{code}.execute", _garbage, raising=False)
