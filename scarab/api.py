@@ -22,6 +22,7 @@ import pandas as pd
 from .case import load_case  # noqa: F401 (scarab.load_case)
 from .verification import compare as run_comparison
 from .verification import default_folder
+from .errors import UsageError
 from .results import read_result, read_table
 from .runfolder import usable_file, usable_folder
 
@@ -59,17 +60,59 @@ def read_run(folder):
     return Run(folder, info, **tables)
 
 
-def run(case, code="scarab", out=None, **options):
+def run(case, code="scarab", out=None, save_state=None, **options):
     """Run `case` (a Case, or the path of a case file) in `code` ("scarab", "yade",
-    "liggghts" or any registered code, scarab.adapters.CODES) into the run folder `out`
-    (default runs/<case name>/<code>), as `scarab run` does, and return it read back as a Run. `options` are those of scarab.adapters.run_case
-    (ledger, procs, precision, timeout, overwrite, kernel, ...)."""
-    from .adapters import run_case
-
+    "liggghts", "lammps" or any registered code, scarab.adapters.CODES) into the run folder
+    `out` (default runs/<case name>/<code>), as `scarab run` does, and return it read back
+    as a Run. With `save_state` (a path ending in .csv, .npy or
+    .parquet, outside the run folder) the final packing is also written there, as by
+    `--save-state`. `options` are those of scarab.adapters.run_case (ledger, procs,
+    precision, timeout, overwrite, kernel, progress, ...)."""
     case = load_case(case) if isinstance(case, (str, Path)) else case
     folder = Path(out) if out is not None else default_folder(case) / code
-    run_case(case, code, folder, **options)
+    run_saving_state(case, code, folder, save_state, **options)
     return read_run(folder)
+
+
+def run_saving_state(case, code, folder, save_state=None, **options):
+    """scarab.adapters.run_case of `case` in `code` into `folder`, and with `save_state` the
+    run's final packing written to that file once the run completes (its place is checked
+    before anything runs: UsageError); returns the RunResult. `scarab run` and `run` both
+    run this way."""
+    from .adapters import run_case
+
+    state = _state_file(save_state, Path(folder)) if save_state is not None else None
+    result = run_case(case, code, folder, **options)
+    if state is not None:
+        _save_state(case, result, state)
+    return result
+
+
+def _state_file(path, out):
+    """The --save-state file, checked before the run: a file that can be written, with a
+    suffix that gives its format, outside the run folder (whose run.json lists only the
+    run's own files)."""
+    from .case.ballfiles import SAVED_FORMATS, saved_format
+
+    path = usable_file(path, "--save-state")
+    if saved_format(path) is None:
+        raise UsageError(f"--save-state {path}: give a file ending in "
+                         f"{', '.join('.' + kind for kind in SAVED_FORMATS)} (its format)")
+    if path.resolve().is_relative_to(out.resolve()):
+        raise UsageError(f"--save-state {path}: lies in the run folder {out}; give a path outside it")
+    return path
+
+
+def _save_state(case, result, path):
+    """Write the run's final packing to `path` (scarab.case.ballfiles.write_packing): ids,
+    positions (m), velocities (m/s), radii (m), masses (kg), spins (rad/s; a run without
+    torques keeps the case's own) and moments of inertia (kg m^2)."""
+    from .case.ballfiles import write_packing
+
+    index = case.index_of(result.ids)
+    spins = result.spins if result.spins is not None else case.angular_velocities[index]  # no torques: as given
+    write_packing(path, result.ids, result.positions, result.velocities, case.radii[index], case.masses[index], spins,
+                  case.inertias[index])
 
 
 def compare(case, codes=None, out=None, report=None, require=False, update_baseline=False, junit=None, ledger=True,

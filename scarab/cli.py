@@ -90,32 +90,6 @@ def _sweep(case, args):
     return 1 if sweep.failed else 0
 
 
-def _state_file(path, out):
-    """The --save-state file, checked before the run: a file that can be written, with a
-    suffix that gives its format, outside the run folder (whose run.json lists only the
-    run's own files)."""
-    from .case.ballfiles import SAVED_FORMATS, saved_format
-
-    path = usable_file(path, "--save-state")
-    if saved_format(path) is None:
-        raise UsageError(f"--save-state {path}: give a file ending in "
-                         f"{', '.join('.' + kind for kind in SAVED_FORMATS)} (its format)")
-    if path.resolve().is_relative_to(out.resolve()):
-        raise UsageError(f"--save-state {path}: lies in the run folder {out}; give a path outside it")
-    return path
-
-
-def _save_state(case, result, path):
-    """Write the run's final packing to `path` (scarab.case.ballfiles.write_packing)."""
-    from .case.ballfiles import write_packing
-
-    index = case.index_of(result.ids)
-    spins = result.spins if result.spins is not None else case.angular_velocities[index]  # no torques: as given
-    write_packing(path, result.ids, result.positions, result.velocities, case.radii[index], case.masses[index], spins,
-                  case.inertias[index])
-    print(f"  final packing of {len(result.ids)} balls in {path}")
-
-
 def _positive_int(text):
     try:
         value = int(text)
@@ -261,21 +235,20 @@ def _command(args):
 
             result = solve_into(case, args.out, args.overwrite)
         else:
-            from .adapters import run_case
+            from .api import run_saving_state
 
             if CODES.unusable([args.code]) is not None:
                 raise UsageError(CODES.unusable([args.code]))
-            state = _state_file(args.save_state, args.out) if args.save_state is not None else None
             native = {"kernel": args.kernel} if args.code == "scarab" else {}
-            result = run_case(
-                case, args.code, args.out, progress=_progress, unsafe_dt=args.unsafe_dt,
+            result = run_saving_state(
+                case, args.code, args.out, args.save_state, progress=_progress, unsafe_dt=args.unsafe_dt,
                 timeout=args.timeout, precision=args.precision, ledger=not args.no_ledger, procs=args.procs,
                 overwrite=args.overwrite, vtk=args.vtk, **native,
             )
             if sys.stderr.isatty():
                 sys.stderr.write("\n")
-            if state is not None:
-                _save_state(case, result, state)
+            if args.save_state is not None:
+                print(f"  final packing of {len(result.ids)} balls in {args.save_state}")
         print(_summary(result, args.out))
         return 0
     except (CaseError, TimeStepError, ComparisonError, SweepError, UsageError) as exc:

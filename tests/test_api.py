@@ -66,3 +66,24 @@ def test_import_scarab_loads_no_solver():
 
     code = "import scarab, sys; print('scarab.solver' in sys.modules, 'pandas' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.split() == ["False", "False"]
+
+
+def test_run_saves_the_state_as_the_command_line_does(tmp_path):
+    """scarab.run(..., save_state=PATH) writes the final packing as `scarab run --save-state`
+    does: a later case starts from it with [[balls.file]], bit for bit; a target in the run
+    folder is refused before anything runs."""
+    from scarab.errors import UsageError
+
+    with pytest.raises(UsageError, match="lies in the run folder"):
+        scarab.run(case_path("resting_ball"), out=tmp_path / "refused", save_state=tmp_path / "refused" / "s.npy")
+    assert not (tmp_path / "refused").exists()
+    state = tmp_path / "settled.npy"
+    run = scarab.run(case_path("resting_ball"), out=tmp_path / "settle", save_state=state)
+    text = case_path("resting_ball").read_text()
+    listed = text[text.index("[[balls.list]]"):text.index("[[walls]]")]
+    (tmp_path / "again.toml").write_text(text.replace(listed, f'[[balls.file]]\npath = "{state}"\n\n').replace(
+        "[control]\n", "[control]\nmax_initial_overlap = 2e-4  # the settled ball presses into the floor\n"))
+    again = scarab.load_case(tmp_path / "again.toml")
+    assert np.array_equal(again.positions, run.positions[["x", "y", "z"]].to_numpy())
+    assert np.array_equal(again.velocities, run.positions[["vx", "vy", "vz"]].to_numpy())
+    assert again.ids.tolist() == run.positions["id"].tolist() and again.masses.tolist() == [0.02]
