@@ -12,7 +12,7 @@ import pandas as pd
 
 from scarab.accuracy import METRICS
 
-from scarab.comparison import BUDGET_TERMS
+from scarab.comparison import BUDGET_TERMS, NEAR_LIMIT
 from scarab.runfolder import open_atomic, write_table, write_text
 from .figures import all_figures
 from .sweep import HEADER as SWEEP_HEADER
@@ -56,7 +56,8 @@ def _sweep_context(sweep):
 def render_html(cmp):
     """The report as one HTML string, with the sweep's section where the comparison has one."""
     return environment().get_template("report.html.j2").render(
-        cmp=cmp, figures=all_figures(cmp), budget_terms=BUDGET_TERMS, **_sweep_context(cmp.extras.get("sweep")))
+        cmp=cmp, figures=all_figures(cmp), budget_terms=BUDGET_TERMS, near_limit=NEAR_LIMIT,
+        **_sweep_context(cmp.extras.get("sweep")))
 
 
 def render_sweep_html(sweep):
@@ -93,8 +94,11 @@ def as_dict(cmp):
         "reference": cmp.reference_name,
         "runs": [{"code": r.code, "status": r.status, "reason": r.reason, "folder": r.folder} for r in cmp.runs],
         "checks": [{"code": c.code, "name": c.name, "tier": c.tier, "measured": plain(c.measured),
-                    "tolerance": c.tolerance, "status": c.status, "detail": c.detail,
-                    "departure": plain(c.departure), "odd_one_out": c.odd_one_out or None} for c in cmp.checks],
+                    "tolerance": c.tolerance, "status": c.status, "detail": c.detail, "group": c.group,
+                    "departure": plain(c.departure), "odd_one_out": c.odd_one_out or None}
+                   for c in cmp.checks],
+        "summary": [{"code": cell.code, "group": cell.group, "worst_ratio": plain(cell.worst), "status": cell.status,
+                     "check": cell.check, "checks": cell.count} for cell in cmp.summary.cells.values()],
         "positions": plain(cmp.positions),
         "published": plain(cmp.published),
         "contacts": plain(cmp.contacts),

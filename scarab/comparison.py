@@ -10,6 +10,7 @@ CSV, JUnit) reads only this model.
 
 import dataclasses
 import math
+from functools import cached_property
 import platform
 from collections import Counter
 from itertools import combinations
@@ -24,6 +25,12 @@ from .checks import check_references
 from .solver import active_effects
 
 PASS, FAIL, SKIP = "pass", "fail", "skipped"
+NEAR = "near"             # a summary cell that passes within NEAR_LIMIT of its tolerance
+NEAR_LIMIT = 0.5          # measured / tolerance above which a pass is near its limit (amber)
+# the check groups of the summary, in its order: (group, what its checks measure)
+GROUPS = (("run", "the run finished"), ("references", "published and analytical references"),
+          ("equilibrium", "against the exact equilibrium"), ("native", "against the native solver"),
+          ("energy", "energy balance"), ("regression", "against the stored baseline"))
 BUDGET_TERMS = ("work_gravity", "work_loads", "elastic_ball_ball", "elastic_ball_wall", "elastic_shear",
                 "elastic_bonds", "kinetic", "kinetic_rotational", "dissipated_damping", "dissipated_friction",
                 "dissipated_rolling", "released_by_bonds", "removed_by_relaxation", "balance_error")
@@ -51,8 +58,76 @@ class VerdictLine:
     tolerance: float
     status: str               # PASS, FAIL or SKIP
     detail: str = ""
+    group: str = ""           # one of GROUPS, the summary's column
     departure: float = math.nan  # distance to the nearest other code's measured value, where 3 or more measured it
     odd_one_out: str = ""     # the code of this check that departs from the others' consensus ("": none)
+
+
+
+@dataclass(frozen=True)
+class SummaryCell:
+    """The checks of one code in one group of the summary, in one number."""
+
+    code: str
+    group: str
+    worst: float              # the largest measured / tolerance of its checks (nan: none measured)
+    status: str               # FAIL if a check fails, else SKIP if none was measured, NEAR past NEAR_LIMIT, or PASS
+    check: str                # the name of the check that sets it (the worst failed one, else the worst)
+    count: int                # how many checks it sums up
+
+
+@dataclass(frozen=True)
+class Summary:
+    """The verdict in one matrix: codes (rows) against check groups (columns)."""
+
+    codes: tuple              # in the order of the checks
+    groups: tuple             # (group, description) of the groups that have checks, in GROUPS order
+    cells: dict               # (code, group) -> SummaryCell; none where a code has no check of a group
+
+    def cell(self, code, group):
+        return self.cells.get((code, group))
+
+
+def ratio(check):
+    """measured / tolerance of a VerdictLine (dimensionless; nan where nothing was measured;
+    against a zero tolerance 0 if met exactly, else inf)."""
+    if math.isnan(check.measured):
+        return math.nan
+    if check.tolerance == 0.0:
+        return 0.0 if check.measured <= 0.0 else math.inf
+    return check.measured / check.tolerance
+
+
+def summarise(checks):
+    """The Summary of a list of VerdictLines: for each code and group, the worst ratio of its
+    checks and one status (a group not in GROUPS comes last, named by itself)."""
+    known = dict(GROUPS)
+    present = list(dict.fromkeys(c.group for c in checks))
+    groups = tuple((g, d) for g, d in GROUPS if g in present) + tuple((g, g) for g in present if g not in known)
+    codes = tuple(dict.fromkeys(c.code for c in checks))
+    cells = {}
+    for code in codes:
+        for group, _ in groups:
+            mine = [c for c in checks if c.code == code and c.group == group]
+            if mine:
+                cells[code, group] = _cell(code, group, mine)
+    return Summary(codes, groups, cells)
+
+
+def _cell(code, group, checks):
+    def badness(check):  # a check that measured nothing ranks worst among the failed
+        r = ratio(check)
+        return math.inf if math.isnan(r) else r
+
+    measured = [ratio(c) for c in checks if not math.isnan(ratio(c))]
+    worst = max(measured, default=math.nan)
+    failed = [c for c in checks if c.status == FAIL]
+    if failed:
+        return SummaryCell(code, group, worst, FAIL, max(failed, key=badness).name, len(checks))
+    if not measured:
+        return SummaryCell(code, group, worst, SKIP, checks[0].name, len(checks))
+    setter = max((c for c in checks if not math.isnan(ratio(c))), key=ratio)
+    return SummaryCell(code, group, worst, NEAR if worst > NEAR_LIMIT else PASS, setter.name, len(checks))
 
 
 @dataclass
@@ -74,6 +149,11 @@ class Comparison:
     costs: list               # rows: code, version, wall clock, steps, dt, effects
     provenance: dict
     extras: dict = field(default_factory=dict)  # arrays the figures use
+
+    @cached_property
+    def summary(self):
+        """The summary matrix of the checks (`summarise`), computed once."""
+        return summarise(self.checks)
 
     @property
     def passed(self):
@@ -162,67 +242,75 @@ def _shear_rows(native, others):
     return rows
 
 
-def _check(code, name, tier, measured, tolerance, detail=""):
+def _check(code, name, tier, measured, tolerance, detail="", group=""):
     if measured is None or (isinstance(measured, float) and math.isnan(measured)):
-        return VerdictLine(code, name, tier, math.nan, tolerance, SKIP, detail)
+        return VerdictLine(code, name, tier, math.nan, tolerance, SKIP, detail, group)
     status = PASS if measured <= tolerance else FAIL
-    return VerdictLine(code, name, tier, float(measured), tolerance, status, detail)
+    return VerdictLine(code, name, tier, float(measured), tolerance, status, detail, group)
 
 
-def _force_check(code, name, reference, result, tolerance, per_contact):
+def _force_check(code, name, reference, result, tolerance, per_contact, group):
     """Contacts matched by pair; fails on any missing or extra contact."""
     worst, missing, extra = force_deviation(reference, result, per_contact)
     if missing or extra:
         detail = f"{len(missing)} missing, {len(extra)} extra contacts"
-        return VerdictLine(code, name, "reference", worst, tolerance, FAIL, detail)
-    return _check(code, name, "reference", worst, tolerance)
+        return VerdictLine(code, name, "reference", worst, tolerance, FAIL, detail, group)
+    return _check(code, name, "reference", worst, tolerance, group=group)
+
+
+def _references(code, refs):
+    """The verdict lines of the case's [[references]] (scarab.checks.ReferenceCheck list)."""
+    return [VerdictLine(code, f"{ref.name} ({ref.source or 'reference'})", "reference", ref.deviation, ref.tolerance,
+                        PASS if ref.passed else FAIL,
+                        f"measured {np.round(ref.measured, 12).tolist()}, reference {ref.expected}", "references")
+            for ref in refs]
 
 
 def _code_checks(case, run, reference, native, baseline):
     """The verdict lines of one code that ran."""
     tol, code, result = case.tolerances.of(run.code), run.code, run.result
-    out = []
-    for ref in check_references(case, result):
-        out.append(VerdictLine(code, f"{ref.name} ({ref.source or 'reference'})", "reference",
-                         ref.deviation, ref.tolerance, PASS if ref.passed else FAIL,
-                         f"measured {np.round(ref.measured, 12).tolist()}, reference {ref.expected}"))
+    out = _references(code, check_references(case, result))
     if reference is not None and reference is not result:
         dev = float(position_deviation(result, reference).max())
-        out.append(_check(code, "positions vs exact equilibrium (max, m)", "reference", dev, tol.position))
+        out.append(_check(code, "positions vs exact equilibrium (max, m)", "reference", dev, tol.position,
+                          group="equilibrium"))
         # a dynamic run stops with residual forces ~ tolerance x mean force on every ball, so
         # against the static state force errors are measured on the scale of the mean force
         out.append(_force_check(code, "contact forces vs exact equilibrium (max |dfn| / mean fn)",
-                                reference, result, tol.force_relative, per_contact=False))
+                                reference, result, tol.force_relative, per_contact=False, group="equilibrium"))
     if native is not None and result is not native:
         out.append(_force_check(code, "contact forces vs scarab (max relative, per contact)",
-                                native, result, tol.force_relative, per_contact=True))
+                                native, result, tol.force_relative, per_contact=True, group="native"))
         if native.contacts.shear is not None:
             rows = _shear_rows(native, {code: result})
             worst = max((row[4] for row in rows if np.isfinite(row[4])), default=0.0)
             out.append(_check(code, "shear forces vs scarab (max |dft| / fn, per contact)", "reference",
-                              worst if result.contacts.shear is not None else None, tol.force_relative))
+                              worst if result.contacts.shear is not None else None, tol.force_relative,
+                              group="native"))
     if result.energy is not None:
         measured = energy_error(result)
         limit = tol.energy_balance_relative if code == "scarab" else tol.peer_energy_balance_relative
         out.append(_check(code, "energy balance error / work put in (max)", "reference", measured,
-                          limit, "" if measured is not None else "ledger not kept"))
+                          limit, "" if measured is not None else "ledger not kept", "energy"))
     if tol.trace is not None and native is not None and result is not native and result.trace is not None:
         n = min(len(result.trace), len(native.trace))
         same_times = n > 0 and np.array_equal(result.trace[:n, :2], native.trace[:n, :2])
         dev = float(np.abs(result.trace[:n, 2:5] - native.trace[:n, 2:5]).max()) if same_times else math.inf
         out.append(_check(code, "traced positions vs scarab (max, m)", "reference", dev, tol.trace,
-                          "" if same_times else "trace times differ"))
+                          "" if same_times else "trace times differ", "native"))
     stored = (baseline or {}).get(code)
     if stored is None:
         detail = "no baseline stored for this code (scarab compare --update-baseline)"
-        out.append(_check(code, "positions vs baseline (max, m)", "regression", None, tol.regression_position, detail))
+        out.append(_check(code, "positions vs baseline (max, m)", "regression", None, tol.regression_position, detail,
+                          "regression"))
         out.append(_check(code, "contact forces vs baseline (max relative)", "regression", None,
-                          tol.regression_force_relative, detail))
+                          tol.regression_force_relative, detail, "regression"))
     else:
         moved = np.abs(result.positions - np.array(stored["positions"])).max(axis=1)
         worst_ball = int(result.ids[int(np.argmax(moved))])
         out.append(_check(code, "positions vs baseline (max, m)", "regression", float(moved.max()),
-                          tol.regression_position, f"largest move: ball {worst_ball}" if moved.max() > 0 else ""))
+                          tol.regression_position, f"largest move: ball {worst_ball}" if moved.max() > 0 else "",
+                          "regression"))
         then, now = stored["contact_forces"], {f"{a}-{b}": f for (a, b), f in contact_forces(result).items()}
         changed = sorted(set(then) ^ set(now))
         rel = {k: abs(now[k] - then[k]) / max(abs(then[k]), 1e-300) for k in now if k in then}
@@ -231,9 +319,9 @@ def _code_checks(case, run, reference, native, baseline):
         if changed:
             detail = f"contacts appeared or vanished: {', '.join(changed[:8])}"
         check = _check(code, "contact forces vs baseline (max relative)", "regression",
-                       rel.get(worst, 0.0), tol.regression_force_relative, detail)
+                       rel.get(worst, 0.0), tol.regression_force_relative, detail, "regression")
         if changed:
-            check = VerdictLine(code, check.name, check.tier, check.measured, check.tolerance, FAIL, detail)
+            check = dataclasses.replace(check, status=FAIL)
         out.append(check)
     return out
 
@@ -262,16 +350,14 @@ def build_comparison(case, runs, equilibrium=None, baseline=None, reference_fail
     checks = []
     if reference_failure is not None:
         checks.append(VerdictLine("exact", "the exact equilibrium was found", "reference", math.nan, 0.0, FAIL,
-                            reference_failure))
+                                  reference_failure, "run"))
     for run in runs:
         if run.status in ("failed", "interrupted"):
-            checks.append(VerdictLine(run.code, "the run finished", "reference", math.nan, 0.0, FAIL, run.reason))
+            checks.append(VerdictLine(run.code, "the run finished", "reference", math.nan, 0.0, FAIL, run.reason, "run"))
         elif run.status == "ran":
             checks.extend(_code_checks(case, run, equilibrium, native, baseline))
     if equilibrium is not None:
-        for ref in check_references(case, equilibrium):
-            checks.append(VerdictLine("exact", f"{ref.name} ({ref.source or 'reference'})", "reference", ref.deviation,
-                                ref.tolerance, PASS if ref.passed else FAIL, ""))
+        checks.extend(_references("exact", check_references(case, equilibrium)))
     checks = with_consensus(checks)
 
     positions, position_summary = [], []

@@ -1,15 +1,19 @@
 """`scarab compare`: the verdict, the report in a real browser, gating, baselines."""
 
+import html
 import json
+import re
 import shutil
 import subprocess
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import meshio
 import numpy as np
 import pandas as pd
 import pytest
 
+import scarab.reports
 from scarab.case import load_case, with_time_step
 from scarab.cli import main
 from scarab.api import compare
@@ -121,15 +125,57 @@ def _page_network_requests(netlog):
     return urls
 
 
-def _open_in_chromium(page, tmp_path):
+def _open_in_chromium(page, tmp_path, width=1280):
+    """(the DOM after loading `page` in headless Chromium `width` CSS px wide, the URLs it asked
+    the network for)."""
     netlog = tmp_path / "netlog.json"
     dom = subprocess.run(
         [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--hide-scrollbars", f"--window-size={width},1000", "--force-device-scale-factor=1",
+         "--virtual-time-budget=5000",
          f"--user-data-dir={tmp_path / 'profile'}", f"--log-net-log={netlog}", "--dump-dom", page.as_uri()],
         capture_output=True, text=True, timeout=120, check=True,
     ).stdout
     return dom, _page_network_requests(netlog)
+
+
+# Added to a copy of a page by the layout test: once the page has loaded, it writes the
+# page's widths, every element outside a horizontal scroll container that reaches past the
+# page's edges, and the summary matrix's cells into the DOM, for --dump-dom to show.
+LAYOUT_PROBE = """<script>
+window.addEventListener("load", function () {
+  var page = document.documentElement.clientWidth;
+  function scrolls(el) { var x = getComputedStyle(el).overflowX; return x === "auto" || x === "scroll" || x === "hidden"; }
+  function contained(el) { for (var p = el.parentElement; p; p = p.parentElement) if (scrolls(p)) return true; return false; }
+  var wide = [];
+  document.body.querySelectorAll("*").forEach(function (el) {
+    var box = el.getBoundingClientRect();
+    if (!contained(el) && (box.right > page + 0.5 || box.left < -0.5))
+      wide.push(el.tagName.toLowerCase() + (el.id ? "#" + el.id : "") + " " + Math.round(box.left) + ".." + Math.round(box.right));
+  });
+  var cells = [];
+  document.querySelectorAll("#summary-matrix td").forEach(function (td) {
+    cells.push([td.dataset.code, td.dataset.group, td.dataset.status || "", td.textContent.trim()]);
+  });
+  var out = document.createElement("pre");
+  out.id = "layout-probe";
+  out.textContent = JSON.stringify({viewport: window.innerWidth, page: page,
+                                    scroll_width: document.documentElement.scrollWidth, wide: wide, cells: cells});
+  document.body.appendChild(out);
+});
+</script>"""
+
+
+def _layout_in_chromium(page, tmp_path, width=1280):
+    """What LAYOUT_PROBE measures of `page` at `width` px (a probed copy is loaded), and the
+    network requests of that load."""
+    probed = tmp_path / f"probed_{page.name}"
+    probed.write_text(page.read_text().replace("</body>", LAYOUT_PROBE + "</body>"))
+    dom, requests = _open_in_chromium(probed, tmp_path, width)
+    found = re.search(r'<pre id="layout-probe">(.*?)</pre>', dom, re.S)
+    assert found, "the layout probe did not run"
+    return json.loads(html.unescape(found.group(1))), dom, requests
 
 
 def test_paper_report_shows_what_accuracy_costs(paper_comparison):
@@ -176,6 +222,52 @@ def test_the_browser_check_sees_a_network_request(tmp_path):
     page.write_text('<html><body><img src="http://example.invalid/x.png"></body></html>')
     _, requests = _open_in_chromium(page, tmp_path)
     assert requests == ["http://example.invalid/x.png"]
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/install installs it)")
+def test_report_fits_a_1280_px_window_and_leads_with_its_summary(paper_comparison, tmp_path):
+    """At 1280 px nothing reaches past the page (wide tables scroll in their own containers),
+    nothing is fetched, and the report opens with the summary matrix, every cell the model's:
+    each code against each check group, its status and worst measured / tolerance."""
+    from scarab.reports.render import number
+
+    comparison, _, out = paper_comparison
+    layout, dom, requests = _layout_in_chromium(out / "report.html", tmp_path)
+    assert layout["viewport"] == 1280 and layout["scroll_width"] <= layout["page"] and layout["wide"] == []
+    assert requests == []
+    assert dom.index('id="summary-matrix"') < dom.index('id="verdict"') < dom.index('id="checks"')
+    summary = comparison.summary
+    assert summary.codes == ("scarab", "yade", "liggghts", "exact")
+    assert [g for g, _ in summary.groups] == ["references", "equilibrium", "native", "energy", "regression"]
+    expected = []
+    for code in summary.codes:
+        for group, _ in summary.groups:
+            cell = summary.cell(code, group)
+            expected.append([code, group, "", "no check"] if cell is None else
+                            [code, group, cell.status, number(cell.worst, 2)])
+    shown = [[code, group, status, text.split()[-1] if status else text] for code, group, status, text in layout["cells"]]
+    assert shown == expected
+    # not by colour alone: each cell says its status in words
+    assert all(status in text.lower() for _, _, status, text in layout["cells"])
+    assert {cell.status for cell in summary.cells.values()} <= {"pass", "near"}  # the paper case passes
+    assert summary.cell("exact", "native") is None and summary.cell("scarab", "native") is None
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/install installs it)")
+def test_the_layout_check_sees_a_table_wider_than_the_page(tmp_path):
+    """The layout probe itself can fail: a 3000 px table reaches past a 1280 px page; inside
+    the report's horizontal scroll container (style.css `.wide`) it no longer does."""
+    style = (Path(scarab.reports.__file__).parent / "templates" / "style.css").read_text()
+    table = '<table id="too-wide" style="width:3000px"><tr><td>x</td></tr></table>'
+    for name, body in (("bare", table), ("contained", f'<div class="wide">{table}</div>')):
+        page = tmp_path / f"{name}.html"
+        page.write_text(f"<!DOCTYPE html><html><head><style>{style}</style></head><body>{body}</body></html>")
+        (tmp_path / name).mkdir()
+        layout, _, _ = _layout_in_chromium(page, tmp_path / name)
+        if name == "bare":
+            assert "table#too-wide" in " ".join(layout["wide"]) and layout["scroll_width"] > layout["page"]
+        else:
+            assert layout["wide"] == [] and layout["scroll_width"] <= layout["page"]
 
 
 def test_markup_in_a_case_cannot_inject_html(tmp_path):
