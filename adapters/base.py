@@ -7,6 +7,7 @@ entry points (`scarab.adapters.registry`); `run_case` runs any of them.
 
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -25,6 +26,7 @@ from .registry import get_adapter
 
 
 STOP_GRACE_S = 2.0  # s a stopped program's process group has between SIGTERM and SIGKILL
+POLL_S = 0.25       # s between two looks at a running program's log for its step count
 
 
 # OpenMPI refuses to start as root unless told (CI containers run as root)
@@ -83,16 +85,55 @@ def checked_timeout(timeout):
     return float(timeout)
 
 
-def run_process(argv, cwd, timeout, stdout, stderr, env=None):
+def run_process(argv, cwd, timeout, stdout, stderr, env=None, poll=None):
     """Run argv in a process group of its own and return its exit code. If it runs past
     `timeout` seconds (TimeoutExpired) or this process is interrupted, the whole group is
-    stopped (SIGTERM, then SIGKILL after STOP_GRACE_S), so no child of it keeps running."""
+    stopped (SIGTERM, then SIGKILL after STOP_GRACE_S), so no child of it keeps running.
+    `poll()`, if given, is called every POLL_S s while it runs and once when it has ended."""
     process = subprocess.Popen(argv, cwd=cwd, stdout=stdout, stderr=stderr, env=env, start_new_session=True)
     try:
-        return process.wait(timeout=timeout)
+        if poll is None:
+            return process.wait(timeout=timeout)
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            try:
+                code = process.wait(timeout=max(0.0, min(POLL_S, left)))
+            except subprocess.TimeoutExpired:
+                if left <= POLL_S:
+                    raise
+                poll()
+                continue
+            poll()
+            return code
     except BaseException:
         _stop_group(process)
         raise
+
+
+class LogProgress:
+    """A running program's progress from its log: each call (run_process's `poll`) reads the
+    whole lines added to `path` since the last, and passes the largest step count found on
+    them (group 1 of `pattern`, a multi-line regular expression) to
+    `progress(step, n_steps, t)` with t = step dt (s), if it grew."""
+
+    def __init__(self, progress, path, pattern, n_steps, dt):
+        self.progress, self.path, self.pattern = progress, Path(path), re.compile(pattern, re.M)
+        self.n_steps, self.dt, self.offset, self.last = n_steps, dt, 0, -1
+
+    def __call__(self):
+        try:
+            with open(self.path, "rb") as log:
+                log.seek(self.offset)
+                added = log.read()
+        except OSError:  # not written yet
+            return
+        whole = added.rfind(b"\n") + 1  # a line still being written is read next time
+        self.offset += whole
+        steps = [int(m.group(1)) for m in self.pattern.finditer(added[:whole].decode(errors="replace"))]
+        if steps and max(steps) > self.last:
+            self.last = max(steps)
+            self.progress(self.last, self.n_steps, self.last * self.dt)
 
 
 def _stop_group(process):
@@ -108,8 +149,9 @@ def _stop_group(process):
             continue
 
 
-def execute(argv, folder, timeout, env=None, label="the program"):
-    """Run argv in folder; keep command.txt, stdout.log and stderr.log there.
+def execute(argv, folder, timeout, env=None, label="the program", poll=None):
+    """Run argv in folder; keep command.txt, stdout.log and stderr.log there; `poll` as for
+    run_process.
 
     Raises RunError naming the logs if the program is missing, exits non-zero
     or runs past `timeout` seconds (its whole process group is then stopped).
@@ -121,7 +163,7 @@ def execute(argv, folder, timeout, env=None, label="the program"):
     started = time.perf_counter()
     with open(stdout, "w") as out, open(stderr, "w") as err:
         try:
-            code = run_process(argv, folder, checked_timeout(timeout), out, err, env)
+            code = run_process(argv, folder, checked_timeout(timeout), out, err, env, poll)
         except FileNotFoundError:
             raise RunError(f"{label}: {argv[0]} is not installed") from None
         except subprocess.TimeoutExpired:
@@ -162,8 +204,9 @@ class Adapter:
 
     def run(self, case, folder, progress=None, unsafe_dt=False, timeout=3600.0, precision=None, ledger=True,
             procs=1, vtk=False):
-        """Run `case` into `folder`. Without `ledger` a peer code skips the per-step energy
-        sums that slow it down; ledger terms that need them are NaN. `procs`: parallel
+        """Run `case` into `folder`; progress(step, n_steps, t), if given, is called with the
+        steps done as it runs (a peer's from its log) and at the end. Without `ledger` a peer
+        code skips the per-step energy sums that slow it down; ledger terms that need them are NaN. `procs`: parallel
         workers (native: kernel threads; LIGGGHTS: MPI processes; YADE: threads). With `vtk`
         or the case's [output] vtk_every, ParaView files (scarab.paraview): the native solver
         a frame every vtk_every steps, a peer its final state."""
@@ -175,6 +218,7 @@ class PeerAdapter(Adapter):
     template `run` is the same for every peer, which fills in the steps below."""
 
     label = "the program"  # its name in messages
+    step_log = None  # (file in the run folder, LogProgress pattern) where it writes its step count as it runs
 
     def refuse_shared_gaps(self, case, friction_model):
         """What neither peer exports: bonds, and a static friction coefficient apart from the
@@ -223,8 +267,11 @@ class PeerAdapter(Adapter):
         folder = Path(folder).resolve()  # a run folder of this run alone (scarab.runfolder)
         inputs = self.write_input(case, folder, ledger)
         argv, env = profile.launch(self.arguments(inputs, ledger, procs), procs)
+        poll = None
+        if progress is not None and self.step_log is not None:
+            poll = LogProgress(progress, folder / self.step_log[0], self.step_log[1], case.n_steps, case.dt)
         try:
-            wall = execute(argv, folder, timeout, env=env, label=self.label)
+            wall = execute(argv, folder, timeout, env=env, label=self.label, poll=poll)
         except RunError as exc:
             raise self.check_log(folder, inputs, exc) from None
         problem = self.check_log(folder, inputs)

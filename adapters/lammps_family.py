@@ -492,6 +492,10 @@ def logged_version(log, pattern, prefix):
 
 
 # ----------------------------------------------------------------------------- the adapter
+# a thermo line of the log (the decks flush it as it is written): the step, then numbers
+THERMO_STEP = r"^[ \t]*(\d+)[ \t]+[-+]?(?:\d|\.\d|nan|inf)"
+
+
 class DeckAdapter(PeerAdapter):
     """A LAMMPS-family program run on a rendered deck (`deck`, `data.lmp`; its log `log`), read
     back from the dumps and thermo lines both decks write. A subclass gives its Profile
@@ -503,6 +507,11 @@ class DeckAdapter(PeerAdapter):
     log = None
     derived = None
     friction_model = None
+
+    @property
+    def step_log(self):
+        """The log and the pattern of its thermo lines, from which progress is read."""
+        return (self.log, THERMO_STEP)
 
     def template_values(self, case, ledger=True):
         raise NotImplementedError

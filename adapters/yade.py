@@ -275,6 +275,7 @@ class YadeAdapter(PeerAdapter):
 
     name = "yade"
     label = "YADE"
+    step_log = ("stdout.log", r"^YADE_STEP (\d+)$")  # the driver's (StepReport)
 
     def check_supported(self, case):
         self.refuse_shared_gaps(case, "Law2_ScGeom_ViscElPhys_Basic")

@@ -7,7 +7,8 @@ The adapter (scarab.adapters.yade) copies this module into the run folder as scr
 writes CASE.json beside it: the case's validated numbers and names, and the steps of its
 schedule computed once by scarab.schedule.schedule_of. Nothing in that file is code. The
 driver writes positions.csv, contacts.csv, energy.csv and trace.csv into OUTDIR at YADE's
-precision; a case whose `mode` is "bare" runs the same scene for a number of steps with none
+precision, and prints `YADE_STEP n` (flushed) as it runs, at most every STEP_REPORT_S s of wall
+time and at the last step, for the adapter's progress; a case whose `mode` is "bare" runs the same scene for a number of steps with none
 of the harness's bookkeeping and writes only the final positions (the benchmarks' anchor).
 
 It runs under Debian's /usr/bin/python3.11 inside `yade`, where the YADE namespace is the
@@ -120,6 +121,7 @@ RUN = None  # the running Harness or BareRun, which the hook calls
 SLIP_RELATIVE = 1e-9  # a shear force within this fraction of its Coulomb limit counts as at the limit
 STICK_RELATIVE = 1e-9  # a rebuilt trial force within this fraction of Law2's force means the contact stuck
 PHYS_RELATIVE = 1e-12  # how far a contact's kn, cn, ks, tan(phi) may be from the case's value
+STEP_REPORT_S = 0.5  # s of wall time between two `YADE_STEP n` lines
 
 
 # ---------------------------------------------------------------- pure helpers
@@ -222,6 +224,20 @@ def dashpot_work(interactions, dt, cn_pairs, cn_walls):
         Fv_eff = Fv if Fn + Fv >= 0.0 else -Fn
         s += Fv_eff * Fv / cn
     return s * dt
+
+
+class StepReport:
+    """Prints `YADE_STEP n` (flushed: the adapter reads stdout.log while YADE runs) for a
+    step n at most every `every` s of wall time, or always with `last`."""
+
+    def __init__(self, every=STEP_REPORT_S, clock=time.time):
+        self.every, self.clock, self.due = every, clock, clock()
+
+    def __call__(self, n, last=False):
+        now = self.clock()
+        if last or now >= self.due:
+            print('YADE_STEP %d' % n, flush=True)
+            self.due = now + self.every
 
 
 def contact_order(row):
@@ -817,6 +833,7 @@ class Harness:
         self.trace_rows, self.energy_rows, self.final = [], [], {}
         self.stop_reason = self.n_final = self.ratio = None
         self.hook = yade.PyRunner(command=HOOK, iterPeriod=1, initRun=True, label='hook')
+        self.report = StepReport()
         scene.start_engines(self.hook)
         scene.O.trackEnergy = energy
 
@@ -890,6 +907,7 @@ class Harness:
             self.n_final = n
             scene.newton.dead = True  # do not advance past the whole step n that was written
             scene.O.pause()
+        self.report(n, last=self.n_final is not None)
         every = [self.trace_every, self.energy_every] + ([self.check_every] if self.check_every else [])
         self.hook.iterPeriod = next_call(n, self.per_step(n), self.end, every, self.relaxation.next_start()) - n
 

@@ -29,10 +29,37 @@ from .runfolder import usable_file, usable_folder
 INTERNAL_ERROR = 3  # exit code of a bug: never an answer, the test suite fails on it
 
 
-def _progress(step, n_steps, t):
-    if sys.stderr.isatty():
-        sys.stderr.write(f"\r  step {step}/{n_steps}  t = {t:.6g} s  ({100.0 * step / n_steps:.0f} %)")
-        sys.stderr.flush()
+class _ProgressBar:
+    """`scarab run`'s progress, a progress(step, n_steps, t) for any code: on a terminal a tqdm
+    bar of the steps with their rate and the time left, and the simulated time t (s) beside
+    it; where `stream` (default stderr) is not a terminal, nothing at all."""
+
+    def __init__(self, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        self.shown, self.bar = self.stream.isatty(), None
+
+    def __call__(self, step, n_steps, t):
+        if not self.shown:
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            try:  # a terminal that tells no size (a bare pty: 0 x 0, where tqdm shows nothing) is 80 x 24
+                sized = min(os.get_terminal_size(self.stream.fileno())) > 0
+            except (OSError, ValueError):
+                sized = False
+            size = {"dynamic_ncols": True} if sized else {"ncols": 80, "nrows": 24}
+            self.bar = tqdm(total=n_steps, unit="step", unit_scale=True, file=self.stream, mininterval=0.25,
+                            leave=True, **size)
+        self.bar.set_postfix_str(f"t = {t:.6g} s", refresh=False)
+        self.bar.update(step - self.bar.n)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _summary(result, out):
@@ -240,13 +267,12 @@ def _command(args):
             if CODES.unusable([args.code]) is not None:
                 raise UsageError(CODES.unusable([args.code]))
             native = {"kernel": args.kernel} if args.code == "scarab" else {}
-            result = run_saving_state(
-                case, args.code, args.out, args.save_state, progress=_progress, unsafe_dt=args.unsafe_dt,
-                timeout=args.timeout, precision=args.precision, ledger=not args.no_ledger, procs=args.procs,
-                overwrite=args.overwrite, vtk=args.vtk, **native,
-            )
-            if sys.stderr.isatty():
-                sys.stderr.write("\n")
+            with _ProgressBar() as progress:
+                result = run_saving_state(
+                    case, args.code, args.out, args.save_state, progress=progress, unsafe_dt=args.unsafe_dt,
+                    timeout=args.timeout, precision=args.precision, ledger=not args.no_ledger, procs=args.procs,
+                    overwrite=args.overwrite, vtk=args.vtk, **native,
+                )
             if args.save_state is not None:
                 print(f"  final packing of {len(result.ids)} balls in {args.save_state}")
         print(_summary(result, args.out))

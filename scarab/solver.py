@@ -235,7 +235,7 @@ def _loop(case, scene, stepper, ledger, record, watch, resets, progress, interru
     dt, n_steps, stop = case.dt, case.n_steps, case.equilibrium
     step, every_energy, every_trace = stepper.step, case.energy_every, case.trace_every
     ratio, reached, problem, n = np.inf, False, None, 0
-    last_report = time.perf_counter()
+    last_report = -np.inf  # the first report at step 256, then at most every 0.5 s
     for n in range(1, n_steps + 1):
         t = n * dt
         step(t - dt, t)
@@ -261,13 +261,16 @@ def _loop(case, scene, stepper, ledger, record, watch, resets, progress, interru
             if now - last_report > 0.5:
                 progress(n, n_steps, t)
                 last_report = now
+    if progress is not None:
+        progress(n, n_steps, n * dt)  # where it ended
     return n, ratio, reached, problem
 
 
 def run(case, progress=None, unsafe_dt=False, kernel="auto", threads=1, frames=None):
     """Integrate `case` to its end time or to equilibrium; return a RunResult.
 
-    progress(step, n_steps, t) is called about twice a second of wall time.
+    progress(step, n_steps, t) is called at step 256, then about twice a second of wall
+    time, and with the step the run ended at.
     unsafe_dt skips the critical time step guard (for stability studies).
     kernel: "numpy" (the reference), "compiled" or "auto" (compiled where built);
     threads: OpenMP threads of the compiled kernel, and the most NumPy's BLAS may use
