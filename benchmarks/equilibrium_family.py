@@ -72,8 +72,8 @@ def measure(seed, balls, ball_steps, peers=()):
     steps = min(case.n_steps, max(1000, int(ball_steps // case.n_balls)))
     cut = dataclasses.replace(case, end_time=steps * case.dt)
     dynamic = run(cut)
-    return dict(peers=peer_figures(cut, peers, dynamic, exact),seed=seed, balls=case.n_balls, generate_s=generated, iterations=exact.info["newton_iterations"],
-                relaxation_steps=exact.info["relaxation_steps"], round_off=exact.info["residual_per_round_off"],
+    return dict(seed=seed, balls=case.n_balls, generate_s=generated, iterations=exact.info["newton_iterations"],
+                peers=peer_figures(cut, peers, dynamic, exact), relaxation_steps=exact.info["relaxation_steps"], round_off=exact.info["residual_per_round_off"],
                 static_s=exact.info["wall_clock_s"], dynamic_s=dynamic.info["wall_clock_s"],
                 steps=dynamic.info["steps"], reached=dynamic.info["equilibrium_reached"],
                 **agreement(case, exact, dynamic))

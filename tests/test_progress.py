@@ -10,9 +10,9 @@ import sys
 
 import pytest
 
-from scarab.adapters import run_case
+from scarab.adapters import CODES, run_case
 from scarab.adapters.base import LogProgress
-from scarab.adapters.liggghts import THERMO_STEP
+from scarab.adapters.lammps_family import THERMO_STEP
 from scarab.cli import main
 from scarab.solver import run
 
@@ -39,9 +39,9 @@ def test_a_native_run_reports_its_steps(paper_case):
     assert result.info["steps"] < paper_case.n_steps
 
 
-@pytest.mark.parametrize("code", ["liggghts", "yade"])
+@pytest.mark.parametrize("code", ["yade", "liggghts", "lammps"])
 def test_a_peer_run_reports_its_steps_from_its_log(code, paper_case, tmp_path):
-    if shutil.which(code) is None:
+    if shutil.which(CODES[code].executable) is None:
         pytest.skip(f"{code} is not installed (.ci/install installs it)")
     calls, progress = _recorder()
     result = run_case(paper_case, code, tmp_path / code, progress=progress, ledger=False)
