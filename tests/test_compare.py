@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 
 import scarab.reports
+from scarab.adapters import CODES
 from scarab.case import load_case, with_time_step
 from scarab.cli import main
 from scarab.api import compare
@@ -22,12 +23,13 @@ from scarab.results import read_result
 from conftest import CASES, case_path
 
 CHROMIUM = shutil.which("chromium")
-ALL_CODES = ("scarab", "yade", "liggghts")
+ALL_CODES = ("scarab", "yade", "liggghts", "lammps")
 REFERENCE_CASES = sorted(p.stem for p in CASES.glob("*.toml"))
 # the cases a peer cannot express (it says why); every other case runs in every code
 BONDED = {"bonded_pair", "bonded_column", "bonded_shear", "bonded_spin"}
 REFUSED = {"yade": BONDED | {"head_on_c14", "head_on_c43", "incline_static", "rolling_resistance"},
-           "liggghts": BONDED | {"incline_static"}}
+           "liggghts": BONDED | {"incline_static"},
+           "lammps": BONDED | {"incline_static", "rolling_resistance"}}
 
 
 def _quiet(message):
@@ -61,7 +63,7 @@ def test_paper_report_files_and_junit(paper_comparison):
     comparison, code, out = paper_comparison
     for name in ("report.html", "report.json", "report_checks.csv", "report_positions.csv",
                  "report_contacts.csv", "report_budgets.csv", "report_sweep.csv", "equilibrium/positions.csv",
-                 "scarab/run.json", "yade/script.py", "liggghts/deck", "sweep/reference/trace.csv",
+                 "scarab/run.json", "yade/script.py", "liggghts/deck", "lammps/deck", "sweep/reference/trace.csv",
                  "sweep/yade/dt_8.75e-07/script.py"):
         assert (out / name).exists(), name
     data = json.loads((out / "report.json").read_text())
@@ -72,26 +74,26 @@ def test_paper_report_files_and_junit(paper_comparison):
     # the published table beside every code, and the 31-46 force in each
     assert [row[0] for row in comparison.published] == [1, 31, 46]
     assert {c.code for c in comparison.checks if "contact_force of contact 31-46" in c.name} == {
-        "scarab", "yade", "liggghts", "exact"}
+        "scarab", "yade", "liggghts", "lammps", "exact"}
 
 
-def test_three_codes_that_agree_have_no_odd_one_out(tmp_path):
-    """Each check that the native solver, YADE and LIGGGHTS all measured gets every code's
-    departure from the nearest other and, where they agree, no odd one out: in the model,
-    report.json, the checks CSV and the report; a check of two codes has no consensus."""
+def test_codes_that_agree_have_no_odd_one_out(tmp_path):
+    """Each check that three or more of the native solver, YADE, LIGGGHTS and LAMMPS measured
+    gets every such code's departure from the nearest other and, where they agree, no odd one
+    out: in the model, report.json, the checks CSV and the report."""
     comparison, code = compare(load_case(case_path("head_on_undamped")), ALL_CODES, tmp_path, progress=_quiet)
     assert code == 0
     shared = comparison.consensus()
-    assert any(name.startswith("restitution") for name, _, _, _ in shared), shared
-    assert any(name.startswith("energy balance") for name, _, _, _ in shared), shared
+    names = [name for name, _, _, _ in shared]
+    assert any(name.startswith("restitution") for name in names), names
+    assert any(name.startswith("energy balance") for name in names), names
+    assert any(name.startswith("traced positions vs scarab") for name in names), names  # the three peers
     for name, _, departures, odd in shared:
         lines = {c.code: c for c in comparison.checks if c.name == name}
-        assert set(departures) == set(ALL_CODES) and odd == "", (name, departures)
-        assert all(0.0 <= departures[c] <= lines[c].tolerance for c in ALL_CODES), (name, departures)
-    traced = [c for c in comparison.checks if c.name.startswith("traced positions vs scarab")]
-    assert [c.code for c in traced] == ["yade", "liggghts"] and all(np.isnan(c.departure) for c in traced)
+        assert set(departures) == set(lines) and len(lines) >= 3 and odd == "", (name, departures)
+        assert all(0.0 <= departures[c] <= lines[c].tolerance for c in lines), (name, departures)
     checks = json.loads((tmp_path / "report.json").read_text())["checks"]
-    assert sum(c["departure"] is not None for c in checks) == 3 * len(shared)
+    assert sum(c["departure"] is not None for c in checks) == sum(len(d) for _, _, d, _ in shared)
     assert all(c["odd_one_out"] is None for c in checks)
     table = pd.read_csv(tmp_path / "report_checks.csv", keep_default_na=False)
     assert list(table.columns[-2:]) == ["departure", "odd_one_out"] and set(table["odd_one_out"]) == {""}
@@ -186,14 +188,14 @@ def test_paper_report_shows_what_accuracy_costs(paper_comparison):
     assert sweep.metric == "trajectory" and sweep.accuracy == 5e-10
     assert all(p.status == "ran" for p in sweep.points), [(p.setting, p.reason) for p in sweep.points]
     errors = {}
-    for series in ("scarab", "yade", "liggghts"):
+    for series in ALL_CODES:
         points = sorted((p for p in sweep.points if p.setting.series == series), key=lambda p: -p.setting.dt)
         errors[series] = [p.errors["trajectory"] for p in points]
         assert errors[series] == sorted(errors[series], reverse=True)  # smaller step, smaller error
         assert max(p.errors["position"] for p in points) < 1e-12  # the equilibrium stop, not dt, sets it
         assert 1.0 < sweep.orders[series]["trajectory"] < 1.6
-    assert errors["yade"] == pytest.approx(errors["scarab"], rel=1e-4)
-    assert errors["liggghts"] == pytest.approx(errors["scarab"], rel=1e-4)
+    for peer in ALL_CODES[1:]:
+        assert errors[peer] == pytest.approx(errors["scarab"], rel=1e-4), peer
     native = sweep.points[sweep.cheapest["scarab"]]
     assert native.errors["trajectory"] <= 5e-10 < errors["scarab"][0]  # the case's own step is not enough
 
@@ -237,7 +239,7 @@ def test_report_fits_a_1280_px_window_and_leads_with_its_summary(paper_compariso
     assert requests == []
     assert dom.index('id="summary-matrix"') < dom.index('id="verdict"') < dom.index('id="checks"')
     summary = comparison.summary
-    assert summary.codes == ("scarab", "yade", "liggghts", "exact")
+    assert summary.codes == ALL_CODES + ("exact",)
     assert [g for g, _ in summary.groups] == ["references", "equilibrium", "native", "energy", "regression"]
     expected = []
     for code in summary.codes:
@@ -325,7 +327,7 @@ def test_codes_not_installed_are_shown_and_can_be_required(tmp_path, monkeypatch
     path = case_path("free_fall")
     assert main(["compare", str(path), "--out", str(tmp_path / "out")]) == 0
     report = (tmp_path / "out" / "report.html").read_text()
-    assert "yade is not installed" in report and "liggghts is not installed" in report
+    assert all(f"{CODES[code].executable} is not installed" in report for code in ALL_CODES[1:])
     assert main(["compare", str(path), "--out", str(tmp_path / "out2"), "--require"]) == 2
     assert "yade is required but not available" in capsys.readouterr().err
 

@@ -144,15 +144,15 @@ def test_a_dask_cluster_gives_the_local_numbers(undamped_sweep, tmp_path):
 
 
 def test_peer_codes_have_the_native_error_in_every_precision(tmp_path):
-    """YADE (double and long double) and LIGGGHTS follow the native leapfrog recurrence, so
+    """YADE (double and long double), LIGGGHTS and LAMMPS follow the native leapfrog recurrence, so
     at each step their error against the reference is the native one: the step, not the
     code or its precision, sets it."""
-    sweep = run_sweep(load_case(case_path("head_on_undamped")), ("scarab", "yade", "liggghts"), (4e-7, 2e-7),
+    sweep = run_sweep(load_case(case_path("head_on_undamped")), ("scarab", "yade", "liggghts", "lammps"), (4e-7, 2e-7),
                       precisions=("double", "longdouble"), out=tmp_path, progress=_quiet)
-    assert sorted(sweep.series()) == ["liggghts", "scarab", "yade", "yade longdouble"]
+    assert sorted(sweep.series()) == ["lammps", "liggghts", "scarab", "yade", "yade longdouble"]
     assert all(p.status == "ran" for p in sweep.points), [(p.setting, p.reason) for p in sweep.points]
     _, native = _series(sweep, "scarab", "trajectory")
-    for series in ("yade", "yade longdouble", "liggghts"):
+    for series in ("yade", "yade longdouble", "liggghts", "lammps"):
         _, error = _series(sweep, series, "trajectory")
         assert error == pytest.approx(native, rel=1e-4), series
         assert sweep.orders[series]["trajectory"] == pytest.approx(sweep.orders["scarab"]["trajectory"], abs=0.01)
