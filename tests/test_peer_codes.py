@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import scarab.adapters.base as base
-from scarab.adapters import availability, run_case
+from scarab.adapters import CODES, availability, run_case
 from scarab.adapters import lammps
 from scarab.adapters.liggghts import render_deck
 from scarab.adapters.yade import render_script
@@ -20,8 +20,8 @@ from scarab.solver import run
 
 from conftest import CASES, case_path
 
-CODES = [
-    pytest.param(code, marks=pytest.mark.skipif(shutil.which(base.CODES[code].executable) is None,
+PEERS = [
+    pytest.param(code, marks=pytest.mark.skipif(shutil.which(CODES[code].executable) is None,
                                                 reason=f"{code} is not installed"))
     for code in ("yade", "liggghts", "lammps")
 ]
@@ -41,7 +41,7 @@ RENDER = {"yade": render_script, "liggghts": lambda case: render_deck(case)[0],
           "lammps": lambda case: lammps.render_deck(case)[0]}
 
 
-@pytest.fixture(scope="module", params=CODES)
+@pytest.fixture(scope="module", params=PEERS)
 def peer_paper(request, tmp_path_factory, paper_case):
     code = request.param
     return code, run_case(paper_case, code, tmp_path_factory.mktemp(f"{code}_paper"))
@@ -85,7 +85,7 @@ INPUT_FILE = {"yade": "script.py", "liggghts": "deck", "lammps": "deck"}  # the 
 INCLINED_WALL_MARKER = {"yade": "utils.facet", "liggghts": "mesh/surface", "lammps": "wall/gran/region"}
 
 
-@pytest.mark.parametrize("code", CODES)
+@pytest.mark.parametrize("code", PEERS)
 def test_inclined_walls(tmp_path, code):
     """Walls not normal to an axis: YADE gets a large facet each, LIGGGHTS a mesh wall of
     one large triangle (STL); the V-groove's two walls touch the ball at once."""
@@ -96,7 +96,7 @@ def test_inclined_walls(tmp_path, code):
     assert INCLINED_WALL_MARKER[code] in (tmp_path / "v_groove" / INPUT_FILE[code]).read_text()
 
 
-@pytest.mark.parametrize("code", CODES)
+@pytest.mark.parametrize("code", PEERS)
 @pytest.mark.parametrize("name", ANALYTICAL)
 def test_analytical_cases(tmp_path, code, name):
     case = load_case(case_path(name))
@@ -108,7 +108,7 @@ def test_analytical_cases(tmp_path, code, name):
 @pytest.mark.parametrize("code", ["liggghts", "lammps"])
 @pytest.mark.parametrize("name", PULLING)
 def test_pulling_dashpot_cases(tmp_path, code, name):
-    if shutil.which(base.CODES[code].executable) is None:
+    if shutil.which(CODES[code].executable) is None:
         pytest.skip(f"{code} is not installed")
     case = load_case(case_path(name))
     checks = check_references(case, run_case(case, code, tmp_path / name))
@@ -141,7 +141,7 @@ def test_missing_program_is_a_clear_error(code, paper_case, tmp_path, monkeypatc
         run_case(paper_case, code, tmp_path / "run")
 
 
-@pytest.mark.parametrize("code", CODES)
+@pytest.mark.parametrize("code", PEERS)
 def test_a_run_past_its_timeout_is_stopped_and_its_files_kept(code, paper_case, tmp_path):
     folder = tmp_path / "slow"
     with pytest.raises(RunError, match="did not finish within 0.3 s") as info:
@@ -183,7 +183,7 @@ def _equilibrium_cases():
     return names
 
 
-@pytest.mark.parametrize("code", CODES)
+@pytest.mark.parametrize("code", PEERS)
 @pytest.mark.parametrize("name", _equilibrium_cases())
 def test_peers_stop_at_the_native_step(tmp_path, code, name):
     """One schedule and one criterion: each peer checks the equilibrium at the schedule's
@@ -199,7 +199,7 @@ def test_peers_stop_at_the_native_step(tmp_path, code, name):
     assert result.info["unbalanced_ratio"] == pytest.approx(native.info["unbalanced_ratio"], rel=1e-3)
 
 
-@pytest.mark.parametrize("code", CODES)
+@pytest.mark.parametrize("code", PEERS)
 @pytest.mark.parametrize("name", ["free_fall", "sliding_ball"])
 def test_without_an_equilibrium_stop_no_code_reports_a_ratio(tmp_path, code, name):
     """The unbalanced ratio is the equilibrium stop's: a case without one reports none, in
@@ -209,7 +209,7 @@ def test_without_an_equilibrium_stop_no_code_reports_a_ratio(tmp_path, code, nam
     assert run_case(case, code, tmp_path / code, ledger=False).info["unbalanced_ratio"] is None
 
 
-@pytest.mark.parametrize("code", CODES)
+@pytest.mark.parametrize("code", PEERS)
 @pytest.mark.parametrize("steps", [40.0, 40.5], ids=["whole-steps", "half-step"])
 def test_gravity_work_over_a_ramp_is_the_trapezoid_rule(tmp_path, code, steps):
     """Free fall under gravity ramped over `steps` steps: each code's work of gravity is the
