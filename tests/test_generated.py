@@ -156,7 +156,7 @@ def test_the_generator_is_reproducible_and_draws_valid_cases(tmp_path):
     assert again.equilibrium is not None and again.name == first.name
 
 
-PEERS = ("yade", "liggghts")
+PEERS = ("yade", "liggghts", "lammps")
 
 
 @pytest.fixture(scope="module")
@@ -171,19 +171,19 @@ def peer_runs(chosen, tmp_path_factory):
 
 def test_a_generated_case_passes_the_comparison_in_every_code(chosen, tmp_path):
     """The member, as a user would bring it, through the exact solver, the native solver,
-    YADE and LIGGGHTS: every check of `scarab compare` passes at the case's tolerances."""
+    YADE, LIGGGHTS and LAMMPS: every check of `scarab compare` passes at the case's tolerances."""
     from scarab.api import compare
 
     comparison, code = compare(chosen[0], ("scarab",) + PEERS, tmp_path / "out", progress=lambda message: None)
     failed = [(c.code, c.name, c.measured, c.tolerance) for c in comparison.checks if c.status == "fail"]
     assert code == 0 and not failed
-    assert [run.status for run in comparison.runs] == ["ran"] * 3
+    assert [run.status for run in comparison.runs] == ["ran"] * (1 + len(PEERS))
 
 
 @pytest.mark.parametrize("peer", PEERS)
 @pytest.mark.parametrize("change", ["turned", "relabelled", "rescaled"])
 def test_every_peer_keeps_the_invariances(chosen, peer_runs, tmp_path, peer, change):
-    """The same transformations through YADE and LIGGGHTS: the transformed answer to 1e-12 m
+    """The same transformations through YADE, LIGGGHTS and LAMMPS: the transformed answer to 1e-12 m
     (in the original units)."""
     from scarab.adapters import run_case
 

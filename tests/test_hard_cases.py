@@ -1,7 +1,7 @@
 """Hard cases (reference_cases/hard/): each keeps the property its [stability] table
 states, in every code that can express it - it stays stable (and meets its references),
 or its instability is detected. Sized for CI; `pytest --full` adds the large variants and
-runs the long ones in YADE and LIGGGHTS too."""
+runs the long ones in YADE, LIGGGHTS and LAMMPS too."""
 
 import numpy as np
 import pytest
@@ -21,7 +21,7 @@ PEERS_FULL_ONLY = {"long_undamped"}  # 1e6 steps: the peers' per-step ledgers ta
 PEERS_NO_LEDGER = {"poured_packing", "poured_packing_large", "radius_ratio", "stiffness_contrast"}  # ledgers: minutes
 
 
-@pytest.mark.parametrize("code", ["scarab", "yade", "liggghts"])
+@pytest.mark.parametrize("code", ["scarab", "yade", "liggghts", "lammps"])
 @pytest.mark.parametrize("name", HARD)
 def test_hard_case_keeps_its_property(name, code, tmp_path, request):
     full = request.config.getoption("--full")
