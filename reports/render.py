@@ -92,6 +92,7 @@ def as_dict(cmp):
         "case": {"name": cmp.case_name, "file": cmp.case_file, "sha256": cmp.case_sha256},
         "passed": cmp.passed,
         "reference": cmp.reference_name,
+        "reference_note": cmp.reference_note or None,
         "runs": [{"code": r.code, "status": r.status, "reason": r.reason, "folder": r.folder} for r in cmp.runs],
         "checks": [{"code": c.code, "name": c.name, "tier": c.tier, "measured": plain(c.measured),
                     "tolerance": c.tolerance, "status": c.status, "detail": c.detail, "group": c.group,

@@ -149,6 +149,7 @@ class Comparison:
     costs: list               # rows: code, version, wall clock, steps, dt, effects
     provenance: dict
     extras: dict = field(default_factory=dict)  # arrays the figures use
+    reference_note: str = ""  # which exact equilibrium the reference is, where the case has more than one
 
     @cached_property
     def summary(self):
@@ -339,10 +340,11 @@ def baseline_of(runs):
     }
 
 
-def build_comparison(case, runs, equilibrium=None, baseline=None, reference_failure=None):
+def build_comparison(case, runs, equilibrium=None, baseline=None, reference_failure=None, reference_note=None):
     """The comparison of `runs` (CodeRun list) of `case`; equilibrium: a RunResult or None;
     reference_failure: why the exact equilibrium the case calls for could not be found (a
-    failed check; the native run is then the reference)."""
+    failed check; the native run is then the reference); reference_note: which of the
+    case's exact equilibria `equilibrium` is, where it has more than one."""
     ran = [r for r in runs if r.status == "ran"]
     native = next((r.result for r in ran if r.code == "scarab"), None)
     reference = equilibrium if equilibrium is not None else native
@@ -419,4 +421,5 @@ def build_comparison(case, runs, equilibrium=None, baseline=None, reference_fail
         shear_contacts=shear_contacts,
         budgets=budgets, costs=costs, provenance=provenance,
         extras={"case": case, "reference": reference, "equilibrium": equilibrium},
+        reference_note=reference_note or "",
     )

@@ -482,12 +482,12 @@ def agreement(case, exact, dynamic):
       that changes no overlap to first order (a ball sliding along a wall or in its
       pocket) leaves the equilibrium not unique there, and both are it;
     - "different": neither."""
-    own = solve_equilibrium(dataclasses.replace(case, positions=dynamic.positions, max_initial_overlap=math.inf))
+    own = solved_from(case, dynamic)
     scale = float(np.mean(exact.contacts.fn)) if len(exact.contacts.fn) else 1.0
     size = float(np.abs(case.positions).max() + case.radii.max())
 
     def apart(a, b):
-        return float(np.linalg.norm(a.positions - b.positions, axis=1).max())
+        return _largest_apart(a, b)[0]
 
     def forces_apart(a, b):
         fa, fb = (dict(zip(r.contacts.keys(), r.contacts.fn.tolist())) for r in (a, b))
@@ -504,3 +504,42 @@ def agreement(case, exact, dynamic):
     else:
         verdict = "different"
     return {**figures, "verdict": verdict}
+
+
+def solved_from(case, state):
+    """The exact equilibrium of `case` that the solver finds from the positions of `state`
+    (a RunResult: a dynamic run's end, say) instead of from the case's start."""
+    return solve_equilibrium(dataclasses.replace(case, positions=state.positions, max_initial_overlap=math.inf))
+
+
+def reached_equilibrium(case, exact, end):
+    """The exact equilibrium a dynamic run's `end` (a RunResult) settled into, and a note.
+
+    A frictionless packing can have more than one stable equilibrium under its loads (a ball
+    that rolls into the next pocket while the loads ramp in, say), and the one the solver
+    reaches from the case's start (`exact`) need not be the one a dynamic run reaches. Where
+    `end` is farther than the case's position tolerance from `exact`, the equilibrium is
+    solved again from `end`: if `end` lies within the tolerance of that one, the run did
+    settle into an exact equilibrium, and that one is returned with a note that says how far
+    the other is. Otherwise (the run is not at an equilibrium, or it is at `exact`) `exact`
+    is returned, with no note."""
+    tolerance = case.tolerances.position
+    if _largest_apart(end, exact)[0] <= tolerance:
+        return exact, None
+    try:
+        reached = solved_from(case, end)
+    except ScarabError:
+        return exact, None
+    if _largest_apart(reached, end)[0] > tolerance:
+        return exact, None
+    distance, k = _largest_apart(reached, exact)
+    reached.info["solved_from"] = "the native run's end"
+    return reached, (f"the one the native run settled into; the case has more than one under its loads: the "
+                     f"one reached from the case's start is another, {distance:.3g} m away at ball {case.ids[k]}")
+
+
+def _largest_apart(a, b):
+    """(the largest distance (m) between the same ball's positions in two results, its ball's index)."""
+    distances = np.linalg.norm(a.positions - b.positions, axis=1)
+    k = int(np.argmax(distances))
+    return float(distances[k]), k

@@ -123,6 +123,11 @@ def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=F
                 if code not in runs:
                     runs[code] = _outcome(code, future, out, started, progress)
     ordered = [runs[code] for code in codes]
+    reference_note = None
+    native = runs.get("scarab")
+    if equilibrium is not None and not interrupted and native is not None and native.status == "ran":
+        equilibrium, reference_note = _reached_reference(case, equilibrium, native.result, out / "equilibrium_reached",
+                                                         overwrite, progress)
     _write_final_states(case, ordered, equilibrium, out)
 
     path = baseline_path(case)
@@ -133,7 +138,7 @@ def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=F
         path.parent.mkdir(parents=True, exist_ok=True)
         write_text(path, json.dumps(baseline, indent=1) + "\n")
         progress(f"  baseline written: {path}")
-    result = build_comparison(case, ordered, equilibrium, baseline, reference_failure)
+    result = build_comparison(case, ordered, equilibrium, baseline, reference_failure, reference_note)
     if sweep and case.sweep is not None and not interrupted:
         from scarab.sweep import run_sweep
 
@@ -172,6 +177,21 @@ def _exact_reference(case, folder, overwrite, progress):
         return None, str(exc)
     progress(f"  exact equilibrium: residual {equilibrium.info['max_residual_force_N']:.2g} N")
     return equilibrium, None
+
+
+def _reached_reference(case, exact, native, folder, overwrite, progress):
+    """(the exact equilibrium the native run settled into, a note) where it is another than
+    the one from the case's start (scarab.equilibrium.reached_equilibrium), written to
+    `folder`; else (exact, None)."""
+    from scarab.equilibrium import reached_equilibrium
+    from scarab.results import write_result
+    from scarab.runfolder import claim
+
+    reached, note = reached_equilibrium(case, exact, native)
+    if note is not None:
+        write_result(reached, claim(folder, overwrite))
+        progress(f"  exact equilibrium: {note} (written to {folder})")
+    return reached, note
 
 
 def _outcome(code, future, out, started, progress):
