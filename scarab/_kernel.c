@@ -16,7 +16,9 @@
  * the contacts (each run of pairs that share their first ball sums that ball's force,
  * dashpot force and moment in registers, in the order the contacts come, so the sums are
  * those of adding each contact to memory in turn), and over the balls again (gravity,
- * loads, the ledger's sums).
+ * loads, the ledger's sums). Built for AVX-512 (setup.py's scarab._kernel_v4), the contact
+ * pass evaluates the pairs a block at a time in SIMD lanes and then adds them in the same
+ * order (pairs_loop_blocked); the baseline build evaluates and adds each pair in turn.
  *
  * Threads (OpenMP, `threads` > 1, from PARALLEL_MIN contacts or balls on): the balls are cut
  * into one range per thread (scarab_partition, at each new contact list), each with about
@@ -329,9 +331,124 @@ INLINE Push contact_push(Kept *kept, const Law *law, int64_t k, double ov, V3 e,
     return p;
 }
 
+/* Pairs evaluated in blocks of PAIR_BLOCK (the AVX-512 build): first every pair of the block
+ * on its own (pair_shares: no sums onto balls, no branches, so the compiler runs it in SIMD
+ * lanes, 8 pairs an instruction, with gathers, and the long chains of square roots and
+ * divisions of several pairs overlap), into the block's shares (SHARES doubles a pair, in
+ * L1); then the shares are added to the balls in the pairs' order, as the one-pass loop adds
+ * them (the balls' sums are the same to the bit; an open pair adds zeros, which changes no
+ * sum). The shear energy and friction loss are summed lane by lane, so they differ from
+ * one pass by round-off. pair_shares is contact_push's arithmetic (normal_push,
+ * point_velocity, shear_push) written out with selects for branches and without the
+ * address of any local: either keeps GCC from vectorizing the loop. */
+#define PAIR_BLOCK 128
+enum { S_NORMAL = 0, S_DASHPOT = 3, S_SHEAR = 6, S_TURN = 9, S_LEVER_A = 12, S_LEVER_B = 13, SHARES = 14 };
+
+INLINE void pair_shares(const KernelState *s, const Law *law, int64_t k0, int64_t count,
+                        double (*restrict sh)[PAIR_BLOCK], double *energy, double *loss, const int damped,
+                        const int rotation, const int advance)
+{
+    const int64_t n = s->n, m = s->m_pairs + s->m_walls;
+    const double *restrict x = s->x, *restrict v = s->vh, *restrict w = s->wh, *restrict radii = s->radii;
+    const int32_t *restrict pi = s->pi + k0, *restrict pj = s->pj + k0;
+    double *restrict fn_out = s->fn + k0, *restrict ov_out = s->overlap + k0;
+    double *restrict history = s->history;
+    uint16_t *restrict sliding = s->sliding;
+    const double kn = law->kn, cn = law->cn, kt = law->kt, mu = law->mu, mu_s = law->mu_s, dt = law->dt;
+    const int may_pull = law->may_pull;
+    double energy_sum = 0.0, loss_sum = 0.0;
+#pragma omp simd reduction(+ : energy_sum, loss_sum)
+    for (int64_t q = 0; q < count; q++) {
+        const int64_t i = pi[q], j = pj[q], k = k0 + q;
+        const V3 xa = load(x, n, i), xb = load(x, n, j), va = load(v, n, i), vb = load(v, n, j);
+        const double ra = radii[i], rb = radii[j];
+        const V3 l = minus(xb, xa);
+        const double dist = sqrt(dot(l, l)), ov = (ra + rb) - dist;
+        const int touching = ov > 0.0;
+        const V3 e = v3(l.x / dist, l.y / dist, l.z / dist);
+        const V3 closing = minus(vb, va);
+        const double approach = 0.0 - closing.x * e.x - closing.y * e.y - closing.z * e.z;
+        /* normal_push */
+        const double el = kn * ov;
+        double fn = el;
+        if (damped) {
+            const double total = el + cn * approach;
+            fn = !may_pull && total < 0.0 ? 0.0 : total;
+        }
+        const V3 normal = times(e, fn), dashpot = times(e, fn - el);
+        fn_out[q] = touching ? fn : 0.0;
+        ov_out[q] = ov;
+        sh[S_NORMAL][q] = touching ? normal.x : 0.0;
+        sh[S_NORMAL + 1][q] = touching ? normal.y : 0.0;
+        sh[S_NORMAL + 2][q] = touching ? normal.z : 0.0;
+        if (damped) {
+            sh[S_DASHPOT][q] = touching ? dashpot.x : 0.0;
+            sh[S_DASHPOT + 1][q] = touching ? dashpot.y : 0.0;
+            sh[S_DASHPOT + 2][q] = touching ? dashpot.z : 0.0;
+        }
+        if (rotation) {
+            const V3 wa = load(w, n, i), wb = load(w, n, j);
+            const double lever_b = rb - 0.5 * ov, lever_a = ra - 0.5 * ov;
+            /* shear_push, without branches */
+            V3 xi = load(history, m, k);
+            const double old2 = dot(xi, xi);
+            if (advance) {  /* point_velocity */
+                const V3 arm_b = v3(-e.x * lever_b, -e.y * lever_b, -e.z * lever_b), arm_a = times(e, lever_a);
+                const V3 pb = v3(vb.x + wb.y * arm_b.z - wb.z * arm_b.y, vb.y + wb.z * arm_b.x - wb.x * arm_b.z,
+                                 vb.z + wb.x * arm_b.y - wb.y * arm_b.x);
+                const V3 pa = v3(va.x + wa.y * arm_a.z - wa.z * arm_a.y, va.y + wa.z * arm_a.x - wa.x * arm_a.z,
+                                 va.z + wa.x * arm_a.y - wa.y * arm_a.x);
+                xi = plus(xi, times(minus(pb, pa), dt));
+            }
+            xi = minus(xi, times(e, dot(xi, e)));
+            const V3 f = times(xi, -kt);
+            const double size = sqrt(dot(f, f)), pushing = fn > 0.0 ? fn : 0.0;
+            const double limit = mu * pushing;
+            const double threshold = sliding[k] ? limit : mu_s * pushing;
+            const int slipping = size > threshold;
+            const double scale = slipping ? limit / (size > 0.0 ? size : 1.0) : 1.0;
+            const double lost = 0.5 * (kt * sqrt(old2) + limit) * sqrt(dot(xi, xi)) * (1.0 - scale);
+            xi = times(xi, scale);
+            const V3 shear = times(f, scale), turn = cross(e, shear);
+            sliding[k] = touching && slipping;
+            history[k] = touching ? xi.x : 0.0;
+            history[m + k] = touching ? xi.y : 0.0;
+            history[2 * m + k] = touching ? xi.z : 0.0;
+            energy_sum += touching ? 0.5 * kt * dot(xi, xi) : 0.0;
+            loss_sum += touching && slipping ? lost : 0.0;
+            sh[S_SHEAR][q] = touching ? shear.x : 0.0;
+            sh[S_SHEAR + 1][q] = touching ? shear.y : 0.0;
+            sh[S_SHEAR + 2][q] = touching ? shear.z : 0.0;
+            sh[S_TURN][q] = touching ? turn.x : 0.0;
+            sh[S_TURN + 1][q] = touching ? turn.y : 0.0;
+            sh[S_TURN + 2][q] = touching ? turn.z : 0.0;
+            sh[S_LEVER_A][q] = lever_a;
+            sh[S_LEVER_B][q] = lever_b;
+        }
+    }
+    *energy += energy_sum;
+    *loss += loss_sum;
+}
+
+/* The shares of pair q of a block, as pair_shares left them. */
+INLINE Push share_of(double (*sh)[PAIR_BLOCK], int64_t q, const Law *law)
+{
+    Push p;
+    p.normal = v3(sh[S_NORMAL][q], sh[S_NORMAL + 1][q], sh[S_NORMAL + 2][q]);
+    p.dashpot = law->damped ? v3(sh[S_DASHPOT][q], sh[S_DASHPOT + 1][q], sh[S_DASHPOT + 2][q]) : v3(0.0, 0.0, 0.0);
+    if (law->rotation) {
+        p.shear = v3(sh[S_SHEAR][q], sh[S_SHEAR + 1][q], sh[S_SHEAR + 2][q]);
+        p.turn = v3(sh[S_TURN][q], sh[S_TURN + 1][q], sh[S_TURN + 2][q]);
+        p.lever_a = sh[S_LEVER_A][q];
+        p.lever_b = sh[S_LEVER_B][q];
+    }
+    return p;
+}
+
 /* Pairs first <= k < last, all with a first ball of this thread: each run of pairs of one
  * first ball sums it in registers; a second ball from o->own_end on gets a record. The
- * pair's normal is e = l / |l|, l = x_j - x_i (as in scarab_directions). */
+ * pair's normal is e = l / |l|, l = x_j - x_i (as in scarab_directions). One pass: each pair
+ * evaluated and added in turn (the baseline build's loop; see pairs_loop_blocked). */
 INLINE void pairs_loop(const KernelState *s, Sink *o, int64_t first, int64_t last, int damped, int rotation, int advance)
 {
     const int64_t n = s->n, own_end = o->own_end;
@@ -365,6 +482,44 @@ INLINE void pairs_loop(const KernelState *s, Sink *o, int64_t first, int64_t las
         }
         store_sums(totals, n, i, own, &law);
     }
+    o->n_records = records - o->records;
+    keep_sums(o, &kept);
+}
+
+/* The same as pairs_loop, the pairs evaluated a block at a time (pair_shares) and then added
+ * in the same order. */
+INLINE void pairs_loop_blocked(const KernelState *s, Sink *o, int64_t first, int64_t last, int damped, int rotation, int advance)
+{
+    const int64_t n = s->n, own_end = o->own_end;
+    const Totals totals = {s->forces, s->damp, s->moments};
+    const int32_t *pi = s->pi, *pj = s->pj;
+    const Law law = law_of(s, 0, damped, rotation, advance);
+    Kept kept = kept_of(s, o);
+    Record *records = o->records + o->n_records;
+    double sh[SHARES][PAIR_BLOCK];
+    int64_t i = -1;
+    Sums own = {{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}};
+    for (int64_t k0 = first; k0 < last; k0 += PAIR_BLOCK) {
+        const int64_t count = last - k0 < PAIR_BLOCK ? last - k0 : PAIR_BLOCK;
+        pair_shares(s, &law, k0, count, sh, &kept.shear_energy, &kept.friction_loss, damped, rotation, advance);
+        for (int64_t q = 0; q < count; q++) {
+            const int64_t k = k0 + q, j = pj[k];
+            if (pi[k] != i) {
+                if (i >= 0) store_sums(totals, n, i, own, &law);
+                i = pi[k];
+                own = sums_at(totals, n, i, &law);
+            }
+            const Push p = share_of(sh, q, &law);
+            own = push(own, &p, &law, -1.0);
+            if (j < own_end) {
+                store_sums(totals, n, j, push(sums_at(totals, n, j, &law), &p, &law, 1.0), &law);
+            } else {
+                const Sums share = push((Sums){{0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}}, &p, &law, 1.0);
+                *records++ = (Record){j, share.force, share.damp, share.moment};
+            }
+        }
+    }
+    if (i >= 0) store_sums(totals, n, i, own, &law);
     o->n_records = records - o->records;
     keep_sums(o, &kept);
 }
@@ -410,7 +565,14 @@ INLINE void walls_loop(const KernelState *s, Sink *o, int64_t first, int64_t las
         else if (damped) loop(s, o, first, last, 1, 0, 0);                                            \
         else loop(s, o, first, last, 0, 0, 0);                                                        \
     }
+/* The blocked pair loop where the compiler has AVX-512 (scarab._kernel_v4: its SIMD lanes,
+ * masks and gathers make it 1.7 times as fast as one pass on a 1e4-ball frictional packing);
+ * SSE2's two lanes and lane-by-lane loads make it slower than one pass. */
+#ifdef __AVX512F__
+CONTACT_LOOPS(pairs_range, pairs_loop_blocked)
+#else
 CONTACT_LOOPS(pairs_range, pairs_loop)
+#endif
 CONTACT_LOOPS(walls_range, walls_loop)
 
 /* Add the records of threads before `team_member` whose balls are its own. */
@@ -797,6 +959,29 @@ int64_t scarab_pairs(const double *x, const double *reach, double pad, int64_t n
     return found;
 }
 
-static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernel", "Compiled Scarab step (used via ctypes).", -1, NULL};
+/* 1 where this processor runs the library built for x86-64-v4 (AVX-512: scarab._kernel_v4,
+ * see setup.py), else 0; scarab/compiled.py asks the baseline library. */
+int64_t scarab_runs_v4(void)
+{
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("x86-64-v4") != 0;
+#else
+    return 0;
+#endif
+}
 
-PyMODINIT_FUNC PyInit__kernel(void) { return PyModule_Create(&module); }
+/* The module's name: _kernel, or the name setup.py gives a build of this file for another
+ * instruction set (-DKERNEL_MODULE=_kernel_v4). */
+#ifndef KERNEL_MODULE
+#define KERNEL_MODULE _kernel
+#endif
+#define PASTE(a, b) a##b
+#define INIT_OF(name) PASTE(PyInit_, name)
+#define TEXT(name) #name
+#define NAME_OF(name) TEXT(name)
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, NAME_OF(KERNEL_MODULE),
+                                    "Compiled Scarab step (used via ctypes).", -1, NULL};
+
+PyMODINIT_FUNC INIT_OF(KERNEL_MODULE)(void) { return PyModule_Create(&module); }

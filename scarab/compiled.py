@@ -8,11 +8,20 @@ import importlib.util
 import numpy as np
 
 
+def _load(name):
+    spec = importlib.util.find_spec(name)
+    return None if spec is None or spec.origin is None else ctypes.CDLL(spec.origin)
+
+
 def _library():
-    spec = importlib.util.find_spec("scarab._kernel")
-    if spec is None or spec.origin is None:
+    """The baseline build, or the x86-64-v4 one (AVX-512, setup.py) where it is built and
+    this processor runs it."""
+    lib = _load("scarab._kernel")
+    if lib is None:
         return None
-    lib = ctypes.CDLL(spec.origin)
+    lib.scarab_runs_v4.restype = ctypes.c_int64
+    if lib.scarab_runs_v4():
+        lib = _load("scarab._kernel_v4") or lib
     lib.scarab_step.restype = ctypes.c_int64
     lib.scarab_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
     lib.scarab_forces.restype = None
