@@ -22,6 +22,7 @@ per ball and per contact against this machine's stream bandwidth (a NumPy copy),
 step's time as a fraction of that bound. Figures, not a test.
 
     python benchmarks/scale.py [--steps 2000] [--large] [--sizes 1000,10000] [--repeat 3] [--keep DIR]
+                               [--codes native,liggghts,liggghts-adapter,lammps,yade]
 """
 
 import argparse
@@ -179,9 +180,13 @@ def yade_bare(case, folder, procs, steps):
     return run_bare_script(case, folder, steps, timeout=7200.0)[1] / steps, None, None, {}
 
 
-def runs_for(count):
+CODES = {"native": "native", "liggghts": "LIGGGHTS bare", "liggghts-adapter": "LIGGGHTS adapter",
+         "lammps": "LAMMPS bare", "yade": "YADE bare"}  # --codes names: the labels of their runs
+
+
+def runs_for(count, codes=tuple(CODES)):
     """(label, runner, uses the case file rather than the loaded case, cores) of every run
-    at `count` balls, in the order they interleave."""
+    at `count` balls of the `codes` (CODES' names), in the order they interleave."""
     runs = [("native", lambda *a: scarab_run("scarab", *a), True, 1),
             ("native", lambda *a: scarab_run("scarab", *a), True, 2),
             ("LIGGGHTS bare", liggghts_bare, False, 1), ("LIGGGHTS bare", liggghts_bare, False, 2),
@@ -190,7 +195,8 @@ def runs_for(count):
         runs += [("LAMMPS bare", lammps_bare, False, 1), ("LAMMPS bare", lammps_bare, False, 2)]
     if count <= YADE_MAX and shutil.which("yade") is not None:
         runs.append(("YADE bare", yade_bare, False, 1))
-    return runs
+    labels = {CODES[code] for code in codes}
+    return [run for run in runs if run[0] in labels]
 
 
 def stream_bandwidth(megabytes=256, repeat=5):
@@ -274,7 +280,12 @@ def main():
     parser.add_argument("--models", default="friction,normal only", help="contact models, comma-separated")
     parser.add_argument("--keep", metavar="DIR", help="store the settled packings in DIR and reuse them "
                         "(pouring 1e5 balls takes 10-20 minutes)")
+    parser.add_argument("--codes", default=",".join(CODES),
+                        help=f"codes to run, comma-separated, native among them (of {', '.join(CODES)})")
     args = parser.parse_args()
+    codes = args.codes.split(",")
+    if "native" not in codes or not set(codes) <= set(CODES):
+        parser.error(f"--codes: native and any of {', '.join(CODES)}")
     from scarab.case import load_case
 
     sizes = [int(s) for s in args.sizes.split(",")] + ([100000] if args.large else [])
@@ -295,7 +306,7 @@ def main():
                       f"mean coordination {coordination:.2f}", flush=True)
                 load_before, times = os.getloadavg()[0], {}
                 for k in range(args.repeat):
-                    for label, runner, from_file, cores in runs_for(count):
+                    for label, runner, from_file, cores in runs_for(count, codes):
                         folder = Path(tmp) / f"{label.replace(' ', '_')}x{cores}_{count}_{int(friction)}_{k}"
                         per_step, peak, cpu, _ = runner(path if from_file else case, folder, cores, args.steps)
                         times.setdefault((label, cores), []).append((per_step, peak, cpu if cores == 1 else None))

@@ -4,6 +4,7 @@ scarab.neighbours)."""
 
 import ctypes
 import importlib.util
+import os
 
 import numpy as np
 
@@ -15,12 +16,13 @@ def _load(name):
 
 def _library():
     """The baseline build, or the x86-64-v4 one (AVX-512, setup.py) where it is built and
-    this processor runs it."""
+    this processor runs it, unless SCARAB_BASELINE_KERNEL is set (to time or test the
+    baseline build on such a processor)."""
     lib = _load("scarab._kernel")
     if lib is None:
         return None
     lib.scarab_runs_v4.restype = ctypes.c_int64
-    if lib.scarab_runs_v4():
+    if lib.scarab_runs_v4() and not os.environ.get("SCARAB_BASELINE_KERNEL"):
         lib = _load("scarab._kernel_v4") or lib
     lib.scarab_step.restype = ctypes.c_int64
     lib.scarab_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]

@@ -1,6 +1,10 @@
 """The compiled step kernel against the NumPy reference (with and without shear springs),
 and the neighbour search paths."""
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -21,6 +25,25 @@ def test_compiled_and_numpy_steps_agree_to_round_off(name):
     ref, fast = run(case, kernel="numpy"), run(case, kernel="compiled")
     assert (ref.info["kernel"], fast.info["kernel"]) == ("numpy", "compiled")
     assert_runs_agree(case, ref, fast)
+
+
+@pytest.mark.skipif(LIBRARY is None or "_kernel_v4" not in LIBRARY._name, reason="the AVX-512 build is not in use")
+def test_baseline_and_avx512_builds_agree(tmp_path):
+    """The two builds of the kernel (setup.py; SCARAB_BASELINE_KERNEL picks the baseline one):
+    the blocked SIMD pair loop adds the same pairs' shares in the same order as the one-pass
+    loop, so the balls move alike; the shear energy and friction loss are summed in another
+    order (round-off)."""
+    case = load_case(case_path("paper_50_balls_friction"))
+    out = tmp_path / "baseline.npz"
+    script = ("import numpy as np; from scarab.case import load_case; from scarab.solver import run; "
+              "from scarab.compiled import LIBRARY; "
+              f"r = run(load_case({str(case.path)!r}), kernel='compiled'); "
+              f"np.savez({str(out)!r}, x=r.positions, v=r.velocities, library=LIBRARY._name)")
+    subprocess.run([sys.executable, "-c", script], check=True, env={**os.environ, "SCARAB_BASELINE_KERNEL": "1"})
+    baseline, wide = np.load(out), run(case, kernel="compiled")
+    assert "_kernel_v4" not in str(baseline["library"])
+    assert np.abs(baseline["x"] - wide.positions).max() < 1e-14 * np.abs(case.positions).max()
+    assert np.abs(baseline["v"] - wide.velocities).max() < 1e-10 * np.abs(wide.velocities).max() + 1e-300
 
 
 def test_compiled_kernel_follows_neighbour_rebuilds():
