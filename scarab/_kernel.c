@@ -335,9 +335,8 @@ INLINE Push contact_push(Kept *kept, const Law *law, int64_t k, double ov, V3 e,
  * on its own (pair_shares: no sums onto balls, no branches, so the compiler runs it in SIMD
  * lanes, 8 pairs an instruction, with gathers, and the long chains of square roots and
  * divisions of several pairs overlap), into the block's shares (SHARES doubles a pair, in
- * L1); then the shares are added to the balls in the pairs' order, as the one-pass loop adds
- * them (the balls' sums are the same to the bit; an open pair adds zeros, which changes no
- * sum). The shear energy and friction loss are summed lane by lane, so they differ from
+ * L1); then the shares of the touching pairs are added to the balls in the pairs' order, as
+ * the one-pass loop adds them (the balls' sums are the same to the bit). The shear energy and friction loss are summed lane by lane, so they differ from
  * one pass by round-off. pair_shares is contact_push's arithmetic (normal_push,
  * point_velocity, shear_push) written out with selects for branches and without the
  * address of any local: either keeps GCC from vectorizing the loop. */
@@ -502,7 +501,13 @@ INLINE void pairs_loop_blocked(const KernelState *s, Sink *o, int64_t first, int
     for (int64_t k0 = first; k0 < last; k0 += PAIR_BLOCK) {
         const int64_t count = last - k0 < PAIR_BLOCK ? last - k0 : PAIR_BLOCK;
         pair_shares(s, &law, k0, count, sh, &kept.shear_energy, &kept.friction_loss, damped, rotation, advance);
-        for (int64_t q = 0; q < count; q++) {
+        int touching[PAIR_BLOCK], live = 0;  /* the touching pairs of the block (an open one adds nothing) */
+        for (int q = 0; q < count; q++) {
+            touching[live] = q;
+            live += s->overlap[k0 + q] > 0.0;
+        }
+        for (int u = 0; u < live; u++) {
+            const int q = touching[u];
             const int64_t k = k0 + q, j = pj[k];
             if (pi[k] != i) {
                 if (i >= 0) store_sums(totals, n, i, own, &law);
