@@ -643,9 +643,28 @@ static double kick_drift(KernelState *s, int64_t lo, int64_t hi)
     return worst;
 }
 
+#define LANES 8
+
+/* sum a[i] (b[i] + c[i]) over lo <= i < hi (c NULL: sum a[i] b[i]) in LANES partial sums of
+ * every LANES-th ball, added up at the end: they run in SIMD lanes, where one chain of
+ * additions waits on each addition (some 25 us a step at 1e4 balls). For a given thread
+ * count the order is fixed. */
+static double lane_sum(const double *restrict a, const double *restrict b, const double *restrict c, int64_t lo,
+                       int64_t hi)
+{
+    double part[LANES] = {0.0};
+    int64_t i = lo;
+    for (; i + LANES <= hi; i += LANES)
+        for (int u = 0; u < LANES; u++) part[u] += a[i + u] * (c != NULL ? b[i + u] + c[i + u] : b[i + u]);
+    for (; i < hi; i++) part[0] += a[i] * (c != NULL ? b[i] + c[i] : b[i]);
+    double total = 0.0;
+    for (int u = 0; u < LANES; u++) total += part[u];
+    return total;
+}
+
 /* Gravity and loads at time t onto balls lo <= i < hi; with `accumulate`, this range's
  * sums for the ledger: sum m dx per component (sums[0..2]) and the dashpots' trapezoid
- * sum (F_d(n-1) + F_d(n)) . dx (sums[3]), each in the order of the balls. */
+ * sum (F_d(n-1) + F_d(n)) . dx (sums[3]), each by lane_sum. */
 static void finish_balls(KernelState *s, int64_t lo, int64_t hi, double t, int64_t accumulate, double *sums)
 {
     const int64_t n = s->n;
@@ -666,13 +685,9 @@ static void finish_balls(KernelState *s, int64_t lo, int64_t hi, double t, int64
     for (int c = 0; c < 4; c++) sums[c] = 0.0;
     if (!accumulate) return;
     if (s->has_gravity)
-        for (int c = 0; c < 3; c++)
-            for (int64_t i = lo; i < hi; i++) sums[c] += dx[c * n + i] * mass[i];
-    if (s->damped) {
-        const double *restrict damp = s->damp, *restrict damp_prev = s->damp_prev;
-        for (int c = 0; c < 3; c++)
-            for (int64_t i = lo; i < hi; i++) sums[3] += (damp_prev[c * n + i] + damp[c * n + i]) * dx[c * n + i];
-    }
+        for (int c = 0; c < 3; c++) sums[c] = lane_sum(dx + c * n, mass, NULL, lo, hi);
+    if (s->damped)
+        for (int c = 0; c < 3; c++) sums[3] += lane_sum(dx + c * n, s->damp_prev + c * n, s->damp + c * n, lo, hi);
 }
 
 /* The contacts and balls of thread `t` of the team: its pairs and wall contacts, then
