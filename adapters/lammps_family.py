@@ -30,6 +30,7 @@ from .context import exact_argument
 PAIR_COLUMNS = 4  # id_i, id_j, normal force, overlap
 NO_PAIRS = np.zeros((0, PAIR_COLUMNS))
 AXES = "xyz"
+MAX_GROUPS = 32  # atom groups a LAMMPS or LIGGGHTS run may define, `all` among them (group.cpp)
 TRACED = [0, 2, 3, 4, 5, 6, 7, 8, 9, 10]  # id, x, v and f: the columns of positions.dump a trace row holds
 
 
@@ -530,6 +531,12 @@ class DeckAdapter(PeerAdapter):
 
     def check_supported(self, case):
         self.refuse_shared_gaps(case, self.friction_model)
+        groups = 1 + len(case.loads) + (1 if len(case.trace_balls) else 0)  # all, one per load, the traced
+        if groups > MAX_GROUPS:
+            raise NotSupportedError(
+                f"not supported by {self.label}: {len(case.loads)} loads, each applied to a group of its own, "
+                f"need {groups} atom groups with `all`{' and the traced balls' if len(case.trace_balls) else ''}; "
+                f"{self.label} allows {MAX_GROUPS} (loads that share a force and a ramp can be one [[loads]] entry)")
         self.template_values(case)  # walls, masses, relaxation schedule, the code's own refusals
 
     def profile(self, precision):

@@ -7,7 +7,8 @@ Steps are whole steps n (t_n = n dt):
   ceil(ramp_end / dt) (to 1e-9 of a step, so that a ramp time that is a whole number of
   steps in decimal ends at that step);
 - `resets`: the steps of the paper's relaxation resets, round(t_reset / dt), each after an
-  averaging window of the steps (previous reset or average_from, reset];
+  averaging window of the steps (previous reset or average_from, reset]; those after `end`
+  never come;
 - `checks`: equilibrium checks at every multiple of `check_every` from `ramps_end` on.
 
 The criterion (`unbalanced_ratio`): the largest net force on a ball over the mean elastic
@@ -53,11 +54,13 @@ def schedule_of(case):
     """The Schedule of `case`."""
     dt = case.dt
     relaxation, stop = case.relaxation, case.equilibrium
+    end = int(round(case.end_time / dt))
+    resets = tuple(int(round(t / dt)) for t in relaxation.reset_at) if relaxation else ()
     return Schedule(
-        end=int(round(case.end_time / dt)),
+        end=end,
         ramps_end=int(math.ceil(case.ramp_end / dt - 1e-9)),
         average_from=int(round(relaxation.average_from / dt)) if relaxation else 0,
-        resets=tuple(int(round(t / dt)) for t in relaxation.reset_at) if relaxation else (),
+        resets=tuple(n for n in resets if n <= end),  # a reset after the end never comes
         check_every=stop.check_every if stop else 0,
     )
 

@@ -97,3 +97,29 @@ def test_the_bare_deck_moves_the_balls_as_the_harness_does(sudden, tmp_path, cod
     module.run_deck(folder, timeout=60)
     end = single_block(folder / "end.dump")
     assert np.array_equal(end[:, 0], sudden.ids) and np.array_equal(end[:, 1:], harness.positions)
+
+
+def _uneven(case, count):
+    """`case` with `count` loads, each of its own force on one ball (N), as a generated member has."""
+    from scarab.case import Load
+
+    loads = tuple(Load(np.array([0.1 * k, 0.0, -1.0 - k]), case.loads[0].ramp_time, (int(b),))
+                  for k, b in enumerate(case.ids[:count]))
+    return dataclasses.replace(case, loads=loads, end_time=200 * case.dt, equilibrium=None)
+
+
+@pytest.mark.parametrize("code", DECK_CODES)
+def test_uneven_loads_run_up_to_the_programs_group_limit_and_are_refused_past_it(paper_case, tmp_path, code):
+    """Each load is a group of its own, and LAMMPS and LIGGGHTS allow 32 groups (`all` and the
+    traced ball's among them): 30 loads run and move the balls as the native solver does, 31
+    are refused before running, with the reason."""
+    from scarab.adapters import availability
+    from scarab.solver import run
+
+    most = _uneven(paper_case, 30)
+    assert availability(code, most) is None
+    theirs = run_case(most, code, tmp_path / code, ledger=False)
+    assert np.abs(theirs.positions - run(most).positions).max() < 1e-15
+    reason = availability(code, _uneven(paper_case, 31))
+    label = CODES[code].make_adapter().label
+    assert reason.startswith(f"not supported by {label}: 31 loads") and f"{label} allows 32" in reason

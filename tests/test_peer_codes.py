@@ -219,3 +219,15 @@ def test_gravity_work_over_a_ramp_is_the_trapezoid_rule(tmp_path, code, steps):
     case = dataclasses.replace(case, gravity=Ramp(case.gravity.vector, steps * case.dt))
     native, theirs = run(case).energy["work_gravity"], run_case(case, code, tmp_path / code).energy["work_gravity"]
     assert np.abs(theirs - native).max() < 1e-13 * np.abs(native).max()
+
+
+@pytest.mark.parametrize("code", PEERS)
+def test_a_run_that_ends_before_its_relaxation_resets_ends_where_it_should(paper_case, tmp_path, code):
+    """The paper case cut at step 200, before its resets (steps 6857 and 8000): every peer
+    stops at step 200 with the native positions (the LAMMPS family once ran on to the last
+    reset, 4.6e-5 m away; scarab.schedule drops resets after the end)."""
+    case = dataclasses.replace(paper_case, end_time=200 * paper_case.dt)
+    native = run(case)
+    theirs = run_case(case, code, tmp_path / code, ledger=False)
+    assert theirs.info["steps"] == native.info["steps"] == 200
+    assert np.abs(theirs.positions - native.positions).max() < 1e-15
