@@ -239,27 +239,27 @@ def in_case_order(case, rows, first, last):
     return out
 
 
-def ball_wall_contacts(lg, rows, position_of, radius_of):
+def ball_wall_contacts(deck, rows, position_of, radius_of):
     """The ball-wall contacts of walls.dump `rows` that overlap or carry force: (ball, wall
     name, normal force N clamped at 0, overlap m, unit normal from the ball into the wall,
     shear force on the ball N)."""
     out = []
     for row in rows:
         i = int(row[0])
-        for wall, fn, overlap, shear in wall_contacts(lg, row, position_of[i], radius_of[i]):
+        for wall, fn, overlap, shear in wall_contacts(deck, row, position_of[i], radius_of[i]):
             if fn > 0.0 or overlap > 0.0:
                 out.append((i, wall["name"], max(fn, 0.0), overlap, -np.array(wall["normal"]), shear))
     return out
 
 
-def wall_contacts(lg, row, x, radius):
+def wall_contacts(deck, row, x, radius):
     """(wall, normal force N, overlap m, shear force N) of one ball against every wall, from its row of
     walls.dump. A primitive wall's fix stores its own force on the ball; all mesh walls
     share one fix (LIGGGHTS allows one mesh wall/gran), so their summed force F is split
     over the mesh walls the ball overlaps by solving sum_w fn_w n_w = F (least squares;
     exact for up to three walls of independent normals)."""
     out, touching = [], []
-    for w in lg["walls"]:
+    for w in deck["walls"]:
         normal = np.array(w["normal"])
         overlap = radius - float((x - np.array(w["point"])) @ normal)
         force = row[w["force_column"]: w["force_column"] + 3]
@@ -301,15 +301,15 @@ class Reset:
     work_loads: float
 
 
-def resets_made(folder, lg, case, to_pairs):
+def resets_made(folder, deck, case, to_pairs):
     """{step: Reset} of the relaxation resets the run made (a run stopped in equilibrium
-    makes none after its stop); `lg`: the deck's derived values (resets, bb_dump), `to_pairs`
+    makes none after its stop); `deck`: the deck's derived values (resets, bb_dump), `to_pairs`
     makes a contact dump's rows pair rows."""
     made = {}
-    for j, reset in enumerate(lg["resets"], 1):
+    for j, reset in enumerate(deck["resets"], 1):
         if (Path(folder) / f"post_reset_pos_{j}.dump").exists():
             made[reset["step"]] = read_reset(folder, j, reset["step"] * case.dt, case,
-                                             to_pairs if lg["bb_dump"] else None)
+                                             to_pairs if deck["bb_dump"] else None)
     return made
 
 
@@ -378,20 +378,20 @@ def trace_table(folder, case, resets, state, last_step):
                            for step, rows in sorted(trace.items())])
 
 
-def pair_ledger(folder, lg, kbb, nmax, resets, final_pairs, thermo, to_pairs):
+def pair_ledger(folder, deck, kbb, nmax, resets, final_pairs, thermo, to_pairs):
     """{step: ball-ball elastic energy} and {step: cumulative ball-ball dashpot dissipation}
     (J), NaN at steps a sampled dump skipped; zero with a single ball."""
-    if not lg["bb_dump"]:
+    if not deck["bb_dump"]:
         zero = dict.fromkeys(thermo.rows, 0.0)
         return zero, dict(zero)
     elastic, dissipated = pair_energies(folder, kbb, nmax, {step: r.pairs for step, r in resets.items()},
-                                        lg["ledger"], to_pairs)
+                                        deck["ledger"], to_pairs)
     elastic.setdefault(thermo.last_step, elastic_pair_energy(final_pairs, kbb))
     return defaultdict(lambda: math.nan, elastic), defaultdict(lambda: math.nan, dissipated)
 
 
-def measured_terms(case, lg, thermo, pairs, resets, kbb):
-    """The ledger's terms LIGGGHTS measures (column -> list over the rows, every energy_every-th
+def measured_terms(case, deck, thermo, pairs, resets, kbb):
+    """The ledger's terms the deck measures (column -> list over the rows, every energy_every-th
     step and the last; see the module docstring). At a reset step the state terms are those
     after the reset (as natively); the resets add the energy they took out and the work of the
     external forces over their jumps."""
@@ -412,7 +412,7 @@ def measured_terms(case, lg, thermo, pairs, resets, kbb):
             elastic = after
         if step % case.energy_every and step != thermo.last_step:
             continue
-        ledger = lg["ledger"]
+        ledger = deck["ledger"]
         terms["t"].append(step * case.dt)
         terms["kinetic"].append(kinetic)
         terms["elastic_ball_ball"].append(elastic)
@@ -421,17 +421,17 @@ def measured_terms(case, lg, thermo, pairs, resets, kbb):
         terms["work_loads"].append(sums[col["Wl"]] + jump_loads if ledger else math.nan)
         terms["dissipated_damping"].append(sums[col["Dw"]] + dissipated_pairs[step] if ledger else math.nan)
         terms["removed_by_relaxation"].append(removed)
-        if lg["rotation"]:
+        if deck["rotation"]:
             terms["kinetic_rotational"].append(state[col["erot"]])
     return terms
 
 
-def energy_ledger(case, lg, thermo, pairs, resets, kbb):
+def energy_ledger(case, deck, thermo, pairs, resets, kbb):
     """energy.csv's columns (scarab.energy.ledger_columns of the scene): the measured terms,
-    nan for those LIGGGHTS does not measure (shear energy, friction and rolling losses), and
+    nan for those the deck does not measure (shear energy, friction and rolling losses), and
     balance_error, by scarab.energy.ledger_table as every peer's."""
-    measured = measured_terms(case, lg, thermo, pairs, resets, kbb)
-    return ledger_table(measured, ledger_columns(rotation=lg["rotation"], rolling=lg["rolling"]))
+    measured = measured_terms(case, deck, thermo, pairs, resets, kbb)
+    return ledger_table(measured, ledger_columns(rotation=deck["rotation"], rolling=deck["rolling"]))
 
 
 def unbalanced_ratio(case, thermo):
@@ -553,8 +553,8 @@ class DeckAdapter(PeerAdapter):
         return ["-in", "deck", "-log", self.log]
 
     def read_results(self, case, folder, values):
-        lg = values[self.derived]
-        needed = ["positions.dump"] + (["contacts.dump"] if lg["bb_dump"] else []) + (["walls.dump"] if lg["walls"] else [])
+        deck = values[self.derived]
+        needed = ["positions.dump"] + (["contacts.dump"] if deck["bb_dump"] else []) + (["walls.dump"] if deck["walls"] else [])
         missing = [n for n in needed if not (folder / n).exists()]
         if missing:
             raise RunError(f"{self.label} exited 0 but did not write {', '.join(missing)}; see {folder / self.log}")
@@ -564,28 +564,28 @@ class DeckAdapter(PeerAdapter):
         position_of = {int(row[0]): row[2:5] for row in state}
         radius_of = dict(zip(case.ids.tolist(), case.radii.tolist()))
         final_pairs, contacts = NO_PAIRS, []
-        if lg["bb_dump"]:
+        if deck["bb_dump"]:
             rows = single_block(folder / "contacts.dump")
             final_pairs = to_pairs(rows)
-            contacts = self.pair_contacts(rows, final_pairs, position_of, lg)
-        walls = single_block(folder / "walls.dump") if lg["walls"] else np.zeros((0, 1))
-        contacts += ball_wall_contacts(lg, walls, position_of, radius_of)
-        resets = resets_made(folder, lg, case, to_pairs)
+            contacts = self.pair_contacts(rows, final_pairs, position_of, deck)
+        walls = single_block(folder / "walls.dump") if deck["walls"] else np.zeros((0, 1))
+        contacts += ball_wall_contacts(deck, walls, position_of, radius_of)
+        resets = resets_made(folder, deck, case, to_pairs)
         thermo = read_thermo(folder / self.log, resets)
-        pairs = pair_ledger(folder, lg, kbb, int(case.ids.max()), resets, final_pairs, thermo, to_pairs)
+        pairs = pair_ledger(folder, deck, kbb, int(case.ids.max()), resets, final_pairs, thermo, to_pairs)
         log = (folder / self.log).read_text(errors="replace")
         return RunResult(
             ids=case.ids.copy(), positions=in_case_order(case, state, 2, 5),
-            velocities=in_case_order(case, state, 5, 8), contacts=contacts_table(contacts, lg["rotation"]),
-            energy=energy_ledger(case, lg, thermo, pairs, resets, kbb),
+            velocities=in_case_order(case, state, 5, 8), contacts=contacts_table(contacts, deck["rotation"]),
+            energy=energy_ledger(case, deck, thermo, pairs, resets, kbb),
             trace=trace_table(folder, case, resets, state, thermo.last_step),
-            spins=in_case_order(case, state, 11, 14) if lg["rotation"] else None,
+            spins=in_case_order(case, state, 11, 14) if deck["rotation"] else None,
             info={
                 "steps": thermo.last_step,
                 "unbalanced_ratio": unbalanced_ratio(case, thermo),
                 "simulated_time": thermo.last_step * case.dt,
                 "loop_s": sum(float(s) for s in re.findall(r"^Loop time of (\S+)", log, re.M)),
                 "equilibrium_reached": re.search(r"^SCARAB_EQUILIBRIUM step \d+", log, re.M) is not None,
-                "wall_ids": {w["id"]: w["name"] for w in lg["walls"]},
+                "wall_ids": {w["id"]: w["name"] for w in deck["walls"]},
             },
         )

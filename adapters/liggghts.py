@@ -319,14 +319,15 @@ def pair_rows(rows):
     return np.column_stack([rows[:, 0], rows[:, 1], normal_force(rows), rows[:, OVERLAP]])
 
 
-def pair_contacts(rows, position_of):
+def pair_contacts(rows, pairs, position_of):
     """The ball-ball contacts of full contact rows (contacts.dump) that overlap or carry
-    force: (a, b, normal force N, overlap m, unit normal from a to b, shear force on a N),
-    a < b; the shear force is the force on a less its normal part."""
+    force, their pair rows `pairs` (pair_reader's: a, b, normal force, overlap): (a, b,
+    normal force N, overlap m, unit normal from a to b, shear force on a N), a < b; the shear
+    force is the force on a less its normal part."""
     out = []
-    for row, fn in zip(rows, normal_force(rows)):
+    for row, pair in zip(rows, pairs):
         i, j = int(row[0]), int(row[1])
-        fn, overlap = float(fn), float(row[OVERLAP])
+        fn, overlap = float(pair[2]), float(pair[3])
         if not (fn > 0.0 or overlap > 0.0):
             continue
         a, b = min(i, j), max(i, j)
@@ -363,4 +364,4 @@ class LiggghtsAdapter(DeckAdapter):
         return pair_rows
 
     def pair_contacts(self, rows, pairs, position_of, derived):
-        return pair_contacts(rows, position_of)
+        return pair_contacts(rows, pairs, position_of)

@@ -264,8 +264,9 @@ def _command(args):
         else:
             from .api import run_saving_state
 
-            if CODES.unusable([args.code]) is not None:
-                raise UsageError(CODES.unusable([args.code]))
+            problem = CODES.unusable([args.code])
+            if problem is not None:
+                raise UsageError(problem)
             native = {"kernel": args.kernel} if args.code == "scarab" else {}
             with _ProgressBar() as progress:
                 result = run_saving_state(
