@@ -167,9 +167,9 @@ class Comparison:
         """The checks three or more codes measured, in order: (name, tier, code -> departure,
         the odd one out or "")."""
         rows = {}
-        for check in self.checks:
+        for key, check in zip(_line_keys(self.checks), self.checks):
             if not math.isnan(check.departure):
-                row = rows.setdefault((check.name, check.tier), (check.name, check.tier, {}, check.odd_one_out))
+                row = rows.setdefault(key, (check.name, check.tier, {}, check.odd_one_out))
                 row[2][check.code] = check.departure
         return list(rows.values())
 
@@ -203,15 +203,24 @@ def odd_one_out(measured, tolerances):
     return departures, odd[0] if len(odd) == 1 else None
 
 
+def _line_keys(checks):
+    """The key that matches the lines of one check across codes: name, tier and the line's
+    order among its code's lines of that name and tier."""
+    seen, keys = Counter(), []
+    for check in checks:
+        keys.append((check.name, check.tier, seen[check.code, check.name, check.tier]))
+        seen[check.code, check.name, check.tier] += 1
+    return keys
+
+
 def with_consensus(checks):
     """`checks` (VerdictLine list) with the departure and odd one out of every check that three
-    or more codes measured (a value, not skipped; the exact equilibrium's own lines aside),
-    the lines of one check matched by name, tier and their order within a code."""
-    seen, groups = Counter(), {}
-    for i, check in enumerate(checks):
-        key = (check.name, check.tier, seen[check.code, check.name, check.tier])
-        seen[check.code, check.name, check.tier] += 1
-        if check.code != "exact" and not math.isnan(check.measured):
+    or more codes measured (a value, not skipped; the exact equilibrium's own lines aside, and
+    the regression lines, each code against its own baseline), the lines of one check matched
+    by `_line_keys`."""
+    groups = {}
+    for i, (key, check) in enumerate(zip(_line_keys(checks), checks)):
+        if check.code != "exact" and check.group != "regression" and not math.isnan(check.measured):
             groups.setdefault(key, []).append(i)
     out = list(checks)
     for lines in groups.values():

@@ -71,3 +71,25 @@ def test_every_line_of_a_check_gets_its_departure_and_the_check_its_odd_one_out(
 
 def dataclass_fields(line):
     return (line.code, line.name, line.tier, line.status)
+
+
+def test_repeated_lines_are_matched_by_their_order_and_regression_lines_have_no_consensus():
+    """Two lines of one name per code are two checks (the first with the first), in the
+    model's lines and in Comparison.consensus alike; a line against each code's own stored
+    baseline has no consensus to depart from."""
+    from scarab.comparison import Comparison
+
+    codes = ("scarab", "yade", "liggghts")
+    lines = [VerdictLine(code, "velocity of ball 1", "reference", value, TOL, PASS, group="references")
+             for code in codes for value in ((0.0, 5.0) if code != "liggghts" else (1.0, 5.0))]
+    lines += [VerdictLine(code, "positions vs baseline (max, m)", "regression", 0.0, TOL, PASS, group="regression")
+              for code in codes]
+    marked = with_consensus(lines)
+    first = {c.code: c for c in marked[0::2][:3]}
+    assert first["liggghts"].odd_one_out == "liggghts" and first["liggghts"].departure == 1.0
+    assert all(c.odd_one_out == "" and c.departure == 0.0 for c in marked[1:6:2])
+    assert all(math.isnan(c.departure) for c in marked[6:])
+    comparison = Comparison(*([""] * 4), [], "exact", marked, *([[]] * 8), {})
+    assert [(name, departures, odd) for name, _, departures, odd in comparison.consensus()] == [
+        ("velocity of ball 1", {"scarab": 0.0, "yade": 0.0, "liggghts": 1.0}, "liggghts"),
+        ("velocity of ball 1", {"scarab": 0.0, "yade": 0.0, "liggghts": 0.0}, "")]
