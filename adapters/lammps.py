@@ -9,7 +9,11 @@ link slips too, which the native one does not, so a case with one is refused). W
 wall/gran granular` with the ball-wall law, one fix a wall: `xplane/yplane/zplane lo NULL`
 (or NULL hi) for walls normal to an axis, `wall/gran/region` on a `region plane` for the
 others; each keeps (`contacts`) its force on every ball it touches. One atom type; masses are
-exact as in LIGGGHTS (the same read_data formula, scarab.adapters.lammps_family).
+exact as in LIGGGHTS (the same read_data formula, scarab.adapters.lammps_family). Loads are
+per-atom values as in LIGGGHTS, one `fix addforce` on all a ramp class: each ball's total force
+of the class in `fix property/atom d_lfKx d_lfKy d_lfKz` (`set atom ID d_lfKx fx ...`), which the
+atom-style variables read through `compute property/atom` (in this version they cannot name
+d_lfKx themselves); no atom group a load (LAMMPS allows 32 groups).
 
 Time semantics. `nve/sphere` is velocity Verlet with the force of step n computed after the
 first half kick, with v_(n-1/2), as in LIGGGHTS: the native leapfrog sequence up to round-off.
@@ -139,7 +143,7 @@ def template_values(case, ledger=True, bare_steps=None):
         n_end=schedule.end, n_ramp=schedule.ramps_end, resets=reset_values(schedule), segments=run_segments(schedule),
         check_every=schedule.check_every, first_check=checks[0] if len(checks) else 0,
         walls=wall_values(values["walls"]), **gravity_values(values["gravity"]["g"]), half_dt=0.5 * dt,
-        loads=load_values(values["loads"], balls, dt), skin=0.25 * min(b["r"] for b in balls),
+        loads=load_values(values["loads"]), skin=0.25 * min(b["r"] for b in balls),
         balls=data_ball_values(balls),
         box={f"{c}{end}": float(corner[i]) for end, corner in (("lo", low), ("hi", high)) for i, c in enumerate(AXES)},
         limit="" if values["damping_may_pull"] else " limit_damping",

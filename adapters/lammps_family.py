@@ -30,7 +30,6 @@ from .context import exact_argument
 PAIR_COLUMNS = 4  # id_i, id_j, normal force, overlap
 NO_PAIRS = np.zeros((0, PAIR_COLUMNS))
 AXES = "xyz"
-MAX_GROUPS = 32  # atom groups a LAMMPS or LIGGGHTS run may define, `all` among them (group.cpp)
 TRACED = [0, 2, 3, 4, 5, 6, 7, 8, 9, 10]  # id, x, v and f: the columns of positions.dump a trace row holds
 
 
@@ -78,18 +77,24 @@ def gravity_values(g):
                 gterms=[(AXES[c], g[c]) for c in range(3) if g[c] != 0.0])
 
 
-def load_values(loads, balls, dt):
-    """Each load with what the deck's work sum needs: whether its balls share one mass m (kg),
-    then sum_i v_(n-1/2),i = N vcm - dt/(2m) sum_i f_i; and (axis letter, force N) of its
-    non-zero components."""
-    mass_of = {b["id"]: b["m"] for b in balls}
-    out = []
+def load_values(loads):
+    """The case's loads as the decks apply them: per ramp class (the loads of one ramp time,
+    in the order of each class's first load), its ramp time (s), each loaded ball's total
+    force of the class (id, [fx, fy, fz] N: the vectors of the class's loads that name it,
+    added in the case's order from 0.0, as the native solver adds them; a ball named twice
+    by one load counts once, as there) and (axis letter, column 1..3) of the components
+    some ball's total has non-zero. One per-atom property and one `fix addforce` a class
+    (on `all`), however many loads and balls: no atom group a load."""
+    classes = {}
     for load in loads:
-        masses = {mass_of[i] for i in load["balls"]}
-        m = min(masses)
-        out.append(dict(load, equal_mass=len(masses) == 1, m=m, dt_2m=dt / (2.0 * m),
-                        terms=[(AXES[c], load["force"][c]) for c in range(3) if load["force"][c] != 0.0]))
-    return out
+        totals = classes.setdefault(load["ramp_time"], {})
+        for ball in dict.fromkeys(load["balls"]):
+            total = totals.setdefault(ball, [0.0, 0.0, 0.0])
+            for c in range(3):
+                total[c] += load["force"][c]
+    return [dict(ramp_time=ramp_time, balls=[dict(id=ball, force=total) for ball, total in totals.items()],
+                 terms=[(AXES[c], c + 1) for c in range(3) if any(total[c] != 0.0 for total in totals.values())])
+            for ramp_time, totals in classes.items()]
 
 
 def reset_values(schedule):
@@ -531,12 +536,6 @@ class DeckAdapter(PeerAdapter):
 
     def check_supported(self, case):
         self.refuse_shared_gaps(case, self.friction_model)
-        groups = 1 + len(case.loads) + (1 if len(case.trace_balls) else 0)  # all, one per load, the traced
-        if groups > MAX_GROUPS:
-            raise NotSupportedError(
-                f"not supported by {self.label}: {len(case.loads)} loads, each applied to a group of its own, "
-                f"need {groups} atom groups with `all`{' and the traced balls' if len(case.trace_balls) else ''}; "
-                f"{self.label} allows {MAX_GROUPS} (loads that share a force and a ramp can be one [[loads]] entry)")
         self.template_values(case)  # walls, masses, relaxation schedule, the code's own refusals
 
     def profile(self, precision):

@@ -18,6 +18,12 @@ ball-ball and ball-wall contacts their own per-contact kn and cn. `limitForce on
 Fn >= 0; it is switched off when the case has `damping_may_pull`. Masses are exact: the
 density is the double for which LIGGGHTS' 4/3 pi r^3 rho gives m bit for bit (checked on the
 dumped masses).
+Loads are per-atom values (lammps_family.load_values): per ramp class (the loads of one ramp
+time) a `fix property/atom lfK vector` holds each ball's total force of the class, set ball by
+ball (`set atom ID property/atom lfK fx fy fz`; 3.8.0 sets a new property/atom only after a run
+has set it up, so a `run 0` comes first), and one `fix addforce` on all applies it times the
+class's ramp factor (atom-style variables f_lfK[1..3]*v_frK). No atom group a load: LIGGGHTS
+allows 32 groups, which capped a case at 30 loads when each load was one.
 
 Time semantics. `nve/sphere` is velocity Verlet, but the force of step n is computed after
 the first half kick, with v_(n-1/2): positions follow the leapfrog sequence of the native
@@ -219,7 +225,7 @@ def template_values(case, ledger=True, bare_steps=None):
     values["lg"] = dict(
         n_end=schedule.end, n_ramp=schedule.ramps_end, resets=reset_values(schedule), segments=run_segments(schedule),
         walls=walls, mesh_walls=mesh_walls, force_fixes=force_fixes(walls),
-        **gravity_values(values["gravity"]["g"]), half_dt=0.5 * dt, loads=load_values(values["loads"], balls, dt),
+        **gravity_values(values["gravity"]["g"]), half_dt=0.5 * dt, loads=load_values(values["loads"]),
         skin=skin, balls=data_ball_values(balls),
         box={f"{c}{end}": float(corner[i]) for end, corner in (("lo", low), ("hi", high)) for i, c in enumerate(AXES)},
         # with mesh walls the box is fixed: a ball leaving it (and the triangles) is lost, an error

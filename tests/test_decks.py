@@ -90,8 +90,13 @@ def test_the_bare_deck_moves_the_balls_as_the_harness_does(sudden, tmp_path, cod
     folder.mkdir()
     module.write_inputs(folder, sudden, module.template_values(sudden, bare_steps=800))
     deck = (folder / "deck").read_text()
-    commands = [line.split()[0] for line in deck.splitlines() if line and not line.startswith("#")]
-    assert commands.count("run") == 1 and not {"compute", "dump", "thermo_style", "if"} & set(commands)
+    lines = [line.split() for line in deck.splitlines() if line and not line.startswith("#")]
+    commands = [line[0] for line in lines]
+    # one run of the 800 steps (LIGGGHTS sets the per-atom loads after a `run 0`); the only
+    # computes are LAMMPS' reading the per-atom loads for the addforce variables
+    assert [line[1] for line in lines if line[0] == "run" and line[1] != "0"] == ["800"]
+    assert all(line[3] == "property/atom" for line in lines if line[0] == "compute")
+    assert not {"dump", "thermo_style", "if"} & set(commands)
     (folder / "deck").write_text(
         deck + f'write_dump all custom end.dump id x y z modify sort id {DUMP_FORMAT[code]} "%d %.17g %.17g %.17g"\n')
     module.run_deck(folder, timeout=60)
@@ -99,27 +104,36 @@ def test_the_bare_deck_moves_the_balls_as_the_harness_does(sudden, tmp_path, cod
     assert np.array_equal(end[:, 0], sudden.ids) and np.array_equal(end[:, 1:], harness.positions)
 
 
-def _uneven(case, count):
-    """`case` with `count` loads, each of its own force on one ball (N), as a generated member has."""
+def _uneven(case, count, steps):
+    """`case` with `count` loads of uneven forces (N), each on one ball, cycling through all but
+    the last ball (several loads on each) and alternating between two ramp times, as a
+    generated member's top layer has them."""
     from scarab.case import Load
 
-    loads = tuple(Load(np.array([0.1 * k, 0.0, -1.0 - k]), case.loads[0].ramp_time, (int(b),))
-                  for k, b in enumerate(case.ids[:count]))
-    return dataclasses.replace(case, loads=loads, end_time=200 * case.dt, equilibrium=None)
+    ramp = case.loads[0].ramp_time
+    loads = tuple(Load(np.array([0.1 * k, 0.0, -1.0 - k]), ramp if k % 2 == 0 else 0.5 * ramp,
+                       (int(case.ids[k % (case.n_balls - 1)]),))
+                  for k in range(count))
+    return dataclasses.replace(case, loads=loads, end_time=steps * case.dt, equilibrium=None)
 
 
 @pytest.mark.parametrize("code", DECK_CODES)
-def test_uneven_loads_run_up_to_the_programs_group_limit_and_are_refused_past_it(paper_case, tmp_path, code):
-    """Each load is a group of its own, and LAMMPS and LIGGGHTS allow 32 groups (`all` and the
-    traced ball's among them): 30 loads run and move the balls as the native solver does, 31
-    are refused before running, with the reason."""
+def test_many_uneven_loads_run_per_atom_and_close_the_ledger(paper_case, tmp_path, code):
+    """Loads are per-atom values, one addforce a ramp class on `all`, not an atom group each
+    (LAMMPS and LIGGGHTS allow 32): 300 loads, six on most balls, in two ramp classes, run
+    and move the balls as the native solver does (measured 3e-17 m), the work of the loads
+    is the native ledger's to round-off (1e-12 of it) and the balance closes as on the paper
+    case (test_peer_codes; measured 5.5e-7 of the loads' work)."""
     from scarab.adapters import availability
     from scarab.solver import run
 
-    most = _uneven(paper_case, 30)
-    assert availability(code, most) is None
-    theirs = run_case(most, code, tmp_path / code, ledger=False)
-    assert np.abs(theirs.positions - run(most).positions).max() < 1e-15
-    reason = availability(code, _uneven(paper_case, 31))
-    label = CODES[code].make_adapter().label
-    assert reason.startswith(f"not supported by {label}: 31 loads") and f"{label} allows 32" in reason
+    case = _uneven(paper_case, 300, 2000)
+    assert availability(code, case) is None
+    theirs, ours = run_case(case, code, tmp_path / code, ledger=True), run(case)
+    deck = (tmp_path / code / "deck").read_text()
+    assert deck.count(" all addforce ") == 2 and "group     gl" not in deck
+    assert np.abs(theirs.positions - ours.positions).max() < 1e-15
+    e, f = ours.energy, theirs.energy
+    scale = e["work_loads"][-1]
+    assert np.abs(f["work_loads"] - e["work_loads"]).max() < 1e-9 * scale
+    assert np.abs(f["balance_error"]).max() < 1e-6 * scale
