@@ -122,8 +122,9 @@ def test_many_uneven_loads_run_per_atom_and_close_the_ledger(paper_case, tmp_pat
     """Loads are per-atom values, one addforce a ramp class on `all`, not an atom group each
     (LAMMPS and LIGGGHTS allow 32): 300 loads, six on most balls, in two ramp classes, run
     and move the balls as the native solver does (measured 3e-17 m), the work of the loads
-    is the native ledger's to round-off (1e-12 of it) and the balance closes as on the paper
-    case (test_peer_codes; measured 5.5e-7 of the loads' work)."""
+    is the native ledger's to round-off (measured 2e-12 of it) and the balance closes as on
+    the paper case (test_peer_codes' 1e-6 of the loads' work; measured 5.5e-7, the native
+    run's 4.9e-8: the dashpots' quadratures differ, see there)."""
     from scarab.adapters import availability
     from scarab.solver import run
 
