@@ -14,6 +14,7 @@ import shutil
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 from scarab.case import PRECISION_NAMES
 from scarab.codenames import GROUP, NATIVE, distribution, entry_points, is_home
@@ -82,9 +83,20 @@ def _origin(entry_point):
             f"{distribution(entry_point)}")
 
 
+class Loaded(NamedTuple):
+    """What loading the entry points gave: name -> Code of the usable codes, name -> origin
+    (entry point and distribution), the names of Scarab's own, name -> why it was set aside,
+    and every problem (one line each)."""
+
+    codes: dict
+    origins: dict
+    home: set
+    broken: dict
+    problems: list
+
+
 def _load(points):
-    """(name -> Code, name -> origin, names of Scarab's own, name -> why it was set aside,
-    every problem) of the entry points `points`, in their order; the first of a name wins
+    """The Loaded of the entry points `points`, in their order; the first of a name wins
     (scarab.codenames puts Scarab's own first)."""
     codes, origins, home, broken, problems = {}, {}, set(), {}, []
     for point in points:
@@ -106,7 +118,7 @@ def _load(points):
         codes[point.name], origins[point.name] = code, origin
         if ours:
             home.add(point.name)
-    return codes, origins, home, broken, problems
+    return Loaded(codes, origins, home, broken, problems)
 
 
 class Registry(Mapping):
@@ -122,32 +134,32 @@ class Registry(Mapping):
         return _load(entry_points() if self._points is None else self._points)
 
     def __getitem__(self, name):
-        return self._loaded[0][name]
+        return self._loaded.codes[name]
 
     def __iter__(self):
-        return iter(self._loaded[0])
+        return iter(self._loaded.codes)
 
     def __len__(self):
-        return len(self._loaded[0])
+        return len(self._loaded.codes)
 
     def origin(self, name):
         """The entry point and distribution that registered the code `name`."""
-        return self._loaded[1][name]
+        return self._loaded.origins[name]
 
     def is_own(self, name):
         """Whether `name` is one of Scarab's own codes."""
-        return name in self._loaded[2]
+        return name in self._loaded.home
 
     @property
     def problems(self):
         """One line for each entry point set aside or ignored, and why."""
-        return list(self._loaded[4])
+        return list(self._loaded.problems)
 
     def unusable(self, codes):
         """None if every name of `codes` is a usable code, else a message saying which are not
         and why: unknown, or registered but set aside (its distribution and entry point)."""
-        broken = [self._loaded[3][name] for name in codes if name in self._loaded[3]]
-        unknown = [name for name in codes if name not in self and name not in self._loaded[3]]
+        broken = [self._loaded.broken[name] for name in codes if name in self._loaded.broken]
+        unknown = [name for name in codes if name not in self and name not in self._loaded.broken]
         if not (broken or unknown):
             return None
         lines = broken
