@@ -149,10 +149,10 @@ def single_block(path):
     return blocks[0][1]
 
 
-def parse_thermo(path):
-    """(column names, rows) of every thermo table in the log."""
+def parse_thermo(text, name):
+    """(column names, rows) of every thermo table in the text of the log `name`."""
     rows, cols = [], None
-    lines = path.read_text(errors="replace").split("\n")
+    lines = text.split("\n")
     i = 0
     while i < len(lines):
         if lines[i].lstrip().startswith("Step ") and "Time" in lines[i]:
@@ -168,7 +168,7 @@ def parse_thermo(path):
                 i += 1
         i += 1
     if cols is None or not rows:
-        raise ValueError(f"{path.name} has no thermo output")
+        raise ValueError(f"{name} has no thermo output")
     return cols, rows
 
 
@@ -345,12 +345,12 @@ class Thermo:
     last_step: int
 
 
-def read_thermo(log, resets):
-    """The Thermo of the run that wrote the log file `log`, whose resets made were at the steps `resets`.
-    ValueError unless the running sums' sample count holds steps 0..n at every row n (the
-    running mean of the step number, nacc2, is n/2)."""
-    names, rows = parse_thermo(Path(log))
-    column = {name: k for k, name in enumerate(names)}
+def read_thermo(text, name, resets):
+    """The Thermo of the run that wrote the log `name` (its text), whose resets made were at
+    the steps `resets`. ValueError unless the running sums' sample count holds steps 0..n at
+    every row n (the running mean of the step number, nacc2, is n/2)."""
+    names, rows = parse_thermo(text, name)
+    column = {heading: k for k, heading in enumerate(names)}
     for row in rows:
         if abs(row[column["nacc2"]] - 0.5 * row[0]) > 1e-9 * max(1.0, row[0]):
             raise ValueError(f"accumulator sample count is not step+1 at step {int(row[0])}")
@@ -570,9 +570,9 @@ class DeckAdapter(PeerAdapter):
         walls = single_block(folder / "walls.dump") if deck["walls"] else np.zeros((0, 1))
         contacts += ball_wall_contacts(deck, walls, position_of, radius_of)
         resets = resets_made(folder, deck, case, to_pairs)
-        thermo = read_thermo(folder / self.log, resets)
-        pairs = pair_ledger(folder, deck, kbb, int(case.ids.max()), resets, final_pairs, thermo, to_pairs)
         log = (folder / self.log).read_text(errors="replace")
+        thermo = read_thermo(log, self.log, resets)
+        pairs = pair_ledger(folder, deck, kbb, int(case.ids.max()), resets, final_pairs, thermo, to_pairs)
         return RunResult(
             ids=case.ids.copy(), positions=in_case_order(case, state, 2, 5),
             velocities=in_case_order(case, state, 5, 8), contacts=contacts_table(contacts, deck["rotation"]),
