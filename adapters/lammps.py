@@ -49,7 +49,7 @@ from scarab.schedule import schedule_of
 from .base import Profile
 from .context import case_context
 from .lammps_family import (
-    AXES, NO_PAIRS, DeckAdapter, data_ball_values, gravity_values, load_values, log_problem, logged_version,
+    AXES, NO_PAIRS, DeckAdapter, data_ball_values, gravity_values, load_values,
     reset_values, run_logged, simulation_box,
 )
 from .templating import environment
@@ -179,16 +179,11 @@ def write_inputs(folder, case, values):
 
 
 # ----------------------------------------------------------------------------- running
-def deck_problem(folder, error=None):
-    """lammps_family.log_problem of LAMMPS' log in `folder`."""
-    return log_problem(Path(folder) / LOG, LABEL, error)
-
-
 def run_deck(folder, timeout, deck="deck", procs=1):
     """Run `lmp -in deck` in folder (on `procs` MPI processes through mpirun if more than one),
     for decks run outside the adapter (benchmarks' bare decks); RunError as the adapter
     raises it. Returns the wall-clock seconds."""
-    return run_logged(PROFILE, ["-in", deck, "-log", LOG], folder, timeout, procs, deck_problem, LABEL)
+    return run_logged(PROFILE, LOG, LABEL, folder, timeout, deck, procs)
 
 
 # ----------------------------------------------------------------------------- reading
@@ -230,6 +225,7 @@ class LammpsAdapter(DeckAdapter):
     label = LABEL
     program = PROFILE
     log = LOG
+    version_line = VERSION_LINE
     derived = "lm"
     friction_model = "pair granular linear_history"
 
@@ -238,12 +234,6 @@ class LammpsAdapter(DeckAdapter):
 
     def write_inputs(self, folder, case, values):
         write_inputs(folder, case, values)
-
-    def check_log(self, folder, values, error=None):
-        return deck_problem(folder, error)
-
-    def version(self, profile, folder, timeout):
-        return logged_version(Path(folder) / LOG, VERSION_LINE, "LAMMPS ")
 
     def pair_reader(self, case):
         return pair_reader(case)

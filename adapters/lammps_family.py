@@ -468,17 +468,23 @@ def log_problem(log, label, error=None):
                     else f"{error}; see also {log}")
 
 
-def run_logged(profile, arguments, folder, timeout, procs, problem, label):
-    """Run the program of `profile` with `arguments` in folder (on `procs` MPI processes through
-    mpirun if more than one), for decks run outside an adapter (benchmarks' bare decks);
-    problem(folder, error=None) says what its log adds (a RunError or None). Returns the
-    wall-clock seconds."""
-    argv, env = profile.launch(arguments, procs)
+def deck_arguments(log, deck="deck"):
+    """The arguments that run `deck` logging to `log`. The screen output goes to stdout.log
+    (with -screen none, reading a mesh segfaults in LIGGGHTS 3.8.0)."""
+    return ["-in", deck, "-log", log]
+
+
+def run_logged(profile, log, label, folder, timeout, deck, procs):
+    """Run `deck` in folder with the program `label` of `profile`, logging to `log` (on `procs`
+    MPI processes through mpirun if more than one), for decks run outside an adapter
+    (benchmarks' bare decks); RunError as log_problem makes it. Returns the wall-clock
+    seconds."""
+    argv, env = profile.launch(deck_arguments(log, deck), procs)
     try:
         seconds = execute(argv, folder, timeout, env=env, label=label)
     except RunError as exc:
-        raise problem(folder, exc) from None
-    found = problem(folder)
+        raise log_problem(Path(folder) / log, label, exc) from None
+    found = log_problem(Path(folder) / log, label)
     if found is not None:
         raise found
     return seconds
@@ -505,12 +511,14 @@ THERMO_STEP = r"^[ \t]*(\d+)[ \t]+[-+]?(?:\d|\.\d|nan|inf)"
 class DeckAdapter(PeerAdapter):
     """A LAMMPS-family program run on a rendered deck (`deck`, `data.lmp`; its log `log`), read
     back from the dumps and thermo lines both decks write. A subclass gives its Profile
-    (`program`), the key of its derived template values (`derived`), the friction model named
-    in refusals, and renders (`template_values`, `write_inputs`) and reads its contact dumps
-    (`pair_reader`, `pair_contacts`)."""
+    (`program`), the pattern of its log's version line (`version_line`), the key of its
+    derived template values (`derived`), the friction model named in refusals, and renders
+    (`template_values`, `write_inputs`) and reads its contact dumps (`pair_reader`,
+    `pair_contacts`)."""
 
     program = None
     log = None
+    version_line = None
     derived = None
     friction_model = None
 
@@ -549,7 +557,15 @@ class DeckAdapter(PeerAdapter):
         return values
 
     def arguments(self, values, ledger, procs):
-        return ["-in", "deck", "-log", self.log]
+        return deck_arguments(self.log)
+
+    def check_log(self, folder, values, error=None):
+        """log_problem of the program's log (the family reports errors only there)."""
+        return log_problem(Path(folder) / self.log, self.label, error)
+
+    def version(self, profile, folder, timeout):
+        """The version the head of the program's log names ("unknown" without one)."""
+        return logged_version(Path(folder) / self.log, self.version_line, self.label + " ")
 
     def read_results(self, case, folder, values):
         deck = values[self.derived]

@@ -78,7 +78,7 @@ from scarab.schedule import schedule_of
 from .base import Profile
 from .context import case_context, plane_triangle
 from .lammps_family import (
-    AXES, DeckAdapter, data_ball_values, gravity_values, load_values, log_problem, logged_version, reset_values,
+    AXES, DeckAdapter, data_ball_values, gravity_values, load_values, reset_values,
     run_logged, scene_bounds, simulation_box,
 )
 from .templating import environment
@@ -86,6 +86,7 @@ from .templating import environment
 EXECUTABLE = "liggghts"
 PROFILE = Profile(EXECUTABLE, mpi=True)
 LOG = "log.liggghts"
+LABEL = "LIGGGHTS"
 VERSION_LINE = re.compile(r"^LIGGGHTS \((Version [^,)]*)")
 # ball-ball contact dumps: ids, force on i, overlap; and where the dashpot may pull or shear
 # springs act, also both positions, to give the normal force its sign and direction
@@ -253,7 +254,7 @@ def render_deck(case, values=None):
     env = environment()
     deck = re.sub(r"\n{3,}", "\n\n", env.get_template("liggghts_deck.j2").render(**values))
     data = env.get_template("lammps_data.j2").render(
-        code="LIGGGHTS", module="liggghts", style="granular", types=2, name=values["name"],
+        code=LABEL, module="liggghts", style="granular", types=2, name=values["name"],
         balls=values["lg"]["balls"], box=values["lg"]["box"])
     return deck, data
 
@@ -269,39 +270,21 @@ def write_inputs(folder, case, values):
 
 
 # ----------------------------------------------------------------------------- running
-def deck_arguments(deck="deck"):
-    """LIGGGHTS' arguments; its screen output goes to stdout.log (with -screen none, reading
-    a mesh segfaults in 3.8.0), its log to LOG."""
-    return ["-in", deck, "-log", LOG]
-
-
-def deck_problem(folder, error=None, box=None):
-    """lammps_family.log_problem of LIGGGHTS' log in `folder` (LIGGGHTS reports errors only
-    there); `box`: the simulation box, to say plainly that a lost ball left it."""
-    problem = log_problem(Path(folder) / LOG, "LIGGGHTS", error)
-    return explain_lost_ball(problem, box) if box is not None and problem is not None else problem
-
-
 def run_deck(folder, timeout, deck="deck", procs=1):
     """Run `liggghts -in deck` in folder (on `procs` MPI processes through mpirun if more than
     one), for decks run outside the adapter (benchmarks' bare decks); RunError as the adapter
     raises it. Returns the wall-clock seconds."""
-    return run_logged(PROFILE, deck_arguments(deck), folder, timeout, procs, deck_problem, "LIGGGHTS")
+    return run_logged(PROFILE, LOG, LABEL, folder, timeout, deck, procs)
 
 
 def explain_lost_ball(error, box):
-    """The RunError `error`, said plainly if LIGGGHTS lost atoms: with mesh walls the box is
-    fixed and their triangles cover only it, so a ball that leaves it must stop the run."""
+    """The RunError `error` (or None), said plainly if LIGGGHTS lost atoms: with mesh walls the
+    box is fixed and their triangles cover only it, so a ball that leaves it must stop the run."""
     if "Lost atoms" not in str(error):
         return error
     bounds = ", ".join(f"{c} {box[c + 'lo']!r} to {box[c + 'hi']!r}" for c in AXES)
     return RunError(f"{error}; a ball left LIGGGHTS' simulation box ({bounds} m), which is fixed where "
                     "there are mesh walls: their triangles end just beyond it")
-
-
-def log_version(folder):
-    """LIGGGHTS' version from the head of its log ("unknown" without a log)."""
-    return logged_version(Path(folder) / LOG, VERSION_LINE, "LIGGGHTS ")
 
 
 # ----------------------------------------------------------------------------- reading
@@ -348,9 +331,10 @@ class LiggghtsAdapter(DeckAdapter):
     """Runs a case in LIGGGHTS-PUBLIC 3.8.0 (Debian package), double precision."""
 
     name = "liggghts"
-    label = "LIGGGHTS"
+    label = LABEL
     program = PROFILE
     log = LOG
+    version_line = VERSION_LINE
     derived = "lg"
     friction_model = "hooke/stiffness"
 
@@ -361,10 +345,7 @@ class LiggghtsAdapter(DeckAdapter):
         write_inputs(folder, case, values)
 
     def check_log(self, folder, values, error=None):
-        return deck_problem(folder, error, values["lg"]["box"])
-
-    def version(self, profile, folder, timeout):
-        return log_version(folder)
+        return explain_lost_ball(super().check_log(folder, values, error), values["lg"]["box"])
 
     def pair_reader(self, case):
         return pair_rows
