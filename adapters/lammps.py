@@ -9,7 +9,7 @@ link slips too, which the native one does not, so a case with one is refused). W
 wall/gran granular` with the ball-wall law, one fix a wall: `xplane/yplane/zplane lo NULL`
 (or NULL hi) for walls normal to an axis, `wall/gran/region` on a `region plane` for the
 others; each keeps (`contacts`) its force on every ball it touches. One atom type; masses are
-exact as in LIGGGHTS (the same read_data formula, scarab.adapters.lammps_family). Loads are
+exact as in LIGGGHTS (the same read_data formula, scarab.adapters.lammps_family_decks). Loads are
 per-atom values as in LIGGGHTS, one `fix addforce` on all a ramp class: each ball's total force
 of the class in `fix property/atom d_lfKx d_lfKy d_lfKz` (`set atom ID d_lfKx fx ...`), which the
 atom-style variables read through `compute property/atom` (in this version they cannot name
@@ -39,7 +39,6 @@ ball i, compute contact/atom).
 
 import math
 import re
-from pathlib import Path
 
 import numpy as np
 
@@ -48,11 +47,10 @@ from scarab.schedule import schedule_of
 
 from .base import Profile
 from .context import case_context
-from .lammps_family import (
-    AXES, NO_PAIRS, DeckAdapter, data_ball_values, gravity_values, load_values,
-    reset_values, run_logged, simulation_box,
+from .lammps_family import NO_PAIRS, DeckAdapter, run_logged
+from .lammps_family_decks import (
+    common_deck_values, common_wall_values, contact_dump_values, deck_runs, render_inputs, simulation_box, write_deck,
 )
-from .templating import environment
 
 EXECUTABLE = "lmp"
 PROFILE = Profile(EXECUTABLE, mpi=True)
@@ -94,40 +92,23 @@ def refusals(case, values):
 
 
 def wall_values(case_walls):
-    """The deck's values of each wall, numbered k = 1.. with fix id wk: for a wall normal to an
-    axis the plane's letter and lo/hi (its position, None, NULL in the deck, on the other side); a
-    region plane for the others. `terms` lists (axis letter, column 1-3, normal component) of
-    the normal's non-zero components; force_column, the first of its three columns in a
+    """The deck's values of each wall (lammps_family_decks.common_wall_values), with `region`
+    for a wall normal to no axis (a region plane), else the plane's lo or hi, its position
+    (the other None, NULL in the deck); force_column, the first of its three columns in a
     walls.dump row."""
-    walls = []
-    for k, w in enumerate(case_walls, 1):
+    walls = common_wall_values(case_walls)
+    for wall, w in zip(walls, case_walls):
         region = w["axis"] is None
-        walls.append(dict(
-            k=k, id=f"w{k}", name=w["name"], region=region, mesh=False, point=w["point"], normal=w["normal"],
-            letter=None if region else AXES[w["axis"]],
-            lo=w["position"] if not region and w["sense"] > 0 else None,
-            hi=w["position"] if not region and w["sense"] < 0 else None,
-            offset=float(np.dot(w["point"], w["normal"])),
-            terms=[(AXES[c], c + 1, w["normal"][c]) for c in range(3) if w["normal"][c] != 0.0],
-            force_column=1 + 3 * (k - 1),
-        ))
+        wall.update(region=region, mesh=False, force_column=1 + 3 * (wall["k"] - 1),
+                    lo=w["position"] if not region and w["sense"] > 0 else None,
+                    hi=w["position"] if not region and w["sense"] < 0 else None)
     return walls
 
 
-def run_segments(schedule):
-    """The deck's runs: from the start to each relaxation reset and on to the end (dicts with
-    start, stop, gap = stop - start steps, reset: its number from 1 or 0, check: whether the
-    reset's step is an equilibrium check, made after the reset)."""
-    number = {step: j for j, step in enumerate(schedule.resets, 1)}
-    stops = sorted(set(number) | {schedule.end})
-    return [dict(start=start, stop=stop, gap=stop - start, reset=number.get(stop, 0),
-                 check=stop in number and schedule.is_check(stop))
-            for start, stop in zip([0] + stops[:-1], stops)]
-
-
 def template_values(case, ledger=True, bare_steps=None):
-    """The template's variables: the case context plus `lm`, LAMMPS' derived values, the run's
-    steps taken from scarab.schedule.schedule_of(case). Without `ledger` the ball-ball
+    """The template's variables: the case context plus `lm`, LAMMPS' derived values (those
+    both decks take, lammps_family_decks.common_deck_values, and its own), the run's steps
+    taken from scarab.schedule.schedule_of(case). Without `ledger` the ball-ball
     contacts are dumped every energy_every steps only (ids and distances: the elastic energy
     stays exact, the dashpot dissipation and so the balance become NaN). With `bare_steps`
     (an int) the bare deck: the case as a LAMMPS user would run it for that many steps (the
@@ -135,47 +116,34 @@ def template_values(case, ledger=True, bare_steps=None):
     computes, thermo columns, dumps, checks or resets)."""
     values = case_context(case)
     refusals(case, values)
-    dt, balls = values["dt"], values["balls"]
     schedule = schedule_of(case)
-    low, high = simulation_box(balls, values["walls"], [])
-    checks = schedule.checks()
-    values["lm"] = dict(
-        n_end=schedule.end, n_ramp=schedule.ramps_end, resets=reset_values(schedule), segments=run_segments(schedule),
+    deck = common_deck_values(values, schedule, simulation_box(values["balls"], values["walls"], []), ledger,
+                              bare_steps)
+    checks, shear = schedule.checks(), deck["rotation"]
+    deck.update(
+        # the runs stop only at resets (and check there after the reset): fix halt checks inside them
+        segments=deck_runs(schedule, {step for step in schedule.resets if schedule.is_check(step)}),
         check_every=schedule.check_every, first_check=checks[0] if len(checks) else 0,
-        walls=wall_values(values["walls"]), **gravity_values(values["gravity"]["g"]), half_dt=0.5 * dt,
-        loads=load_values(values["loads"]), skin=0.25 * min(b["r"] for b in balls),
-        balls=data_ball_values(balls),
-        box={f"{c}{end}": float(corner[i]) for end, corner in (("lo", low), ("hi", high)) for i, c in enumerate(AXES)},
+        walls=wall_values(values["walls"]),
         limit="" if values["damping_may_pull"] else " limit_damping",
         contacts="" if bare_steps is not None else " contacts",
-        bare=bare_steps is not None, bare_steps=bare_steps, ledger=ledger, bb_dump=len(balls) > 1,
-        rotation=any(values[law]["kt"] > 0.0 for law in ("ball_ball", "ball_wall")), rolling=False,
-        loc_every=1 if ledger else values["energy_every"],
-        loc_dump_columns=LOC_COLUMNS if ledger else LOC_DISTANCES,
-        loc_dump_format=LOCFMT_FAST if ledger else LOCFMT_DISTANCES,
+        **contact_dump_values(ledger, values["energy_every"], (LOC_COLUMNS, LOCFMT_FAST),
+                              (LOC_DISTANCES, LOCFMT_DISTANCES),
+                              (LOC_COLUMNS + (LOC_SHEAR if shear else ""), LOCFMT_FULL + (" %.17g" * 3 if shear else ""))),
     )
-    shear = values["lm"]["rotation"]
-    values["lm"].update(loc_columns=LOC_COLUMNS + (LOC_SHEAR if shear else ""),
-                        locfmt_full=LOCFMT_FULL + (" %.17g %.17g %.17g" if shear else ""))
+    values["lm"] = deck
     return values
 
 
 def render_deck(case, values=None):
     """(deck text, data file text) for `case`, from template_values(case) or `values`."""
     values = template_values(case) if values is None else values
-    env = environment()
-    deck = re.sub(r"\n{3,}", "\n\n", env.get_template("lammps_deck.j2").render(**values))
-    data = env.get_template("lammps_data.j2").render(
-        code=LABEL, module="lammps", style="sphere", types=1, name=values["name"], balls=values["lm"]["balls"],
-        box=values["lm"]["box"])
-    return deck, data
+    return render_inputs("lammps_deck.j2", values, "lm", code=LABEL, module="lammps", style="sphere", types=1)
 
 
 def write_inputs(folder, case, values):
     """Write the deck and data.lmp of `values` into folder."""
-    deck, data = render_deck(case, values)
-    (Path(folder) / "deck").write_text(deck)
-    (Path(folder) / "data.lmp").write_text(data)
+    write_deck(folder, *render_deck(case, values))
 
 
 # ----------------------------------------------------------------------------- running
@@ -204,9 +172,11 @@ def pair_reader(case):
     return pair_rows
 
 
-def pair_contacts(rows, pairs, position_of, shear):
+def pair_contacts(rows, pairs, position_of, deck):
     """The ball-ball contacts of the final dump: (a, b, normal force N, overlap m, unit normal
-    from a to b, shear force on a N), a < b; pair/local's p1-p3 are the shear force on i."""
+    from a to b, shear force on a N), a < b; pair/local's p1-p3 are the shear force on i
+    where the `deck`'s balls turn."""
+    shear = deck["rotation"]
     out = []
     for row, pair in zip(rows, pairs):
         i, j = int(row[0]), int(row[1])
@@ -229,14 +199,7 @@ class LammpsAdapter(DeckAdapter):
     derived = "lm"
     friction_model = "pair granular linear_history"
 
-    def template_values(self, case, ledger=True):
-        return template_values(case, ledger)
-
-    def write_inputs(self, folder, case, values):
-        write_inputs(folder, case, values)
-
-    def pair_reader(self, case):
-        return pair_reader(case)
-
-    def pair_contacts(self, rows, pairs, position_of, derived):
-        return pair_contacts(rows, pairs, position_of, derived["rotation"])
+    template_values = staticmethod(template_values)
+    write_inputs = staticmethod(write_inputs)
+    pair_reader = staticmethod(pair_reader)
+    pair_contacts = staticmethod(pair_contacts)

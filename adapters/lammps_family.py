@@ -2,7 +2,8 @@
 `read_data` file, write the same dump and thermo formats, take ramps, loads and relaxation
 windows the same way and keep the same deck-side ledger (thermo columns ke, Ebw, Wg, Wl, Dw,
 ratio, nbb, ncon, nacc2, erot; see scarab.adapters.liggghts' docstring for each term).
-Each adapter renders its own deck and reads its own contact dumps into pair rows.
+The values both decks are rendered from are scarab.adapters.lammps_family_decks'; each adapter
+adds its own, and reads its own contact dumps into pair rows.
 
 Pair rows: one row per ball-ball contact, columns (id_i, id_j, normal force N, overlap m), the
 normal force signed (positive pushes apart), nan where a dump did not hold it. The ledger's
@@ -25,94 +26,9 @@ from scarab.results import Contacts, RunResult
 
 from .base import PeerAdapter, execute
 
-from .context import exact_argument
-
 PAIR_COLUMNS = 4  # id_i, id_j, normal force, overlap
 NO_PAIRS = np.zeros((0, PAIR_COLUMNS))
-AXES = "xyz"
 TRACED = [0, 2, 3, 4, 5, 6, 7, 8, 9, 10]  # id, x, v and f: the columns of positions.dump a trace row holds
-
-
-def density_for_mass(m, r):
-    """The density for which read_data (LIGGGHTS' and LAMMPS' alike: rmass = 4 pi/3 rad^3 rho,
-    rad = diameter/2) gives exactly m, or None."""
-    rad = 0.5 * (2.0 * r)
-    return exact_argument(lambda rho: 4.0 * math.pi / 3.0 * rad * rad * rad * rho, m, m / (4.0 / 3.0 * math.pi * r ** 3))
-
-
-def scene_bounds(balls, walls):
-    """(low, high) corners (m) of the box around the balls and the walls' points."""
-    low = np.array([min(b[c] - b["r"] for b in balls) for c in AXES])
-    high = np.array([max(b[c] + b["r"] for b in balls) for c in AXES])
-    for w in walls:
-        low, high = np.minimum(low, w["point"]), np.maximum(high, w["point"])
-    return low, high
-
-
-def plane_foot(wall, x):
-    """The point (m) of the wall's plane nearest to x."""
-    normal = np.asarray(wall["normal"])
-    return x - float(np.dot(x - np.asarray(wall["point"]), normal)) * normal
-
-
-def simulation_box(balls, walls, mesh_walls):
-    """(low, high) corners (m) of the simulation box: the scene's bounds, and the feet on
-    the mesh walls' planes of the scene's centre (their triangles' centres: LIGGGHTS deletes
-    a mesh element whose centre is outside the box), with a margin of half the largest extent
-    plus four of the largest radii on every side."""
-    low, high = scene_bounds(balls, walls)
-    centre = 0.5 * (low + high)
-    for w in mesh_walls:
-        foot = plane_foot(w, centre)
-        low, high = np.minimum(low, foot), np.maximum(high, foot)
-    margin = 0.5 * float((high - low).max()) + 4.0 * max(b["r"] for b in balls)
-    return low - margin, high + margin
-
-
-def gravity_values(g):
-    """Gravity (m/s^2, by component) as `fix gravity` takes it: magnitude, unit direction
-    (zero without gravity), and (axis letter, component) of its non-zero components."""
-    gnorm = math.sqrt(sum(c * c for c in g))
-    return dict(gnorm=gnorm, gdir=[c / gnorm if gnorm > 0 else 0.0 for c in g],
-                gterms=[(AXES[c], g[c]) for c in range(3) if g[c] != 0.0])
-
-
-def load_values(loads):
-    """The case's loads as the decks apply them: per ramp class (the loads of one ramp time,
-    in the order of each class's first load), its ramp time (s), each loaded ball's total
-    force of the class (id, [fx, fy, fz] N: the vectors of the class's loads that name it,
-    added in the case's order from 0.0, as the native solver adds them; a ball named twice
-    by one load counts once, as there) and (axis letter, column 1..3) of the components
-    some ball's total has non-zero. One per-atom property and one `fix addforce` a class
-    (on `all`), however many loads and balls: no atom group a load."""
-    classes = {}
-    for load in loads:
-        totals = classes.setdefault(load["ramp_time"], {})
-        for ball in dict.fromkeys(load["balls"]):
-            total = totals.setdefault(ball, [0.0, 0.0, 0.0])
-            for c in range(3):
-                total[c] += load["force"][c]
-    return [dict(ramp_time=ramp_time, balls=[dict(id=ball, force=total) for ball, total in totals.items()],
-                 terms=[(AXES[c], c + 1) for c in range(3) if any(total[c] != 0.0 for total in totals.values())])
-            for ramp_time, totals in classes.items()]
-
-
-def reset_values(schedule):
-    """The relaxation resets of `schedule`: step n_r and nrep, the number of whole steps of
-    its averaging window (`fix ave/atom 1 nrep n_r` averages steps n_r - nrep + 1 .. n_r)."""
-    return [dict(step=step, nrep=step - first + 1) for first, step in schedule.windows()]
-
-
-def data_ball_values(balls):
-    """Each ball as data.lmp gives it: diameter and the density that gives its mass exactly,
-    or, where no double density does, the nearest one and `set_mass` (the deck then sets
-    the mass outright)."""
-    out = []
-    for b in balls:
-        density = density_for_mass(b["m"], b["r"])
-        out.append(dict(b, diameter=2.0 * b["r"], set_mass=density is None,
-                        density=b["m"] / (4.0 / 3.0 * math.pi * b["r"] ** 3) if density is None else density))
-    return out
 
 
 DUMP_HEADER = re.compile(

@@ -18,7 +18,7 @@ ball-ball and ball-wall contacts their own per-contact kn and cn. `limitForce on
 Fn >= 0; it is switched off when the case has `damping_may_pull`. Masses are exact: the
 density is the double for which LIGGGHTS' 4/3 pi r^3 rho gives m bit for bit (checked on the
 dumped masses).
-Loads are per-atom values (lammps_family.load_values): per ramp class (the loads of one ramp
+Loads are per-atom values (lammps_family_decks.load_values): per ramp class (the loads of one ramp
 time) a `fix property/atom lfK vector` holds each ball's total force of the class, set ball by
 ball (`set atom ID property/atom lfK fx fy fz`; 3.8.0 sets a new property/atom only after a run
 has set it up, so a `run 0` comes first), and one `fix addforce` on all applies it times the
@@ -77,11 +77,11 @@ from scarab.schedule import schedule_of
 
 from .base import Profile
 from .context import case_context, plane_triangle
-from .lammps_family import (
-    AXES, DeckAdapter, data_ball_values, gravity_values, load_values, reset_values,
-    run_logged, scene_bounds, simulation_box,
+from .lammps_family import DeckAdapter, run_logged
+from .lammps_family_decks import (
+    AXES, common_deck_values, common_wall_values, contact_dump_values, deck_runs, render_inputs, scene_bounds,
+    simulation_box, write_deck,
 )
-from .templating import environment
 
 EXECUTABLE = "liggghts"
 PROFILE = Profile(EXECUTABLE, mpi=True)
@@ -97,6 +97,8 @@ LOCFMT_FULL = "%.0f %.0f %.17g %.17g %.17g %.17g"
 OVERLAP = 5  # the overlap's column in these rows
 # without the ledger the periodic dump holds the overlaps alone (for the elastic energy)
 LOC_OVERLAPS, LOCFMT_OVERLAPS = "c_pgl[13]", "%.12g"
+
+
 # ----------------------------------------------------------------------------- rendering
 def mesh_triangle(wall, centre, low, high, reach):
     """The vertices (m) of a mesh wall's one triangle: in the wall's plane, centred on the foot
@@ -111,23 +113,17 @@ def mesh_triangle(wall, centre, low, high, reach):
 
 
 def wall_values(case_walls, balls, box, reach):
-    """The deck's values of each wall, numbered k = 1.. with fix id wk: walls normal to an
-    axis are primitive planes; the others mesh walls of one triangle (an STL file) covering
-    the plane across the simulation `box` (low, high corners, m) and `reach` (m) beyond it,
-    so also for a ball whose centre is a skin outside the box. `terms` lists (axis letter,
-    column 1-3, normal component) of the normal's non-zero components."""
+    """The deck's values of each wall (lammps_family_decks.common_wall_values): walls normal
+    to an axis are primitive planes at `position`; the others mesh walls of one triangle (an
+    STL file, its `vertices`) covering the plane across the simulation `box` (low, high
+    corners, m) and `reach` (m) beyond it, so also for a ball whose centre is a skin outside
+    the box. `force_fix`: the fix that stores the wall's force on the balls."""
     centre = 0.5 * np.add(*scene_bounds(balls, case_walls))
-    walls = []
-    for k, w in enumerate(case_walls, 1):
+    walls = common_wall_values(case_walls)
+    for wall, w in zip(walls, case_walls):
         mesh = w["axis"] is None
-        walls.append(dict(
-            k=k, id=f"w{k}", name=w["name"], mesh=mesh, point=w["point"], normal=w["normal"],
-            letter=None if mesh else AXES[w["axis"]], position=w["position"],
-            offset=float(np.dot(w["point"], w["normal"])),
-            terms=[(AXES[c], c + 1, w["normal"][c]) for c in range(3) if w["normal"][c] != 0.0],
-            vertices=mesh_triangle(w, centre, *box, reach) if mesh else None,
-            force_fix="wm" if mesh else f"w{k}",
-        ))
+        wall.update(mesh=mesh, position=w["position"], force_fix="wm" if mesh else wall["id"],
+                    vertices=mesh_triangle(w, centre, *box, reach) if mesh else None)
     return walls
 
 
@@ -142,17 +138,10 @@ def force_fixes(walls):
 
 
 def run_segments(schedule):
-    """The deck's runs, each from the previous stop to the next step where the deck must
-    stop (an equilibrium check or a reset of `schedule`, or its end): dicts of kind "run"
-    with start, stop, gap = stop - start (steps), check (bool) and reset (its number from 1,
-    0 for none). Runs of the same gap that continue the run with an equilibrium check alone
+    """The deck's runs (lammps_family_decks.deck_runs), stopping at every equilibrium check of
+    `schedule`. Runs of the same gap that continue the run with an equilibrium check alone
     become one LIGGGHTS loop: kind "loop", count runs of gap steps from start to stop."""
-    checks = set(schedule.checks())
-    number = {step: j for j, step in enumerate(schedule.resets, 1)}
-    stops = sorted(checks | set(number) | {schedule.end})
-    runs = [dict(kind="run", start=start, stop=stop, gap=stop - start, check=stop in checks, reset=number.get(stop, 0))
-            for start, stop in zip([0] + stops[:-1], stops)]
-    return merged_loops(runs)
+    return merged_loops(deck_runs(schedule, set(schedule.checks())))
 
 
 def merged_loops(runs):
@@ -172,41 +161,34 @@ def merged_loops(runs):
     return segments
 
 
-def contact_model_values(values):
-    """The pair style's model options: shear springs (tangential history, and with them
-    rotation), the tangential dashpot, rolling resistance (cdt), absolute damping, and the
+def contact_model_values(values, deck):
+    """The pair style's model options: shear springs (tangential history, where the `deck`'s
+    balls turn), the tangential dashpot, rolling resistance (cdt), absolute damping, and the
     force limit Fn >= 0 unless the case's dashpot may pull."""
-    laws = [values[law] for law in ("ball_ball", "ball_wall")]
-    shear = any(law["kt"] > 0.0 for law in laws)
-    tangential_damping = any(law["ct"] > 0.0 for law in laws)
-    rolling = any(law["mur"] > 0.0 for law in laws)
+    tangential_damping = any(values[law]["ct"] > 0.0 for law in ("ball_ball", "ball_wall"))
     return dict(
-        tangential="history" if shear else "off", rotation=shear,
-        rolling=rolling, rolling_model=" rolling_friction cdt" if rolling else "",
+        tangential="history" if deck["rotation"] else "off",
+        rolling_model=" rolling_friction cdt" if deck["rolling"] else "",
         options=f"absolute_damping on tangential_damping {'on' if tangential_damping else 'off'} limitForce "
                 + ("off" if values["damping_may_pull"] else "on"),
     )
 
 
-def contact_dump_values(signed, ledger, energy_every):
-    """Columns and formats of the ball-ball contact dumps (see LOC_COLUMNS): with `signed`
-    (a dashpot that may pull, or shear springs) also both positions, to give the normal
-    force its sign and direction. With the ledger the periodic dump is written every step;
-    without it every energy_every steps, the overlaps alone. The final and post-reset dumps
-    hold full rows with 17 digits, the positions always do."""
+def contact_dumps(signed, ledger, energy_every):
+    """lammps_family_decks.contact_dump_values of LIGGGHTS' dumps (see LOC_COLUMNS): with
+    `signed` (a dashpot that may pull, or shear springs) also both positions, to give the
+    normal force its sign and direction; without the ledger the periodic dump holds the
+    overlaps alone. The final and post-reset dumps hold full rows with 17 digits, the
+    positions always do."""
     positions, position_format = (LOC_POSITIONS, " %.17g" * 6) if signed else ("", "")
-    return dict(
-        loc_every=1 if ledger else energy_every,
-        loc_dump_columns=LOC_COLUMNS + positions if ledger else LOC_OVERLAPS,
-        loc_dump_format=LOCFMT_FAST + position_format if ledger else LOCFMT_OVERLAPS,
-        loc_columns=LOC_COLUMNS + positions,
-        locfmt_full=LOCFMT_FULL + position_format,
-    )
+    return contact_dump_values(ledger, energy_every, (LOC_COLUMNS + positions, LOCFMT_FAST + position_format),
+                               (LOC_OVERLAPS, LOCFMT_OVERLAPS), (LOC_COLUMNS + positions, LOCFMT_FULL + position_format))
 
 
 def template_values(case, ledger=True, bare_steps=None):
-    """The template's variables: the case context plus `lg`, LIGGGHTS' derived values, the
-    run's steps taken from `scarab.schedule.schedule_of(case)`.
+    """The template's variables: the case context plus `lg`, LIGGGHTS' derived values (those
+    both decks take, lammps_family_decks.common_deck_values, and its own), the run's steps
+    taken from `scarab.schedule.schedule_of(case)`.
 
     Without `ledger` only the ball-ball overlaps are dumped, every energy_every steps (the
     per-step contact dump is most of a run's cost): elastic energies stay exact, the
@@ -216,26 +198,21 @@ def template_values(case, ledger=True, bare_steps=None):
     load ramps, skin and neighbour settings, and no harness computes, thermo columns, dumps,
     equilibrium checks or relaxation resets: the anchor of the harness's cost."""
     values = case_context(case)
-    dt, balls = values["dt"], values["balls"]
+    balls = values["balls"]
     schedule = schedule_of(case)
-    skin = 0.25 * min(b["r"] for b in balls)
-    low, high = simulation_box(balls, values["walls"], [w for w in values["walls"] if w["axis"] is None])
-    walls = wall_values(values["walls"], balls, (low, high), max(b["r"] for b in balls) + skin)
+    box = simulation_box(balls, values["walls"], [w for w in values["walls"] if w["axis"] is None])
+    deck = common_deck_values(values, schedule, box, ledger, bare_steps)
+    walls = wall_values(values["walls"], balls, box, max(b["r"] for b in balls) + deck["skin"])
     mesh_walls = [w for w in walls if w["mesh"]]
-    model = contact_model_values(values)
-    values["lg"] = dict(
-        n_end=schedule.end, n_ramp=schedule.ramps_end, resets=reset_values(schedule), segments=run_segments(schedule),
-        walls=walls, mesh_walls=mesh_walls, force_fixes=force_fixes(walls),
-        **gravity_values(values["gravity"]["g"]), half_dt=0.5 * dt, loads=load_values(values["loads"]),
-        skin=skin, balls=data_ball_values(balls),
-        box={f"{c}{end}": float(corner[i]) for end, corner in (("lo", low), ("hi", high)) for i, c in enumerate(AXES)},
+    deck.update(
+        segments=run_segments(schedule), walls=walls, mesh_walls=mesh_walls, force_fixes=force_fixes(walls),
         # with mesh walls the box is fixed: a ball leaving it (and the triangles) is lost, an error
         boundary="f f f" if mesh_walls else "m m m",
-        bare=bare_steps is not None, bare_steps=bare_steps,
         store_force="" if bare_steps is not None else " store_force yes",
-        ledger=ledger, bb_dump=len(balls) > 1, **model,
-        **contact_dump_values(values["damping_may_pull"] or model["rotation"], ledger, values["energy_every"]),
+        **contact_model_values(values, deck),
+        **contact_dumps(values["damping_may_pull"] or deck["rotation"], ledger, values["energy_every"]),
     )
+    values["lg"] = deck
     return values
 
 
@@ -251,22 +228,14 @@ def stl_triangle(solid, vertices, normal):
 def render_deck(case, values=None):
     """(deck text, data file text) for `case`, from template_values(case) or `values`."""
     values = template_values(case) if values is None else values
-    env = environment()
-    deck = re.sub(r"\n{3,}", "\n\n", env.get_template("liggghts_deck.j2").render(**values))
-    data = env.get_template("lammps_data.j2").render(
-        code=LABEL, module="liggghts", style="granular", types=2, name=values["name"],
-        balls=values["lg"]["balls"], box=values["lg"]["box"])
-    return deck, data
+    return render_inputs("liggghts_deck.j2", values, "lg", code=LABEL, module="liggghts", style="granular", types=2)
 
 
 def write_inputs(folder, case, values):
     """Write the deck, data.lmp and the mesh walls' STL files of `values` into folder."""
-    folder = Path(folder)
-    deck, data = render_deck(case, values)
-    (folder / "deck").write_text(deck)
-    (folder / "data.lmp").write_text(data)
+    write_deck(folder, *render_deck(case, values))
     for wall in values["lg"]["mesh_walls"]:
-        (folder / f"{wall['id']}.stl").write_text(stl_triangle(wall["id"], wall["vertices"], wall["normal"]))
+        (Path(folder) / f"{wall['id']}.stl").write_text(stl_triangle(wall["id"], wall["vertices"], wall["normal"]))
 
 
 # ----------------------------------------------------------------------------- running
@@ -338,11 +307,8 @@ class LiggghtsAdapter(DeckAdapter):
     derived = "lg"
     friction_model = "hooke/stiffness"
 
-    def template_values(self, case, ledger=True):
-        return template_values(case, ledger)
-
-    def write_inputs(self, folder, case, values):
-        write_inputs(folder, case, values)
+    template_values = staticmethod(template_values)
+    write_inputs = staticmethod(write_inputs)
 
     def check_log(self, folder, values, error=None):
         return explain_lost_ball(super().check_log(folder, values, error), values["lg"]["box"])

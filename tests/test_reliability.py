@@ -263,7 +263,7 @@ def test_a_liggghts_that_exits_0_and_writes_nothing_is_a_failed_run_naming_its_l
 def test_liggghts_runs_a_case_whose_masses_no_density_gives(tmp_path):
     """LIGGGHTS sets masses from densities; where no double density gives a ball its mass
     bit for bit, the deck sets that mass outright, and LIGGGHTS follows the native solver."""
-    from scarab.adapters.lammps_family import density_for_mass
+    from scarab.adapters.lammps_family_decks import density_for_mass
 
     text = case_path("head_on_undamped").read_text()
     case = load_case(case_path("head_on_undamped"))
