@@ -453,9 +453,9 @@ class DeckAdapter(PeerAdapter):
         """The function making the contact dumps' rows pair rows."""
         raise NotImplementedError
 
-    def pair_contacts(self, rows, pairs, position_of, derived):
+    def pair_contacts(self, rows, pairs, position_of, deck):
         """The ball-ball contacts (a, b, fn, overlap, unit normal a to b, shear force on a) of
-        the final contact dump's `rows` (and their pair rows)."""
+        the final contact dump's `rows` (and their pair rows); `deck`: the derived values."""
         raise NotImplementedError
 
     def check_supported(self, case):
@@ -476,7 +476,7 @@ class DeckAdapter(PeerAdapter):
         return deck_arguments(self.log)
 
     def check_log(self, folder, values, error=None):
-        """log_problem of the program's log (the family reports errors only there)."""
+        """log_problem of the program's log: `error` with the ^ERROR lines it logged."""
         return log_problem(Path(folder) / self.log, self.label, error)
 
     def version(self, profile, folder, timeout):

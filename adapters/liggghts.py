@@ -311,10 +311,11 @@ class LiggghtsAdapter(DeckAdapter):
     write_inputs = staticmethod(write_inputs)
 
     def check_log(self, folder, values, error=None):
+        """DeckAdapter.check_log, saying plainly that a lost ball left the deck's box."""
         return explain_lost_ball(super().check_log(folder, values, error), values["lg"]["box"])
 
     def pair_reader(self, case):
         return pair_rows
 
-    def pair_contacts(self, rows, pairs, position_of, derived):
+    def pair_contacts(self, rows, pairs, position_of, deck):
         return pair_contacts(rows, pairs, position_of)
