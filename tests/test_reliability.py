@@ -168,11 +168,18 @@ def test_a_timeout_that_is_no_positive_finite_number_is_bad_input(tmp_path, caps
 
 
 # ----------------------------------------------------------------------------- signals
+def _in_the_foreground():
+    """Ctrl-C as a terminal delivers it to a foreground program: the default disposition. A
+    test run started in the background (`pytest &`) ignores SIGINT, and its children inherit
+    that (Python then installs no KeyboardInterrupt handler), as a shell's background jobs do."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _interrupt(args, number, after, env=None, ready=None):
     """Start `scarab ARGS`, send signal `number` once `ready()` (or after `after` s), and
     return the finished process."""
     process = subprocess.Popen([*SCARAB, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, env=env)
+                               text=True, env=env, preexec_fn=_in_the_foreground)
     deadline = time.perf_counter() + 60
     time.sleep(after)
     while ready is not None and not ready() and time.perf_counter() < deadline:
