@@ -412,9 +412,12 @@ class YadeScene:
         t = n * self.dt
         if n >= self.ramps_end:
             self.newton.gravity = self.gravity
+            final = {}  # body id -> the sum of its loads (setPermF replaces, it does not add)
             for ids, F, T in self.loads:
-                for i in ids:
-                    self.O.forces.setPermF(i, F)
+                for i in dict.fromkeys(ids):  # a ball a load names twice carries it once, as natively
+                    final[i] = final[i] + F if i in final else F
+            for i, F in final.items():
+                self.O.forces.setPermF(i, F)
             self.ramping = False
             return
         self.newton.gravity = self.gravity * ramp(t, self.gravity_ramp)

@@ -59,7 +59,7 @@ class Setup:
         gravity = bool(np.any(case.gravity.vector != 0.0))
         groups = {}  # ramp time -> (the first load of that ramp, the full force of all its loads)
         for load in case.loads:
-            first, full = groups.setdefault(load.ramp_time, (load, np.zeros((3, case.n_balls))))
+            _, full = groups.setdefault(load.ramp_time, (load, np.zeros((3, case.n_balls))))
             full[:, case.index_of(load.balls)] += load.vector[:, None]
         groups = list(groups.values())
         damped = case.ball_ball.normal_damping > 0.0 or (walls and case.ball_wall.normal_damping > 0.0)

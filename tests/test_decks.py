@@ -104,13 +104,13 @@ def test_the_bare_deck_moves_the_balls_as_the_harness_does(sudden, tmp_path, cod
     assert np.array_equal(end[:, 0], sudden.ids) and np.array_equal(end[:, 1:], harness.positions)
 
 
-def _uneven(case, count, steps):
+def _uneven(case, count, steps, ramp=None):
     """`case` with `count` loads of uneven forces (N), each on one ball, cycling through all but
-    the last ball (several loads on each) and alternating between two ramp times, as a
-    generated member's top layer has them."""
+    the last ball (several loads on each) and alternating between two ramp times (`ramp`,
+    default the case's, and half of it), as a generated member's top layer has them."""
     from scarab.case import Load
 
-    ramp = case.loads[0].ramp_time
+    ramp = case.loads[0].ramp_time if ramp is None else ramp
     loads = tuple(Load(np.array([0.1 * k, 0.0, -1.0 - k]), ramp if k % 2 == 0 else 0.5 * ramp,
                        (int(case.ids[k % (case.n_balls - 1)]),))
                   for k in range(count))
@@ -138,3 +138,17 @@ def test_many_uneven_loads_run_per_atom_and_close_the_ledger(paper_case, tmp_pat
     scale = e["work_loads"][-1]
     assert np.abs(f["work_loads"] - e["work_loads"]).max() < 1e-9 * scale
     assert np.abs(f["balance_error"]).max() < 1e-6 * scale
+
+
+@pytest.mark.parametrize("code", ["yade"] + DECK_CODES)
+def test_several_loads_on_a_ball_add_up_once_the_ramps_end(paper_case, tmp_path, code):
+    """Ramps of 200 and 100 steps that end within a 600-step run, 60 loads on 49 balls (two on
+    most): once the ramps end each ball carries the sum of its loads in every code (YADE's
+    permanent force, setPermF, once held only the last load of a ball: 5.4e-8 m off by the
+    end), and the balls move as natively, to 1e-13 m."""
+    from scarab.solver import run
+
+    case = _uneven(paper_case, 60, 600, ramp=200 * paper_case.dt)
+    case = dataclasses.replace(case, gravity=dataclasses.replace(case.gravity, ramp_time=200 * paper_case.dt))
+    theirs, ours = run_case(case, code, tmp_path / code, ledger=False), run(case)
+    assert np.abs(theirs.positions - ours.positions).max() < 1e-13
