@@ -73,6 +73,7 @@ def measure(seed, balls, ball_steps, peers=()):
     cut = dataclasses.replace(case, end_time=steps * case.dt)
     dynamic = run(cut)
     return dict(seed=seed, balls=case.n_balls, generate_s=generated, iterations=exact.info["newton_iterations"],
+                tolerance=case.tolerances.position,
                 peers=peer_figures(cut, peers, dynamic, exact), relaxation_steps=exact.info["relaxation_steps"], round_off=exact.info["residual_per_round_off"],
                 static_s=exact.info["wall_clock_s"], dynamic_s=dynamic.info["wall_clock_s"],
                 steps=dynamic.info["steps"], reached=dynamic.info["equilibrium_reached"],
@@ -93,7 +94,7 @@ def main():
     seeds = range(args.first_seed, args.first_seed + args.cases)
     rows, failures = [], []
     print(f"{'seed':>5} {'balls':>5} {'iter':>4} {'FIRE':>6} {'res/rnd':>7} {'static s':>8} {'dyn s':>7} {'steps':>8} "
-          f"{'dx m':>8} {'own dx':>8} {'df':>8} {'own df':>8}  verdict", flush=True)
+          f"{'dx m':>8} {'own dx':>8} {'tol m':>8} {'df':>8} {'own df':>8}  verdict", flush=True)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for r in pool.map(measure, seeds, [balls] * len(seeds), [args.ball_steps] * len(seeds),
                           [peers] * len(seeds)):
@@ -103,7 +104,7 @@ def main():
                 continue
             rows.append(r)
             print(f"{r['seed']:5d} {r['balls']:5d} {r['iterations']:4d} {r['relaxation_steps']:6d} {r['round_off']:7.2g} "
-                  f"{r['static_s']:8.3f} {r['dynamic_s']:7.2f} {r['steps']:8d} {r['position_m']:8.1e} {r['own_position_m']:8.1e} "
+                  f"{r['static_s']:8.3f} {r['dynamic_s']:7.2f} {r['steps']:8d} {r['position_m']:8.1e} {r['own_position_m']:8.1e} {r['tolerance']:8.1e} "
                   f"{r['force']:8.1e} {r['own_force']:8.1e}  {r['verdict']}{'' if r['reached'] else ' (dynamic: no stop)'}",
                   flush=True)
             for code, figures in r["peers"].items():
@@ -125,6 +126,11 @@ def main():
     if stopped:
         print(f"where the dynamic run stopped: native end to exact answer median "
               f"{statistics.median(r['position_m'] for r in stopped):.2g} m, worst {max(r['position_m'] for r in stopped):.2g} m")
+        within = [r["own_position_m"] / r["tolerance"] for r in stopped]
+        print(f"  its own distance to an exact equilibrium within the member's position tolerance (what its stop "
+              f"delivers) in {sum(w <= 1.0 for w in within)} of {len(stopped)} (distance / tolerance: median "
+              f"{statistics.median(within):.2g}, max {max(within):.2g}; tolerances "
+              f"{min(r['tolerance'] for r in stopped):.2g}-{max(r['tolerance'] for r in stopped):.2g} m)")
     for code in peers:
         ran = [r["peers"][code] for r in rows if "failure" not in r["peers"][code]]
         if ran:

@@ -68,6 +68,11 @@ FIRE_DT, FIRE_MIXING = 0.1, 0.1  # FIRE's starting step (fictitious time) and ve
 FIRE_TOLERANCE = 1e-6  # FIRE stops where the largest residual is this part of the largest external force
 SOFT_STRAIN = 0.01    # overlap per smallest radius the softest continuation stage allows the whole load
 ACTIVE_ROUNDS = 8     # times a step is solved again with the contacts it closes
+NULL_STIFFNESS = 1e-10  # a mode stiffer than this part of the largest diagonal stiffness changes an overlap
+# How far a dynamic run's end lies from the equilibrium, in units of its equilibrium stop's
+# tolerance x mean contact force / the slowest held mode's stiffness (stop_position_tolerance):
+# measured up to 89 on 72 generated members of 10-60 balls (seeds 0-71), a factor 2.2 below
+STOP_POSITION_FACTOR = 200.0
 
 
 class NoEquilibriumError(ScarabError):
@@ -242,11 +247,16 @@ def distance_to_equilibrium(case, positions):
     """Per ball (m), the Newton step from `positions` ((n, 3), m) to the static equilibrium:
     how far a state (a dynamic run's end, say) is from it, to first order."""
     statics = Statics(case)
+    contacts, state, residual, hessian = _linearised(statics, positions)
+    return _by_ball(newton_step(hessian, residual, LAMBDA_MIN, statics.damping_metric(contacts, state)))
+
+
+def _linearised(statics, positions):
+    """(contacts, contact state, net forces (N, (3, n)), Hessian) at `positions` ((n, 3), m)."""
     x = np.array(positions.T, order="C")
     contacts = statics.candidates(x)
     state, residual = statics.forces(x, contacts)
-    hessian = statics.hessian(contacts, state, state.overlap > 0.0)
-    return _by_ball(newton_step(hessian, residual, LAMBDA_MIN, statics.damping_metric(contacts, state)))
+    return contacts, state, residual, statics.hessian(contacts, state, state.overlap > 0.0)
 
 
 class _Unfinished(Exception):
@@ -504,6 +514,39 @@ def agreement(case, exact, dynamic):
     else:
         verdict = "different"
     return {**figures, "verdict": verdict}
+
+
+def slowest_stiffness(case, exact):
+    """N/m: the smallest eigenvalue of the stiffness matrix H at the equilibrium `exact` (a
+    RunResult) among the modes some overlap resists, above NULL_STIFFNESS of its largest
+    diagonal entry. The others are motions no contact holds to first order: a rattler, a
+    ball sliding along a wall or in its pocket. inf where no mode is held."""
+    hessian = _linearised(Statics(case), exact.positions)[3]
+    held = np.flatnonzero(hessian.diagonal() > 0.0)
+    hessian = hessian[held][:, held]
+    floor = NULL_STIFFNESS * float(hessian.diagonal().max(initial=0.0))
+    wanted = 16
+    while True:
+        if wanted >= len(held) - 1:
+            values = np.linalg.eigvalsh(hessian.toarray())
+        else:  # the `wanted` lowest, by shift-invert about -floor (H + floor I is regular)
+            values = scipy.sparse.linalg.eigsh(hessian, wanted, sigma=-floor, which="LM", v0=np.ones(len(held)),
+                                               return_eigenvectors=False)  # v0: the same answer every time
+        held_modes = values[values > floor]
+        if len(held_modes) or wanted >= len(held) - 1:
+            return float(held_modes.min()) if len(held_modes) else math.inf
+        wanted *= 4
+
+
+def stop_position_tolerance(case, exact):
+    """m: how far from its equilibrium `exact` a dynamic run of `case` may end when its
+    equilibrium stop ends it. The stop bounds the largest net force on a ball by its
+    tolerance times the mean contact force; what is left of it lies mostly in the slowest
+    modes, so the positions are off by about that force over the slowest mode's stiffness
+    (slowest_stiffness), times STOP_POSITION_FACTOR (the net force the stop sees includes
+    the dashpots', so this is measured, not a bound)."""
+    mean_force = float(np.mean(exact.contacts.fn)) if len(exact.contacts.fn) else 0.0
+    return STOP_POSITION_FACTOR * case.equilibrium.tolerance * mean_force / slowest_stiffness(case, exact)
 
 
 def solved_from(case, state):

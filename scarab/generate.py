@@ -18,7 +18,8 @@ rest, in a geometry their loads hold, and a dynamic run loads them through ramps
 
 Every case also carries what a dynamic run needs to settle: critical dashpots for a pair
 of the heaviest balls, ramps over ten contact periods of the heaviest ball, an
-equilibrium stop and a step of half the estimated critical one. Cases are returned as
+equilibrium stop and a step of half the estimated critical one; and the position tolerance
+that stop delivers (`_stop_tolerances`). Cases are returned as
 `Case` objects and written as case files (`scarab generate`), so every code reads them
 like any other case.
 """
@@ -209,8 +210,20 @@ def _drawn(seed, family, path):
     )
     case = dataclasses.replace(case, dt=0.5 * critical_time_step(case), end_time=ramp + 20000.0 * heavy_period,
                                equilibrium=EquilibriumStop(DYNAMIC_TOLERANCE, 20), energy_every=1000)
+    case = dataclasses.replace(case, tolerances=_stop_tolerances(case))
     rotation = Rotation.random(random_state=rng).as_matrix()
     return moved(case, rotation, rng.uniform(-1.0, 1.0, 3) * side)
+
+
+def _stop_tolerances(case):
+    """The case's tolerances with its position tolerance widened to what its equilibrium
+    stop delivers (scarab.equilibrium.stop_position_tolerance, at its exact equilibrium),
+    where that is larger than the default: the stop leaves the balls ~1e-7 of the mean
+    contact force from balance, farther than 1e-10 m in a packing with soft modes."""
+    from .equilibrium import solve_equilibrium, stop_position_tolerance
+
+    delivered = stop_position_tolerance(case, solve_equilibrium(case))
+    return dataclasses.replace(case.tolerances, position=max(case.tolerances.position, delivered))
 
 
 def _uneven_load(rng, force, ball):

@@ -32,7 +32,9 @@ def _family_case(seed):
 def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(seed):
     """The exact answer is an equilibrium at round-off, and the native dynamic run ends as far
     from it as from the equilibrium nearest its own end: they are the same state, or differ
-    by a zero mode in which no contact force changes."""
+    by a zero mode in which no contact force changes. The run ends within the member's
+    position tolerance (what its stop delivers) of that equilibrium, and the tolerance is a
+    small part of the overlaps, which a position check must resolve."""
     case = _family_case(seed)
     exact = solve_equilibrium(case)
     dynamic = run(case)
@@ -40,27 +42,20 @@ def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(seed):
     assert exact.info["residual_per_round_off"] <= 1e3
     assert dynamic.info["equilibrium_reached"]
     assert found["verdict"] in ("same", "zero mode"), found
+    assert found["own_position_m"] <= case.tolerances.position < 0.1 * float(np.mean(exact.contacts.overlap))
 
 
-def test_a_loose_cloud_falls_into_an_equilibrium_through_the_energy_minimisation(tmp_path):
-    """Balls dropped from a loose lattice onto a floor over stiff contacts: Newton alone cannot
-    follow them (a step along a curved contact is at most about sqrt(2 R overlap) long), so
-    the search goes on by FIRE along a stiffness continuation. What it finds is a minimum
-    of the potential: every residual at round-off and no direction of negative curvature."""
+def _box_case(folder, name, side, balls, contacts):
+    """A case of `balls` and `contacts` (TOML tables) in an open-topped box of `side` (m)
+    under gravity, with an equilibrium stop, written to folder and read back."""
     from scarab.casefile import open_box_walls
 
-    path = tmp_path / "cloud.toml"
+    path = folder / f"{name}.toml"
     path.write_text(f"""[case]
-name = "cloud"
-[[balls.random]]
-count = 20
-box = [[0.0, 0.0, 0.0], [0.05, 0.05, 0.1]]
-radius = [0.004, 0.008]
-density = 2500.0
-seed = 3
-{open_box_walls(0.05)}
-[contact.ball_ball]
-normal_stiffness = 1e8
+name = "{name}"
+{balls}
+{open_box_walls(side)}
+{contacts}
 [gravity]
 acceleration = [0.0, 0.0, -9.80665]
 [control]
@@ -69,7 +64,21 @@ end_time = 1e-3
 [equilibrium]
 tolerance = 1e-8
 """)
-    case = load_case(path)
+    return load_case(path)
+
+
+def test_a_loose_cloud_falls_into_an_equilibrium_through_the_energy_minimisation(tmp_path):
+    """Balls dropped from a loose lattice onto a floor over stiff contacts: Newton alone cannot
+    follow them (a step along a curved contact is at most about sqrt(2 R overlap) long), so
+    the search goes on by FIRE along a stiffness continuation. What it finds is a minimum
+    of the potential: every residual at round-off and no direction of negative curvature."""
+    case = _box_case(tmp_path, "cloud", 0.05, """[[balls.random]]
+count = 20
+box = [[0.0, 0.0, 0.0], [0.05, 0.05, 0.1]]
+radius = [0.004, 0.008]
+density = 2500.0
+seed = 3""", """[contact.ball_ball]
+normal_stiffness = 1e8""")
     exact = solve_equilibrium(case)
     assert exact.info["relaxation_steps"] > 0 and exact.info["continuation_stiffness_factors"]
     assert exact.info["residual_per_round_off"] <= 1e3
@@ -81,6 +90,21 @@ tolerance = 1e-8
     scale = np.abs(hessian).max()
     assert np.linalg.eigvalsh(hessian).min() > -1e-9 * scale
     assert np.all(exact.positions[:, 2] > 0.0)  # all in the box, none fell through the floor
+
+
+def test_the_slowest_held_mode_of_a_column_of_two_balls_is_the_spring_chains(tmp_path):
+    """Two balls stacked on a floor: the held modes are the vertical ones of the chain floor -
+    k_w - ball - k - ball, whose stiffness matrix [[k_w + k, -k], [-k, k]] has the lower
+    eigenvalue (k_w + 2k - sqrt(k_w^2 + 4k^2)) / 2; the lateral ones (a ball balanced on a
+    ball, sliding on the frictionless floor) are held by no overlap."""
+    from scarab.equilibrium import slowest_stiffness
+
+    k, k_wall = 3e6, 7e6  # N/m
+    ball = "[[balls.list]]\nid = {}\nposition = [0.05, 0.05, {}]\nradius = 0.01\nmass = {}"
+    case = _box_case(tmp_path, "column", 0.1, ball.format(1, 0.01, 0.2) + "\n" + ball.format(2, 0.03, 0.1),
+                     f"[contact.ball_ball]\nnormal_stiffness = {k}\n[contact.ball_wall]\nnormal_stiffness = {k_wall}")
+    expected = (k_wall + 2 * k - math.sqrt(k_wall**2 + 4 * k**2)) / 2
+    assert slowest_stiffness(case, solve_equilibrium(case)) == pytest.approx(expected, rel=1e-9)
 
 
 def _chosen():
