@@ -90,9 +90,11 @@ def case_context(case):
         "ball_wall": _law(case.ball_wall),
         "damping_may_pull": bool(case.damping_may_pull),
         "gravity": {"g": _floats(case.gravity.vector), "ramp_time": float(case.gravity.ramp_time)},
+        # per ramp time, each loaded ball's total force (scarab's Case.load_classes)
         "loads": [
-            {"balls": [int(b) for b in load.balls], "force": _floats(load.vector), "ramp_time": float(load.ramp_time)}
-            for load in case.loads
+            {"ramp_time": float(c.ramp_time),
+             "balls": [{"id": int(ball), "force": _floats(force)} for ball, force in zip(c.balls, c.vector)]}
+            for c in case.load_classes
         ],
         # the steps of ramps, resets and checks are scarab.schedule's, handed to each peer
         "equilibrium": None if case.equilibrium is None else {"tolerance": float(case.equilibrium.tolerance)},

@@ -243,8 +243,8 @@ def read_reset(folder, j, t, case, to_pairs):
     jump = np.zeros((3, case.n_balls))
     jump[:, case.index_of(before[:, 0].astype(np.int64))] = (after[:, 1:4] - before[:, 1:4]).T
     work_gravity = case.gravity.factor(t) * float(case.gravity.vector @ (jump @ case.masses))
-    work_loads = sum(load.factor(t) * float(load.vector @ jump[:, case.index_of(load.balls)].sum(1))
-                     for load in case.loads)
+    work_loads = sum(c.factor(t) * float(np.vdot(c.vector.T, jump[:, case.index_of(c.balls)]))
+                     for c in case.load_classes)
     rows = to_pairs(single_block(folder / f"post_reset_{j}.dump")) if to_pairs else NO_PAIRS
     return Reset(after, rows, work_gravity, work_loads)
 

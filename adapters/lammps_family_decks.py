@@ -59,23 +59,13 @@ def gravity_values(g):
 
 
 def load_values(loads):
-    """The case's loads as the decks apply them: per ramp class (the loads of one ramp time,
-    in the order of each class's first load), its ramp time (s), each loaded ball's total
-    force of the class (id, [fx, fy, fz] N: the vectors of the class's loads that name it,
-    added in the case's order from 0.0, as the native solver adds them; a ball named twice
-    by one load counts once, as there) and (axis letter, column 1..3) of the components
-    some ball's total has non-zero. One per-atom property and one `fix addforce` a class
-    (on `all`), however many loads and balls: no atom group a load."""
-    classes = {}
-    for load in loads:
-        totals = classes.setdefault(load["ramp_time"], {})
-        for ball in dict.fromkeys(load["balls"]):
-            total = totals.setdefault(ball, [0.0, 0.0, 0.0])
-            for c in range(3):
-                total[c] += load["force"][c]
-    return [dict(ramp_time=ramp_time, balls=[dict(id=ball, force=total) for ball, total in totals.items()],
-                 terms=[(AXES[c], c + 1) for c in range(3) if any(total[c] != 0.0 for total in totals.values())])
-            for ramp_time, totals in classes.items()]
+    """The case's loads as the decks apply them: its load classes (adapters.context: per ramp
+    time, each loaded ball's total force), each with (axis letter, column 1..3) of the
+    components some ball's total has non-zero. One per-atom property and one `fix addforce`
+    a class (on `all`), however many loads and balls: no atom group a load."""
+    return [dict(load_class, terms=[(AXES[c], c + 1) for c in range(3)
+                                    if any(ball["force"][c] != 0.0 for ball in load_class["balls"])])
+            for load_class in loads]
 
 
 def reset_values(schedule):

@@ -178,13 +178,14 @@ def rotational(inertias, spins):
 
 def load_work(loads, t_prev, t, dt):
     """Work (J) of ramped loads over the step from t_prev to t, the trapezoid rule in the ramp
-    factor: sum F (f(t_prev) + f(t))/2 . v_{n-1/2} dt. `loads`: (states of the loaded balls,
-    force on each, ramp time); a state's vel is v_{n-1/2}, the step's displacement over dt."""
+    factor: sum F (f(t_prev) + f(t))/2 . v_{n-1/2} dt. `loads`: per ramp class, (ramp time,
+    [(state of a loaded ball, its total force)]); a state's vel is v_{n-1/2}, the step's
+    displacement over dt."""
     w = 0.0
-    for states, force, ramp_time in loads:
-        mean = force * (0.5 * (ramp(t_prev, ramp_time) + ramp(t, ramp_time)))
-        for st in states:
-            w += mean.dot(st.vel)
+    for ramp_time, balls in loads:
+        mean = 0.5 * (ramp(t_prev, ramp_time) + ramp(t, ramp_time))
+        for st, force in balls:
+            w += (force * mean).dot(st.vel)
     return w * dt
 
 
@@ -347,7 +348,9 @@ class YadeScene:
         self.inertias = [b["inertia"] for b in balls]
         gravity = case["gravity"]
         self.gravity, self.gravity_ramp = V(*gravity["vector"]), gravity["ramp_time"]
-        self.loads = [([self.yid[i] for i in L["balls"]], V(*L["force"]), L["ramp_time"]) for L in case["loads"]]
+        # per ramp class: (ramp time, [(body id, the ball's total force of the class)])
+        self.loads = [(c["ramp_time"], [(self.yid[b["id"]], V(*b["force"])) for b in c["balls"]])
+                      for c in case["loads"]]
         self.ramps_end = case["steps"]["ramps_end"]
         self.ramping = True  # False once gravity and loads have their final values
         self.engines(yade, ball_mat, wall_mat, angles)
@@ -412,19 +415,19 @@ class YadeScene:
         t = n * self.dt
         if n >= self.ramps_end:
             self.newton.gravity = self.gravity
-            final = {}  # body id -> the sum of its loads (setPermF replaces, it does not add)
-            for ids, F, T in self.loads:
-                for i in dict.fromkeys(ids):  # a ball a load names twice carries it once, as natively
+            final = {}  # body id -> the sum of its classes' forces (setPermF replaces, it does not add)
+            for T, balls in self.loads:
+                for i, F in balls:
                     final[i] = final[i] + F if i in final else F
             for i, F in final.items():
                 self.O.forces.setPermF(i, F)
             self.ramping = False
             return
         self.newton.gravity = self.gravity * ramp(t, self.gravity_ramp)
-        for ids, F, T in self.loads:
-            Fn = F * ramp(t, T)
-            for i in ids:
-                self.O.forces.addF(i, Fn)
+        for T, balls in self.loads:
+            f = ramp(t, T)
+            for i, F in balls:
+                self.O.forces.addF(i, F * f)
 
     def net_force(self, bid):
         """Net force at the whole step (N): contact + loads (force container) + gravity.
@@ -647,7 +650,7 @@ class Ledger:
         self.grav_abel = None  # gravity_ramp_correction at the ramp's end
         self.starts = None  # positions at t = 0
         self.shear_prev = {}  # (id1, id2) -> (shear force, normal) at the last evaluation, for the slip
-        self.loads = [([scene.states[i] for i in ids], F, T) for ids, F, T in scene.loads]
+        self.loads = [(T, [(scene.states[i], F) for i, F in balls]) for T, balls in scene.loads]
 
     TERMS = ("t", "kinetic", "elastic_ball_ball", "elastic_ball_wall", "work_gravity", "work_loads",
              "dissipated_damping", "removed_by_relaxation", "kinetic_rotational", "elastic_shear",
@@ -802,8 +805,8 @@ class Ledger:
         scene.recompute_forces(n)  # dashpots see v = 0 (whole-step velocity zero at t_r); Law2 turns the shear forces
         if self.energy and self.shear:
             self.friction += self.friction_increment(True)
-        for ids, F, T in scene.loads:
-            for i in ids:
+        for T, balls in scene.loads:
+            for i, F in balls:
                 w = (F * ramp(t, T)).dot(jumps[i])
                 self.work_loads += w
                 jump_work += w

@@ -42,7 +42,7 @@ class Setup:
     wall_normals: np.ndarray
     gravity: object           # the gravity Ramp
     weights_full: np.ndarray  # m g at full gravity, N, (3, n); None without gravity
-    load_groups: tuple        # per ramp time: (a Load of it, the full force (3, n) N of all its loads)
+    load_groups: tuple        # per ramp time: (its LoadClass, the full force (3, n) N of its loads)
     skin: float               # Verlet skin, m
     ball_ball: object         # ContactLaw of ball pairs
     ball_wall: object         # ContactLaw of ball-wall contacts
@@ -57,11 +57,11 @@ class Setup:
     def of(cls, case):
         walls = case.walls
         gravity = bool(np.any(case.gravity.vector != 0.0))
-        groups = {}  # ramp time -> (the first load of that ramp, the full force of all its loads)
-        for load in case.loads:
-            _, full = groups.setdefault(load.ramp_time, (load, np.zeros((3, case.n_balls))))
-            full[:, case.index_of(load.balls)] += load.vector[:, None]
-        groups = list(groups.values())
+        groups = []  # per ramp time: (its LoadClass, the full force of its loads on every ball)
+        for load_class in case.load_classes:
+            full = np.zeros((3, case.n_balls))
+            full[:, case.index_of(load_class.balls)] = load_class.vector.T
+            groups.append((load_class, full))
         damped = case.ball_ball.normal_damping > 0.0 or (walls and case.ball_wall.normal_damping > 0.0)
         laws = [case.ball_ball] + ([case.ball_wall] if walls else [])
         shear = any(law.shear_stiffness > 0.0 for law in laws)

@@ -125,3 +125,27 @@ def test_random_packings_under_loads_keep_their_balls_and_close_their_ledger(tmp
     # about 2 dt / dt_critical: the bound (dt / dt_critical)^2 / 2 of the energy given
     error = np.abs(result.energy["balance_error"]).max() / energy_input(result.energy)
     assert error < 0.5 * 0.25 ** 2
+
+
+@settings(max_examples=40, derandomize=True, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_load_classes_sum_every_load_once_per_ball_and_ramp_time(seed):
+    """What every code applies (Case.load_classes): per ramp time, each ball's total is the
+    sum of the loads of that ramp naming it, a load counted once however often it names the
+    ball; together the classes carry every load's full force once per distinct ball."""
+    from scarab.case import Load
+
+    rng = np.random.default_rng(seed)
+    ids = np.arange(1, 9) * 3
+    loads = tuple(Load(rng.normal(size=3), float(rng.choice([0.0, 0.01, 0.02])),
+                       tuple(int(b) for b in rng.choice(ids, rng.integers(1, 6))))
+                  for _ in range(rng.integers(1, 12)))
+    case = dataclasses.replace(BASE, ids=ids, positions=np.zeros((8, 3)), loads=loads)
+    classes = case.load_classes
+    assert len({c.ramp_time for c in classes}) == len(classes) == len({load.ramp_time for load in loads})
+    for c in classes:
+        for ball, total in zip(c.balls, c.vector):
+            expected = sum(load.vector for load in loads if load.ramp_time == c.ramp_time and ball in load.balls)
+            assert np.allclose(total, expected, rtol=1e-14, atol=1e-14)
+    carried = sum(c.vector.sum(axis=0) for c in classes)
+    assert np.allclose(carried, sum(len(set(load.balls)) * load.vector for load in loads), rtol=1e-12, atol=1e-12)

@@ -125,8 +125,8 @@ def test_ledger_sums_that_need_no_engine():
     masses, vs = [2.0, 0.5], [Vector3(1.0, 0.0, 0.0), Vector3(0.0, 2.0, 2.0)]
     assert driver.kinetic(masses, vs) == 1.0 + 2.0 and driver.rotational([4.0], [Vector3(0.0, 0.0, 0.5)]) == 0.5
     # a load of 10 N ramped over 2 s, on a ball moving at 1 m/s along it, over the step 0.5 s -> 1 s
-    states = [SimpleNamespace(vel=Vector3(1.0, 0.0, 0.0))]
-    assert driver.load_work([(states, Vector3(10.0, 0.0, 0.0), 2.0)], 0.5, 1.0, 0.5) == pytest.approx(10 * 0.375 * 0.5)
+    loaded = [(SimpleNamespace(vel=Vector3(1.0, 0.0, 0.0)), Vector3(10.0, 0.0, 0.0))]
+    assert driver.load_work([(2.0, loaded)], 0.5, 1.0, 0.5) == pytest.approx(10 * 0.375 * 0.5)
     # the gravity ramp's Abel sum: (dt / T) sum m g . (x - x_0)
     g, x, x0 = Vector3(0.0, 0.0, -10.0), [Vector3(0.0, 0.0, -0.5)], [Vector3(0.0, 0.0, 0.0)]
     assert driver.gravity_ramp_correction(1e-3, 0.1, g, [2.0], x, x0) == pytest.approx(0.01 * 2.0 * 5.0)

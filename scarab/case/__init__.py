@@ -18,7 +18,7 @@ the file and key. The package, one job a module:
 
 from .model import (
     BALL_QUANTITIES, METRIC_NAMES, PRECISION_NAMES, QUANTITIES, SCENE_QUANTITIES, VECTOR_QUANTITIES,
-    Bonds, Case, ContactLaw, EquilibriumStop, Load, Ramp, Reference, Relaxation, StabilityLimits, SweepGrid, Tolerances,
+    Bonds, Case, ContactLaw, EquilibriumStop, Load, LoadClass, Ramp, Reference, Relaxation, StabilityLimits, SweepGrid, Tolerances,
     Wall,
 )
 from .reading import load_case
@@ -26,6 +26,6 @@ from .variants import with_damping, with_time_step
 
 __all__ = [
     "BALL_QUANTITIES", "METRIC_NAMES", "PRECISION_NAMES", "QUANTITIES", "SCENE_QUANTITIES",
-    "VECTOR_QUANTITIES", "Bonds", "Case", "ContactLaw", "EquilibriumStop", "Load", "Ramp", "Reference",
+    "VECTOR_QUANTITIES", "Bonds", "Case", "ContactLaw", "EquilibriumStop", "Load", "LoadClass", "Ramp", "Reference",
     "Relaxation", "StabilityLimits", "SweepGrid", "Tolerances", "Wall", "load_case", "with_damping", "with_time_step",
 ]

@@ -138,6 +138,16 @@ class Load(Ramp):
 
 
 @dataclass(frozen=True)
+class LoadClass(Ramp):
+    """The loads of one ramp time, summed per ball: `vector` ((k, 3), N) holds the total force
+    on each ball of `balls` ((k,) ids, in the order the class's loads first name them), its
+    loads' vectors added in the case's order from zero; a ball a load names twice carries it
+    once. Every code applies the loads as these totals (Case.load_classes)."""
+
+    balls: np.ndarray = None
+
+
+@dataclass(frozen=True)
 class Relaxation:
     """The paper's scheme: at each reset time, balls go to their mean position
     over the preceding interval (from `average_from` or the previous reset) and
@@ -287,6 +297,17 @@ class Case:
     def ramp_end(self):
         """Time (s) after which gravity and all loads are constant."""
         return max([self.gravity.ramp_time] + [load.ramp_time for load in self.loads])
+
+    @functools.cached_property
+    def load_classes(self):
+        """The loads per ramp time (LoadClass), in the order of each ramp time's first load."""
+        classes = {}
+        for load in self.loads:
+            totals = classes.setdefault(load.ramp_time, {})
+            for ball in dict.fromkeys(int(b) for b in load.balls):
+                totals[ball] = totals[ball] + load.vector if ball in totals else 0.0 + load.vector
+        return tuple(LoadClass(np.array(list(totals.values()), dtype=float).reshape(-1, 3), ramp_time,
+                               np.array(list(totals), dtype=np.int64)) for ramp_time, totals in classes.items())
 
     @functools.cached_property
     def _ids_ascending(self):
