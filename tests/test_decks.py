@@ -143,12 +143,16 @@ def test_many_uneven_loads_run_per_atom_and_close_the_ledger(paper_case, tmp_pat
 @pytest.mark.parametrize("code", ["yade"] + DECK_CODES)
 def test_several_loads_on_a_ball_add_up_once_the_ramps_end(paper_case, tmp_path, code):
     """Ramps of 200 and 100 steps that end within a 600-step run, 60 loads on 49 balls (two on
-    most): once the ramps end each ball carries the sum of its loads in every code (YADE's
-    permanent force, setPermF, once held only the last load of a ball: 5.4e-8 m off by the
-    end), and the balls move as natively, to 1e-13 m."""
+    most), and one load that names a ball twice (it carries it once): once the ramps end each
+    ball carries the sum of its loads in every code (YADE's permanent force, setPermF, once
+    held only the last load of a ball: 5.4e-8 m off by the end), and the balls move as
+    natively, to 1e-13 m."""
+    from scarab.case import Load
     from scarab.solver import run
 
     case = _uneven(paper_case, 60, 600, ramp=200 * paper_case.dt)
+    twice = Load(np.array([30.0, -20.0, -500.0]), 200 * paper_case.dt, (int(case.ids[7]), int(case.ids[7])))
+    case = dataclasses.replace(case, loads=case.loads + (twice,))
     case = dataclasses.replace(case, gravity=dataclasses.replace(case.gravity, ramp_time=200 * paper_case.dt))
     theirs, ours = run_case(case, code, tmp_path / code, ledger=False), run(case)
     assert np.abs(theirs.positions - ours.positions).max() < 1e-13
