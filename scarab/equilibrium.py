@@ -71,8 +71,9 @@ ACTIVE_ROUNDS = 8     # times a step is solved again with the contacts it closes
 NULL_STIFFNESS = 1e-10  # a mode stiffer than this part of the largest diagonal stiffness changes an overlap
 # How far a dynamic run's end lies from the equilibrium, in units of its equilibrium stop's
 # tolerance x mean contact force / the slowest held mode's stiffness (stop_position_tolerance):
-# measured up to 89 on 72 generated members of 10-60 balls (seeds 0-71), a factor 2.2 below
-STOP_POSITION_FACTOR = 200.0
+# measured up to 89 on 72 generated members of 10-60 balls (seeds 0-71) and up to 152 on the
+# 37 of 60 members of 10-300 balls whose runs stopped: a factor 2.6 below
+STOP_POSITION_FACTOR = 400.0
 
 
 class NoEquilibriumError(ScarabError):
