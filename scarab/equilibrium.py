@@ -329,17 +329,18 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search):
             raise NoEquilibriumError(_escape_message(statics, escaped, size))
 
 
-def relax(statics, x, start, size, search, max_steps=FIRE_STEPS, tolerance=FIRE_TOLERANCE):
+def relax(statics, x, start, size, search, max_steps=FIRE_STEPS, tolerance=FIRE_TOLERANCE, force_scale=None):
     """Energy minimisation by FIRE (Bitzek et al. 2006, Phys. Rev. Lett. 97, 170201) from
     positions x ((3, n), m): damped dynamics with fictitious inertia that keeps the
     velocity turned along the force while the power F . v stays positive and stops it
     when it does not. The fictitious inertia is twice the largest damping metric D (N/m),
     so that no mode is faster than one radian per unit of fictitious time; a ball moves at
     most `reach` / 4 a step. Returns positions where the largest residual is
-    below `tolerance` of the largest external force on a ball, or after max_steps."""
+    below `tolerance` of `force_scale` (N; default the largest external force on a ball),
+    or after max_steps."""
     contacts, built = statics.candidates(x), x.copy()
     velocity, dt, mixing, calm = np.zeros_like(x), FIRE_DT, FIRE_MIXING, 0
-    target = tolerance * float(_by_ball(statics.external).max())
+    target = tolerance * (float(_by_ball(statics.external).max()) if force_scale is None else force_scale)
     for _ in range(max_steps):
         if float(_by_ball(x - built).max()) > 0.5 * statics.reach:
             contacts, built = statics.candidates(x), x.copy()

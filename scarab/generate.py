@@ -1,7 +1,8 @@
 """A seeded family of valid cases that have a static equilibrium: packings nobody wrote.
 
 Each seed gives one frictionless, bond-free case (`generated_case(seed)`), drawn from:
-- an open-topped square box, turned to a random orientation and moved (every wall off-axis);
+- a square box, open-topped or (`Family.closed`) closed by a lid that squeezes the balls,
+  turned to a random orientation and moved (every wall off-axis);
 - 10 to 2000 balls (log-uniform), radii uniform over a range of ratio up to 3, masses
   spread log-uniformly over up to three decades, independently of the radii;
 - linear normal stiffness 1e4 to 1e10 N/m (ball-wall within a factor of 3 of ball-ball);
@@ -14,7 +15,12 @@ cell, as `[[balls.random]]` does) onto the floor in a native dynamic run on soft
 then, under the case's own masses, gravity and loads, energy minimisation (FIRE) lets them
 rearrange where the new loads ask it, and exact equilibria on contacts stiffened a
 hundredfold at a time bring the overlaps down to PREP_STRAIN: the balls start touching, at
-rest, in a geometry their loads hold, and a dynamic run loads them through ramps.
+rest, in a geometry their loads hold, and a dynamic run loads them through ramps. In a
+closed box the lid is lowered onto the poured balls until they overlap by SQUEEZE_STRAIN
+of the smallest radius, and they start at rest under the lid alone (`_squeezed`): an open
+frictionless packing's free surface carries no pressure, so it is only marginally stable
+there (its slowest modes vanish with the pressure), and large open members creep for as
+long as anyone has run them; a lid presses on every ball.
 
 Every case also carries what a dynamic run needs to settle: critical dashpots for a pair
 of the heaviest balls, ramps over ten contact periods of the heaviest ball, an
@@ -34,10 +40,14 @@ from scipy.spatial.transform import Rotation
 
 from .case import Case, ContactLaw, EquilibriumStop, Load, Ramp, StabilityLimits, Tolerances, Wall, load_case
 from .casefile import write_case
+from .errors import ScarabError
 
 GRAVITY = 9.80665  # m/s^2
 PREP_STRAIN = 1e-7  # overlap per smallest radius of all the case's loads on one contact: where it starts
 SETTLE_STRAIN = 1e-2  # overlap per smallest radius of a column's load, where the balls rearrange
+SQUEEZE_STRAIN = 1e-3  # a closed box's lid: the mean overlap per smallest radius it leaves without the loads
+SQUEEZE_ROUNDS = 40    # heights of the lid tried before a closed box is given up
+SQUEEZE_SETTLINGS = 4  # times the loads may pack a closed box's balls out of its lid's reach
 # The equilibrium stop of a dynamic run, max |F_unbalanced| / mean contact force: well above
 # the criterion's round-off, so that turning, relabelling or rescaling a member, or running
 # it in another code, stops it at the same step (at 1e-9, seed 3 of the small family stopped
@@ -60,6 +70,7 @@ class Family:
     stiffness: tuple = (1e4, 1e10)      # ball-ball k_n, N/m, log-uniform
     strain: tuple = (1e-5, 5e-3)        # overlap / smallest radius of the largest weight or load
     loadings: tuple = ("gravity", "loads", "both")
+    closed: bool = False                # a lid squeezes the packing (SQUEEZE_STRAIN); else open-topped
 
 
 def _box_walls(side):
@@ -141,6 +152,75 @@ def _stiffened(case, positions):
         stiffness *= 100.0
 
 
+def _squeezed(case, positions, side):
+    """The poured packing in a box closed by a lid: the lid lowered until the balls, jammed
+    without gravity and loads, overlap by SQUEEZE_STRAIN of the smallest radius on average
+    (energy minimisation, FIRE, at each height; the heights by regula falsi); then the
+    case's gravity and loads settle them (FIRE, then the exact equilibrium), and the start
+    is the exact equilibrium under the lid alone from there: every ball the lid holds is
+    pressed, and those it leaves free (rattlers) already rest where the loads take them.
+    Where the loads packed the balls so much closer that the lid no longer squeezes them,
+    the lid is lowered again from there.
+    Returns the case with its lid, the start ((n, 3), m) and its largest overlap (m)."""
+    from .equilibrium import FIRE_STEPS, Search, Statics, relax, solve_equilibrium
+
+    smallest = float(case.radii.min())
+    unloaded = dict(gravity=Ramp(np.zeros(3), 0.0), loads=())
+
+    def lidded(height):
+        lid = Wall("lid", np.array([0.0, 0.0, height]), np.array([0.0, 0.0, -1.0]))
+        return dataclasses.replace(case, walls=case.walls + (lid,), max_initial_overlap=math.inf)
+
+    def squeeze(height, x):
+        statics = Statics(dataclasses.replace(lidded(height), **unloaded))
+        state = statics.forces(x, statics.candidates(x))[0]
+        scale = float(state.fn[state.fn > 0.0].mean()) if np.any(state.fn > 0.0) else 1.0  # N
+        x = relax(statics, x, x.copy(), math.inf, Search(), max_steps=5 * FIRE_STEPS, tolerance=1e-6, force_scale=scale)
+        overlap = statics.forces(x, statics.candidates(x))[0].overlap
+        return x, float(overlap[overlap > 0.0].mean()) / smallest if np.any(overlap > 0.0) else 0.0
+
+    def lid_height(x, height, loose):
+        """The lid's height (m) between `height` and the loose top, and the balls squeezed there."""
+        x, strain = squeeze(height, x)
+        over, under = None, (loose, 0.0)  # (height, strain) of the lid above and below the target strain
+        for _ in range(SQUEEZE_ROUNDS):
+            if abs(math.log(max(strain, 1e-300) / SQUEEZE_STRAIN)) < math.log(1.3):
+                return height, x
+            if strain > SQUEEZE_STRAIN:
+                over = (height, strain)
+            else:
+                under = (height, strain)
+            if over is None:
+                new = 0.97 * height  # not squeezed yet: lower the lid
+            else:  # regula falsi between the two, kept inside them
+                (h_over, s_over), (h_under, s_under) = over, under
+                new = h_over + (s_over - SQUEEZE_STRAIN) / (s_over - s_under) * (h_under - h_over)
+                if not h_over + 0.05 * (h_under - h_over) < new < h_under - 0.05 * (h_under - h_over):
+                    new = 0.5 * (h_over + h_under)
+            x[2] *= new / height
+            height = new
+            x, strain = squeeze(height, x)
+        raise ScarabError(f"a closed box: no lid height in {SQUEEZE_ROUNDS} squeezes the balls by "
+                          f"{SQUEEZE_STRAIN:g} of the smallest radius (last {strain:.3g})")
+
+    volume = float(np.sum(4.0 / 3.0 * math.pi * case.radii**3))  # m^3
+    loose = float(np.max(positions[:, 2] + case.radii))  # m, the pour's top
+    height = max(volume / (side * side * 0.66), 2.2 * float(case.radii.max()))  # about as dense as jammed
+    x = np.array(positions.T, order="C")
+    x[2] *= height / loose
+    for _ in range(SQUEEZE_SETTLINGS):
+        height, x = lid_height(x, height, loose)
+        closed = lidded(height)
+        x = relax(Statics(closed), x, x.copy(), math.inf, Search(), max_steps=5 * FIRE_STEPS, tolerance=1e-2)
+        settled = solve_equilibrium(dataclasses.replace(closed, positions=x.T.copy()))
+        start = solve_equilibrium(dataclasses.replace(closed, positions=settled.positions, **unloaded))
+        overlap = start.contacts.overlap
+        if overlap.size and float(overlap.mean()) >= SQUEEZE_STRAIN / 3.0 * smallest:
+            return closed, start.positions, float(overlap.max())
+        x, loose = np.array(start.positions.T, order="C"), height  # the loads packed the balls closer: again
+    raise ScarabError(f"a closed box: the loads pack the balls out of the lid's reach {SQUEEZE_SETTLINGS} times")
+
+
 def _column_load(case):
     """N: the external load a column of balls carries, the whole load over the balls of a layer."""
     from .equilibrium import Statics
@@ -197,7 +277,10 @@ def _drawn(seed, family, path):
         tops = positions[:, 2] + radii
         top = case.ids[tops > tops.max() - 2.0 * radii.max()]
         case = dataclasses.replace(case, loads=tuple(_uneven_load(rng, force, int(b)) for b in top))
-    positions, overlap = _stiffened(case, _relaxed(case, positions))
+    if family.closed:
+        case, positions, overlap = _squeezed(case, positions, side)
+    else:
+        positions, overlap = _stiffened(case, _relaxed(case, positions))
 
     heavy_period = 2.0 * math.pi * math.sqrt(float(masses.max()) / stiffness)  # s, a heavy ball on one contact
     ramp = 10.0 * heavy_period

@@ -6,6 +6,7 @@ CI runs a sample of small members; `python benchmarks/equilibrium_family.py` run
 seed that fails is its own reproducer.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -22,20 +23,24 @@ from scarab.transform import moved, relabelled, rescaled
 
 SMALL = Family(balls=(10, 40))
 SEEDS = range(8)
+SMALL_CLOSED = Family(balls=(10, 40), closed=True)  # boxes closed by a lid that squeezes the balls
+CLOSED_SEEDS = range(4)
 
 
 def _family_case(seed):
     return generated_case(seed, SMALL)
 
 
-@pytest.mark.parametrize("seed", SEEDS)
-def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(seed):
+@pytest.mark.parametrize("family, seed", [(SMALL, seed) for seed in SEEDS]
+                         + [(SMALL_CLOSED, seed) for seed in CLOSED_SEEDS],
+                         ids=lambda v: ("closed" if v.closed else "open") if isinstance(v, Family) else str(v))
+def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(family, seed):
     """The exact answer is an equilibrium at round-off, and the native dynamic run ends as far
     from it as from the equilibrium nearest its own end: they are the same state, or differ
     by a zero mode in which no contact force changes. The run ends within the member's
     position tolerance (what its stop delivers) of that equilibrium, and the tolerance is a
     part of the overlaps (15 % at most on these members), which a position check must resolve."""
-    case = _family_case(seed)
+    case = generated_case(seed, family)
     exact = solve_equilibrium(case)
     dynamic = run(case)
     found = agreement(case, exact, dynamic)
@@ -43,6 +48,26 @@ def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(seed):
     assert dynamic.info["equilibrium_reached"]
     assert found["verdict"] in ("same", "zero mode"), found
     assert found["own_position_m"] <= case.tolerances.position < 0.25 * float(np.mean(exact.contacts.overlap))
+
+
+@pytest.mark.parametrize("seed", CLOSED_SEEDS)
+def test_a_closed_box_starts_squeezed_by_its_lid_at_rest(seed):
+    """A closed member starts at an equilibrium under its lid alone (gravity and loads ramp in
+    from zero): the net force on every ball is a millionth of the mean contact force, the
+    balls overlap by about SQUEEZE_STRAIN of the smallest radius on average, and the lid
+    presses on them."""
+    from scarab.generate import SQUEEZE_STRAIN
+
+    case = generated_case(seed, SMALL_CLOSED)
+    unloaded = dataclasses.replace(case, gravity=dataclasses.replace(case.gravity, vector=np.zeros(3)), loads=())
+    statics = Statics(unloaded)
+    x = np.array(case.positions.T, order="C")
+    state, residual = statics.forces(x, statics.candidates(x))
+    touching = state.fn > 0.0
+    assert np.sqrt((residual**2).sum(0)).max() <= 1e-6 * state.fn[touching].mean()
+    assert SQUEEZE_STRAIN / 3.0 <= state.overlap[touching].mean() / case.radii.min() <= 3.0 * SQUEEZE_STRAIN
+    start = solve_equilibrium(unloaded)
+    assert max(fn for (a, b), fn in zip(start.contacts.keys(), start.contacts.fn) if b == "lid") > 0.0
 
 
 def _box_case(folder, name, side, balls, contacts):
@@ -199,6 +224,19 @@ def test_a_generated_case_passes_the_comparison_in_every_code(chosen, tmp_path):
     from scarab.api import compare
 
     comparison, code = compare(chosen[0], ("scarab",) + PEERS, tmp_path / "out", progress=lambda message: None)
+    failed = [(c.code, c.name, c.measured, c.tolerance) for c in comparison.checks if c.status == "fail"]
+    assert code == 0 and not failed
+    assert [run.status for run in comparison.runs] == ["ran"] * (1 + len(PEERS))
+
+
+def test_a_closed_box_passes_the_comparison_in_every_code(tmp_path):
+    """A member whose lid squeezes it (seed 3 of the small closed family, 11 balls in six
+    off-axis walls) through the exact solver, the native solver, YADE, LIGGGHTS and LAMMPS:
+    every check of `scarab compare` passes at the case's tolerances."""
+    from scarab.api import compare
+
+    case = generated_case(3, SMALL_CLOSED)
+    comparison, code = compare(case, ("scarab",) + PEERS, tmp_path / "out", progress=lambda message: None)
     failed = [(c.code, c.name, c.measured, c.tolerance) for c in comparison.checks if c.status == "fail"]
     assert code == 0 and not failed
     assert [run.status for run in comparison.runs] == ["ran"] * (1 + len(PEERS))
