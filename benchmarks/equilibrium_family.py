@@ -2,9 +2,9 @@
 agree with the native dynamic run to that run's own accuracy, and what does it cost?
 
     python benchmarks/equilibrium_family.py [--cases 200] [--balls 10:2000] [--first-seed 0]
-                                            [--peers yade,liggghts]
+                                            [--closed] [--peers yade,liggghts]
 
-For each seed (scarab.generate): the case is generated, solved statically from its start
+For each seed (scarab.generate; --closed: boxes closed by a lid): the case is generated, solved statically from its start
 (iterations, residual against its round-off, wall clock), run dynamically to its
 equilibrium stop or to a budget of --ball-steps (steps times balls: frictionless packings
 with masses over decades settle slowly, their dashpots damping a mode in proportion to its
@@ -55,13 +55,13 @@ def peer_figures(case, peers, native, exact):
     return figures
 
 
-def measure(seed, balls, ball_steps, peers=()):
+def measure(seed, balls, ball_steps, peers=(), closed=False):
     """One seed's figures, as a dict; the dynamic run stops at its equilibrium stop or after
     `ball_steps` ball-steps (steps times balls), whichever comes first. A member the
     generator cannot make, or the exact solver cannot solve, says so in `failure`."""
     started = time.perf_counter()
     try:
-        case = generated_case(seed, Family(balls=balls))
+        case = generated_case(seed, Family(balls=balls, closed=closed))
     except ScarabError as exc:
         return dict(seed=seed, failure=f"generation: {exc}")
     generated = time.perf_counter() - started
@@ -86,6 +86,7 @@ def main():
     parser.add_argument("--balls", default="10:2000", help="MIN:MAX balls (log-uniform)")
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--ball-steps", type=float, default=2e8, help="budget of a dynamic run, steps x balls")
+    parser.add_argument("--closed", action="store_true", help="boxes closed by a lid that squeezes the balls")
     parser.add_argument("--peers", default="", help="comma-separated peer codes each member also runs through")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: one per core)")
     args = parser.parse_args()
@@ -97,7 +98,7 @@ def main():
           f"{'dx m':>8} {'own dx':>8} {'tol m':>8} {'df':>8} {'own df':>8}  verdict", flush=True)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for r in pool.map(measure, seeds, [balls] * len(seeds), [args.ball_steps] * len(seeds),
-                          [peers] * len(seeds)):
+                          [peers] * len(seeds), [args.closed] * len(seeds)):
             if "failure" in r:
                 failures.append(r)
                 print(f"{r['seed']:5d} {r.get('balls', '-'):>5} FAILED {r['failure']}", flush=True)

@@ -127,6 +127,17 @@ def _positive_int(text):
     return value
 
 
+def _ball_range(text):
+    """MIN:MAX balls of a generated family, 2 <= MIN <= MAX."""
+    try:
+        low, high = (int(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not MIN:MAX, two whole numbers such as 10:2000") from None
+    if not 2 <= low <= high:
+        raise argparse.ArgumentTypeError(f"{text!r}: need 2 <= MIN <= MAX")
+    return low, high
+
+
 def _parser():
     parser = argparse.ArgumentParser(prog="scarab", description="Scarab DEM solver and code-verification harness")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -194,6 +205,11 @@ def _parser():
                        help="YADE, LIGGGHTS and LAMMPS also keep the per-step energy sums (counted in their cost)")
     check = commands.add_parser("check", help="validate a case file")
     check.add_argument("case", type=Path)
+    gen = commands.add_parser("generate", help="write the case of a seed of the generated family (scarab.generate)")
+    gen.add_argument("seed", type=int)
+    gen.add_argument("--out", type=Path, required=True, help="folder to write generated_<seed>.toml into")
+    gen.add_argument("--balls", type=_ball_range, default=(10, 2000), help="MIN:MAX balls, log-uniform (default 10:2000)")
+    gen.add_argument("--closed", action="store_true", help="boxes closed by a lid that squeezes the balls")
     return parser
 
 
@@ -222,9 +238,24 @@ def main(argv=None):
         return INTERNAL_ERROR
 
 
+def _generate(args):
+    """`scarab generate`: the member of args.seed written into args.out."""
+    from .generate import Family, write_generated
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    print(f"scarab generate: seed {args.seed}, {args.balls[0]}-{args.balls[1]} balls"
+          f"{', closed box' if args.closed else ''} (a pour, then exact equilibria: minutes for a thousand balls)",
+          flush=True)
+    path = write_generated(args.seed, args.out, Family(balls=args.balls, closed=args.closed))
+    print(f"  {path}")
+    return 0
+
+
 def _command(args):
     """Carry out one parsed command; its exit code (errors a user can act on are one line)."""
     try:
+        if args.command == "generate":
+            return _generate(args)
         from .case import load_case
 
         case = load_case(args.case)

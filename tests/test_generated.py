@@ -70,6 +70,20 @@ def test_a_closed_box_starts_squeezed_by_its_lid_at_rest(seed):
     assert max(fn for (a, b), fn in zip(start.contacts.keys(), start.contacts.fn) if b == "lid") > 0.0
 
 
+def test_scarab_generate_writes_a_valid_case_and_refuses_a_bad_range(tmp_path, capsys):
+    """`scarab generate SEED --out F` writes the member a later `scarab check` reads, the same
+    one the library draws; a ball range that is not MIN:MAX is refused in one line."""
+    from scarab.cli import main
+
+    assert main(["generate", "3", "--balls", "10:40", "--closed", "--out", str(tmp_path)]) == 0
+    written = load_case(tmp_path / "generated_3.toml")
+    assert np.array_equal(written.positions, generated_case(3, SMALL_CLOSED).positions)
+    assert main(["check", str(tmp_path / "generated_3.toml")]) == 0
+    with pytest.raises(SystemExit) as refused:
+        main(["generate", "3", "--balls", "40:10", "--out", str(tmp_path)])
+    assert refused.value.code == 2 and "need 2 <= MIN <= MAX" in capsys.readouterr().err
+
+
 def _box_case(folder, name, side, balls, contacts):
     """A case of `balls` and `contacts` (TOML tables) in an open-topped box of `side` (m)
     under gravity, with an equilibrium stop, written to folder and read back."""
