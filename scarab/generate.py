@@ -183,19 +183,22 @@ def _squeezed(case, positions, side):
         """The lid's height (m) between `height` and the loose top, and the balls squeezed there."""
         x, strain = squeeze(height, x)
         over, under = None, (loose, 0.0)  # (height, strain) of the lid above and below the target strain
-        for _ in range(SQUEEZE_ROUNDS):
+        for tried in range(SQUEEZE_ROUNDS + 1):
             if abs(math.log(max(strain, 1e-300) / SQUEEZE_STRAIN)) < math.log(1.3):
                 return height, x
+            if tried == SQUEEZE_ROUNDS:
+                break
             if strain > SQUEEZE_STRAIN:
                 over = (height, strain)
-            else:
-                under = (height, strain)
-            if over is None:
-                new = 0.97 * height  # not squeezed yet: lower the lid
-            else:  # regula falsi between the two, kept inside them
-                (h_over, s_over), (h_under, s_under) = over, under
+            else:  # where nothing touches, a lid on the highest ball squeezes no more
+                under = (height if strain > 0.0 else min(height, float(np.max(x[2] + case.radii))), strain)
+            if over is None:  # not squeezed yet: lower the lid
+                new = 0.97 * under[0]
+            else:  # regula falsi between the two, kept inside them; halving where the lid barely
+                (h_over, s_over), (h_under, s_under) = over, under  # squeezes (the balls just rearrange)
                 new = h_over + (s_over - SQUEEZE_STRAIN) / (s_over - s_under) * (h_under - h_over)
-                if not h_over + 0.05 * (h_under - h_over) < new < h_under - 0.05 * (h_under - h_over):
+                if s_under < 0.1 * SQUEEZE_STRAIN or not (
+                        h_over + 0.05 * (h_under - h_over) < new < h_under - 0.05 * (h_under - h_over)):
                     new = 0.5 * (h_over + h_under)
             x[2] *= new / height
             height = new
