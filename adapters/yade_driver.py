@@ -115,7 +115,7 @@ try:  # YADE's higher-precision builds hand out mpmath numbers
 except ImportError:
     mpmath = None
 
-CASE_FORMAT = "scarab-yade-case 1"  # the `format` of the case files this driver reads
+CASE_FORMAT = "scarab-yade-case 2"  # the `format` of the case files this driver reads (2: loads per ramp class)
 HOOK = "RUN.step()"  # PyRunner commands run in __main__'s namespace: this module's under `yade -x`
 RUN = None  # the running Harness or BareRun, which the hook calls
 SLIP_RELATIVE = 1e-9  # a shear force within this fraction of its Coulomb limit counts as at the limit

@@ -117,14 +117,17 @@ def _sweep(case, args):
     return 1 if sweep.failed else 0
 
 
-def _positive_int(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is not at least 1")
-    return value
+def _at_least(least):
+    """An argparse type: a whole number >= least."""
+    def whole(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"{value} is not at least {least}")
+        return value
+    return whole
 
 
 def _ball_range(text):
@@ -154,7 +157,7 @@ def _parser():
                      help="YADE, LIGGGHTS and LAMMPS: skip the per-step energy sums (much faster; the energy file "
                           "then has nan for the terms summed step by step, work, dissipation and removal by "
                           "relaxation, and for the balance); the native ledger is always kept")
-    run.add_argument("--procs", type=_positive_int, default=1,
+    run.add_argument("--procs", type=_at_least(1), default=1,
                      help="parallel workers: native kernel threads, LIGGGHTS and LAMMPS MPI processes (mpirun), "
                           "YADE threads")
     run.add_argument("--save-state", type=Path, default=None,
@@ -206,8 +209,9 @@ def _parser():
     check = commands.add_parser("check", help="validate a case file")
     check.add_argument("case", type=Path)
     gen = commands.add_parser("generate", help="write the case of a seed of the generated family (scarab.generate)")
-    gen.add_argument("seed", type=int)
-    gen.add_argument("--out", type=Path, required=True, help="folder to write generated_<seed>.toml into")
+    gen.add_argument("seed", type=_at_least(0))
+    gen.add_argument("--out", type=Path, required=True,
+                     help="folder to write generated_<seed>.toml (generated_<seed>_closed.toml) into")
     gen.add_argument("--balls", type=_ball_range, default=(10, 2000), help="MIN:MAX balls, log-uniform (default 10:2000)")
     gen.add_argument("--closed", action="store_true", help="boxes closed by a lid that squeezes the balls")
     return parser

@@ -521,8 +521,10 @@ def agreement(case, exact, dynamic):
 def slowest_stiffness(case, exact):
     """N/m: the smallest eigenvalue of the stiffness matrix H at the equilibrium `exact` (a
     RunResult) among the modes some overlap resists, above NULL_STIFFNESS of its largest
-    diagonal entry. The others are motions no contact holds to first order: a rattler, a
-    ball sliding along a wall or in its pocket. inf where no mode is held."""
+    diagonal entry. The others are motions no contact holds to first order (a rattler, a
+    ball sliding along a wall or in its pocket) and, at an unstable equilibrium, the
+    directions the contacts' curvature makes fall (a ball balanced on a ball: negative
+    stiffness, -f_n / |l| sideways); both are left out. inf where no mode is held."""
     hessian = _linearised(Statics(case), exact.positions)[3]
     held = np.flatnonzero(hessian.diagonal() > 0.0)
     hessian = hessian[held][:, held]

@@ -46,8 +46,8 @@ GRAVITY = 9.80665  # m/s^2
 PREP_STRAIN = 1e-7  # overlap per smallest radius of all the case's loads on one contact: where it starts
 SETTLE_STRAIN = 1e-2  # overlap per smallest radius of a column's load, where the balls rearrange
 SQUEEZE_STRAIN = 1e-3  # a closed box's lid: the mean overlap per smallest radius it leaves without the loads
-SQUEEZE_ROUNDS = 40    # heights of the lid tried before a closed box is given up
-SQUEEZE_SETTLINGS = 4  # times the loads may pack a closed box's balls out of its lid's reach
+SQUEEZE_ROUNDS = 40    # heights of the lid one search tries after its first before a closed box is given up
+SQUEEZE_SETTLINGS = 4  # searches, each after the loads packed the balls out of the lid's reach
 # The equilibrium stop of a dynamic run, max |F_unbalanced| / mean contact force: well above
 # the criterion's round-off, so that turning, relabelling or rescaling a member, or running
 # it in another code, stops it at the same step (at 1e-9, seed 3 of the small family stopped
@@ -155,7 +155,8 @@ def _stiffened(case, positions):
 def _squeezed(case, positions, side):
     """The poured packing in a box closed by a lid: the lid lowered until the balls, jammed
     without gravity and loads, overlap by SQUEEZE_STRAIN of the smallest radius on average
-    (energy minimisation, FIRE, at each height; the heights by regula falsi); then the
+    (energy minimisation, FIRE, at each height; the heights by regula falsi, halving where the
+    lid barely squeezes, lowered 3 % at a time until it does); then the
     case's gravity and loads settle them (FIRE, then the exact equilibrium), and the start
     is the exact equilibrium under the lid alone from there: every ball the lid holds is
     pressed, and those it leaves free (rattlers) already rest where the loads take them.
@@ -203,7 +204,7 @@ def _squeezed(case, positions, side):
             x[2] *= new / height
             height = new
             x, strain = squeeze(height, x)
-        raise ScarabError(f"a closed box: no lid height in {SQUEEZE_ROUNDS} squeezes the balls by "
+        raise ScarabError(f"a closed box: none of {SQUEEZE_ROUNDS + 1} lid heights squeezes the balls by "
                           f"{SQUEEZE_STRAIN:g} of the smallest radius (last {strain:.3g})")
 
     volume = float(np.sum(4.0 / 3.0 * math.pi * case.radii**3))  # m^3
@@ -243,7 +244,7 @@ def _log_uniform(rng, low, high):
 
 def generated_case(seed, family=Family(), folder=None):
     """The case of `seed` drawn from `family` (see the module docstring), written to
-    folder/generated_<seed>.toml (default: a new temporary folder) and read back from there:
+    folder/<its name>.toml (default: a new temporary folder) and read back from there:
     as every code will read it (a wall is its three points)."""
     path = write_generated(seed, folder or tempfile.mkdtemp(prefix="scarab_generated_"), family)
     return load_case(path)
@@ -270,7 +271,7 @@ def _drawn(seed, family, path):
     heaviest = force / GRAVITY if loading != "loads" else force / (GRAVITY * 10.0 ** family.mass_decades)
     masses = heaviest * spread / spread.max()  # kg; with loads only, the weights they would have are small
     case = dataclasses.replace(
-        _template(path, seed, np.arange(1, count + 1), _box_walls(side)),
+        _template(path, seed, family, np.arange(1, count + 1), _box_walls(side)),
         positions=_loose_lattice(rng, count, radii, side), radii=radii, masses=masses,
         inertias=0.4 * masses * radii**2, gravity=Ramp(np.array([0.0, 0.0, -GRAVITY if loading != "loads" else 0.0]), 0.0),
         ball_ball=ContactLaw(stiffness, 0.0), ball_wall=ContactLaw(wall_stiffness, 0.0),
@@ -318,12 +319,13 @@ def _uneven_load(rng, force, ball):
     return Load(force * rng.uniform(0.2, 1.0) * np.array([sideways[0], sideways[1], -1.0]), 0.0, (ball,))
 
 
-def _template(path, seed, ids, walls):
+def _template(path, seed, family, ids, walls):
     """A Case of the family's fixed parts, its balls and laws to be filled in."""
     count = len(ids)
     zeros = np.zeros((count, 3))
     return Case(
-        name=f"generated_{seed}", description=f"scarab.generate seed {seed}: {count} balls in a turned box",
+        name=_member_name(seed, family),
+        description=f"scarab.generate seed {seed}: {count} balls in a turned {'closed' if family.closed else 'open'} box",
         path=path, sha256="", ids=ids, positions=zeros, velocities=zeros, radii=np.ones(count), masses=np.ones(count),
         inertias=np.ones(count), angular_velocities=zeros, walls=tuple(walls), ball_ball=ContactLaw(1.0, 0.0),
         ball_wall=ContactLaw(1.0, 0.0),
@@ -334,8 +336,13 @@ def _template(path, seed, ids, walls):
     )
 
 
+def _member_name(seed, family):
+    """generated_<seed>, or generated_<seed>_closed in a closed box (another case, as drawn)."""
+    return f"generated_{seed}" + ("_closed" if family.closed else "")
+
+
 def write_generated(seed, folder, family=Family()):
-    """Write the case of `seed` to folder/generated_<seed>.toml; return the path."""
-    path = Path(folder) / f"generated_{seed}.toml"
+    """Write the case of `seed` to folder/<its name>.toml (_member_name); return the path."""
+    path = Path(folder) / f"{_member_name(seed, family)}.toml"
     header = f"Generated by scarab.generate: seed {seed}, {family}."
     return write_case(_drawn(seed, family, path), path, header=header)

@@ -39,7 +39,8 @@ def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(family, seed
     from it as from the equilibrium nearest its own end: they are the same state, or differ
     by a zero mode in which no contact force changes. The run ends within the member's
     position tolerance (what its stop delivers) of that equilibrium, and the tolerance is a
-    part of the overlaps (15 % at most on these members), which a position check must resolve."""
+    part of the overlaps (a quarter at most; 15 % on these members), which a position check
+    must resolve."""
     case = generated_case(seed, family)
     exact = solve_equilibrium(case)
     dynamic = run(case)
@@ -76,9 +77,9 @@ def test_scarab_generate_writes_a_valid_case_and_refuses_a_bad_range(tmp_path, c
     from scarab.cli import main
 
     assert main(["generate", "3", "--balls", "10:40", "--closed", "--out", str(tmp_path)]) == 0
-    written = load_case(tmp_path / "generated_3.toml")
+    written = load_case(tmp_path / "generated_3_closed.toml")
     assert np.array_equal(written.positions, generated_case(3, SMALL_CLOSED).positions)
-    assert main(["check", str(tmp_path / "generated_3.toml")]) == 0
+    assert main(["check", str(tmp_path / "generated_3_closed.toml")]) == 0
     with pytest.raises(SystemExit) as refused:
         main(["generate", "3", "--balls", "40:10", "--out", str(tmp_path)])
     assert refused.value.code == 2 and "need 2 <= MIN <= MAX" in capsys.readouterr().err
@@ -134,8 +135,9 @@ normal_stiffness = 1e8""")
 def test_the_slowest_held_mode_of_a_column_of_two_balls_is_the_spring_chains(tmp_path):
     """Two balls stacked on a floor: the held modes are the vertical ones of the chain floor -
     k_w - ball - k - ball, whose stiffness matrix [[k_w + k, -k], [-k, k]] has the lower
-    eigenvalue (k_w + 2k - sqrt(k_w^2 + 4k^2)) / 2; the lateral ones (a ball balanced on a
-    ball, sliding on the frictionless floor) are held by no overlap."""
+    eigenvalue (k_w + 2k - sqrt(k_w^2 + 4k^2)) / 2; sideways the bottom ball slides freely on
+    the frictionless floor and the top one, balanced on it, falls (negative stiffness): no
+    overlap holds either."""
     from scarab.equilibrium import slowest_stiffness
 
     k, k_wall = 3e6, 7e6  # N/m
@@ -144,6 +146,21 @@ def test_the_slowest_held_mode_of_a_column_of_two_balls_is_the_spring_chains(tmp
                      f"[contact.ball_ball]\nnormal_stiffness = {k}\n[contact.ball_wall]\nnormal_stiffness = {k_wall}")
     expected = (k_wall + 2 * k - math.sqrt(k_wall**2 + 4 * k**2)) / 2
     assert slowest_stiffness(case, solve_equilibrium(case)) == pytest.approx(expected, rel=1e-9)
+
+
+def test_the_slowest_held_mode_by_shift_invert_is_the_dense_spectrum_s():
+    """On a member of 93 degrees of freedom with two zero modes (seed 5 of the small family,
+    31 balls) the sparse shift-invert search returns the smallest eigenvalue of the whole
+    stiffness matrix above the zero modes' cut-off, as a dense solve finds it."""
+    from scarab.equilibrium import NULL_STIFFNESS, Statics, _linearised, slowest_stiffness
+
+    case = _family_case(5)
+    exact = solve_equilibrium(case)
+    hessian = _linearised(Statics(case), exact.positions)[3].toarray()
+    values = np.linalg.eigvalsh(hessian)
+    held = values[values > NULL_STIFFNESS * hessian.diagonal().max()]
+    assert len(values) - len(held) >= 1 and len(values) > 64  # zero modes to pass over; eigsh, not the dense path
+    assert slowest_stiffness(case, exact) == pytest.approx(held.min(), rel=1e-6)  # ARPACK: 1.3e-8 here
 
 
 def _chosen():

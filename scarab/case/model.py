@@ -144,7 +144,7 @@ class LoadClass(Ramp):
     loads' vectors added in the case's order from zero; a ball a load names twice carries it
     once. Every code applies the loads as these totals (Case.load_classes)."""
 
-    balls: np.ndarray = None
+    balls: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -306,8 +306,14 @@ class Case:
             totals = classes.setdefault(load.ramp_time, {})
             for ball in dict.fromkeys(int(b) for b in load.balls):
                 totals[ball] = totals[ball] + load.vector if ball in totals else 0.0 + load.vector
-        return tuple(LoadClass(np.array(list(totals.values()), dtype=float).reshape(-1, 3), ramp_time,
-                               np.array(list(totals), dtype=np.int64)) for ramp_time, totals in classes.items())
+        out = []
+        for ramp_time, totals in classes.items():
+            vector = np.array(list(totals.values()), dtype=float).reshape(-1, 3)
+            balls = np.array(list(totals), dtype=np.int64)
+            vector.setflags(write=False)
+            balls.setflags(write=False)  # shared by every code's input: read-only, as the case's arrays
+            out.append(LoadClass(vector, ramp_time, balls))
+        return tuple(out)
 
     @functools.cached_property
     def _ids_ascending(self):
