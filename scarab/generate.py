@@ -57,6 +57,13 @@ DYNAMIC_TOLERANCE = 1e-7
 # generated cases' dashpots are critical for the heaviest balls, so the peers' balance
 # errors are larger than in the reference cases (YADE 1.3e-5 on seed 3 of the small family).
 PEER_ENERGY_BALANCE = 1e-4
+# Every code's trace of a member's first, middle and last ball against the native run's, every
+# TRACE_EVERY steps: the codes follow one trajectory (their ends 5e-11 m apart at worst on the
+# first six members of 10-300 balls, YADE on one still rearranging; 4e-17 m on seed 3 of the
+# small closed family), far closer than the position tolerance against the exact
+# equilibrium, which the stop sets: a peer's error between the two shows here
+PEER_TRACE = 1e-9  # m
+TRACE_EVERY = 1000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -296,7 +303,9 @@ def _drawn(seed, family, path):
         max_initial_overlap=2.0 * overlap,
     )
     case = dataclasses.replace(case, dt=0.5 * critical_time_step(case), end_time=ramp + 20000.0 * heavy_period,
-                               equilibrium=EquilibriumStop(DYNAMIC_TOLERANCE, 20), energy_every=1000)
+                               equilibrium=EquilibriumStop(DYNAMIC_TOLERANCE, 20), energy_every=1000,
+                               trace_balls=tuple(int(b) for b in case.ids[[0, case.n_balls // 2, -1]]),
+                               trace_every=TRACE_EVERY)
     case = dataclasses.replace(case, tolerances=_stop_tolerances(case))
     rotation = Rotation.random(random_state=rng).as_matrix()
     return moved(case, rotation, rng.uniform(-1.0, 1.0, 3) * side)
@@ -331,7 +340,8 @@ def _template(path, seed, family, ids, walls):
         ball_wall=ContactLaw(1.0, 0.0),
         damping_may_pull=False, gravity=Ramp(np.zeros(3), 0.0), loads=(), dt=1.0, end_time=1.0,
         max_initial_overlap=1.0, relaxation=None, equilibrium=None, bonds=None, trace_balls=(), trace_every=1,
-        energy_every=10, references=(), tolerances=Tolerances(peer_energy_balance_relative=PEER_ENERGY_BALANCE),
+        energy_every=10, references=(),
+        tolerances=Tolerances(peer_energy_balance_relative=PEER_ENERGY_BALANCE, trace=PEER_TRACE),
         stability=StabilityLimits(), sweep=None,
     )
 
