@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from scarab.case import load_case
 from scarab.casefile import write_case
-from scarab.equilibrium import Statics, agreement, solve_equilibrium
+from scarab.equilibrium import Statics, agreement, solve_equilibrium, stop_position_tolerance
 from scarab.generate import Family, generated_case
 from scarab.solver import run
 from scarab.transform import moved, relabelled, rescaled
@@ -148,7 +148,7 @@ def test_the_slowest_held_mode_of_a_column_of_two_balls_is_the_spring_chains(tmp
     assert slowest_stiffness(case, solve_equilibrium(case)) == pytest.approx(expected, rel=1e-9)
 
 
-def test_the_slowest_held_mode_by_shift_invert_is_the_dense_spectrum_s():
+def test_the_slowest_held_mode_by_shift_invert_is_the_dense_solves():
     """On a member of 93 degrees of freedom with two zero modes (seed 5 of the small family,
     31 balls) the sparse shift-invert search returns the smallest eigenvalue of the whole
     stiffness matrix above the zero modes' cut-off, as a dense solve finds it."""
@@ -182,13 +182,15 @@ def _turn():
 def test_turning_and_moving_a_generated_case_turns_and_moves_its_answers(chosen, tmp_path):
     """A rigid rotation plus translation of the whole scene (balls, walls, gravity, loads),
     written and read back as a file: both answers are the moved ones to round-off of the
-    scene's coordinates (1e-12 m)."""
+    scene's coordinates (1e-12 m), and the position tolerance its stop delivers is the same."""
     case, exact, dynamic = chosen
     rotation, shift = _turn()
     turned = load_case(write_case(moved(case, rotation, shift), tmp_path / "turned.toml"))
-    for original, again in ((exact, solve_equilibrium(turned)), (dynamic, run(turned))):
+    turned_exact = solve_equilibrium(turned)
+    for original, again in ((exact, turned_exact), (dynamic, run(turned))):
         expected = original.positions @ rotation.T + shift
         assert np.abs(again.positions - expected).max() < 1e-12
+    assert stop_position_tolerance(turned, turned_exact) == pytest.approx(stop_position_tolerance(case, exact), rel=1e-6)
 
 
 def test_new_ball_ids_give_the_same_answers_relabelled(chosen, tmp_path):
@@ -205,8 +207,9 @@ def test_new_ball_ids_give_the_same_answers_relabelled(chosen, tmp_path):
                          ids=["mm-g-cs", "powers-of-two"])
 def test_consistent_new_units_give_the_scaled_answers(chosen, tmp_path, length, mass, time):
     """Lengths x L, masses x M, times x T, every derived quantity with them: positions come
-    out times L and forces times M L / T^2 to round-off (k x 2e-12 m for the forces); by
-    powers of two the dynamic run is the same bit for bit, to the same step."""
+    out times L and forces times M L / T^2 to round-off (k x 2e-12 m for the forces), the
+    position tolerance the stop delivers times L, as the case file's own; by powers of two the
+    dynamic run is the same bit for bit, to the same step."""
     case = chosen[0]
     # the base is written as the scaled case is (each wall's points from the same normal), so
     # that by powers of two the two files differ by exactly the scale
@@ -219,6 +222,9 @@ def test_consistent_new_units_give_the_scaled_answers(chosen, tmp_path, length, 
         assert again.contacts.keys() == original.contacts.keys()
         stiffest = max(base.ball_ball.normal_stiffness, base.ball_wall.normal_stiffness)  # N/m
         assert np.abs(again.contacts.fn / force_unit - original.contacts.fn).max() <= stiffest * 2e-12
+    delivered = stop_position_tolerance(scaled, solve_equilibrium(scaled))
+    assert delivered == pytest.approx(length * stop_position_tolerance(base, exact), rel=1e-6)
+    assert scaled.tolerances.position == pytest.approx(length * base.tolerances.position, rel=1e-12)
     if all(math.frexp(v)[0] == 0.5 for v in (length, mass, time)):  # powers of two: exact arithmetic
         again = run(scaled)
         assert again.info["steps"] == dynamic.info["steps"]
@@ -249,24 +255,14 @@ def peer_runs(chosen, tmp_path_factory):
     return {code: run_case(case, code, folder / code) for code in PEERS}
 
 
-def test_a_generated_case_passes_the_comparison_in_every_code(chosen, tmp_path):
-    """The member, as a user would bring it, through the exact solver, the native solver,
-    YADE, LIGGGHTS and LAMMPS: every check of `scarab compare` passes at the case's tolerances."""
+@pytest.mark.parametrize("family", [SMALL, SMALL_CLOSED], ids=["open", "closed"])
+def test_a_generated_case_passes_the_comparison_in_every_code(family, tmp_path):
+    """Seed 3, open (12 balls) and closed by its lid (11 balls in six off-axis walls), as a
+    user would bring it, through the exact solver, the native solver, YADE, LIGGGHTS and
+    LAMMPS: every check of `scarab compare` passes at the case's tolerances."""
     from scarab.api import compare
 
-    comparison, code = compare(chosen[0], ("scarab",) + PEERS, tmp_path / "out", progress=lambda message: None)
-    failed = [(c.code, c.name, c.measured, c.tolerance) for c in comparison.checks if c.status == "fail"]
-    assert code == 0 and not failed
-    assert [run.status for run in comparison.runs] == ["ran"] * (1 + len(PEERS))
-
-
-def test_a_closed_box_passes_the_comparison_in_every_code(tmp_path):
-    """A member whose lid squeezes it (seed 3 of the small closed family, 11 balls in six
-    off-axis walls) through the exact solver, the native solver, YADE, LIGGGHTS and LAMMPS:
-    every check of `scarab compare` passes at the case's tolerances."""
-    from scarab.api import compare
-
-    case = generated_case(3, SMALL_CLOSED)
+    case = generated_case(3, family)
     comparison, code = compare(case, ("scarab",) + PEERS, tmp_path / "out", progress=lambda message: None)
     failed = [(c.code, c.name, c.measured, c.tolerance) for c in comparison.checks if c.status == "fail"]
     assert code == 0 and not failed
