@@ -41,7 +41,7 @@ import math
 
 import numpy as np
 
-from .blocks import block_entries, projector_blocks
+from .blocks import block_entries, block_matrix, projector_blocks, summed_blocks
 from .case.rates import contact_coefficients, single_contact_rates
 from .errors import CaseError, TimeStepError
 from .limits import memory_problem, network_part
@@ -93,26 +93,16 @@ def _network(case):
 
 
 def _block_matrix(case, network, which):
-    """The matrix of _assemble as a CSR matrix made from 3 x 3 blocks: one diagonal block a
-    ball (summed by bincount) and one block a pair each way, so no entry is sorted or
-    summed as COO (1e5 balls: a tenth of the time). For big packings."""
-    import scipy.sparse
-
+    """The matrix of _assemble as a CSR matrix made from 3 x 3 blocks (blocks.block_matrix).
+    For big packings."""
     i, j, e, wall_ball, wall_normal = network
     (pair, wall) = [coefficients[which] for coefficients in contact_coefficients(case)]
-    n, inverse = case.n_balls, 1.0 / np.sqrt(case.masses)
+    inverse = 1.0 / np.sqrt(case.masses)
     pair_blocks, wall_blocks = projector_blocks(*pair, e), projector_blocks(*wall, wall_normal)
-    diagonal = np.zeros((9, n))
-    for balls, blocks in ((i, pair_blocks), (j, pair_blocks), (wall_ball, wall_blocks)):
-        weighted = blocks.reshape(-1, 9) * (inverse[balls] ** 2)[:, None]
-        for c in range(9):
-            diagonal[c] += np.bincount(balls, weighted[:, c], minlength=n)
-    off = -pair_blocks * (inverse[i] * inverse[j])[:, None, None]  # symmetric: the same block each way
-    rows, cols = np.concatenate([np.arange(n), i, j]), np.concatenate([np.arange(n), j, i])
-    data = np.concatenate([diagonal.T.reshape(n, 3, 3), off, off])
-    order = np.argsort(rows * n + cols, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
-    return scipy.sparse.bsr_matrix((data[order], cols[order], starts), shape=(3 * n, 3 * n)).tocsr()
+    diagonal = summed_blocks(case.n_balls, *((balls, blocks * (inverse[balls] ** 2)[:, None, None])
+                                             for balls, blocks in ((i, pair_blocks), (j, pair_blocks),
+                                                                   (wall_ball, wall_blocks))))
+    return block_matrix(diagonal, i, j, -pair_blocks * (inverse[i] * inverse[j])[:, None, None])
 
 
 def _assemble(case, network, which):
