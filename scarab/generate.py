@@ -48,6 +48,7 @@ SETTLE_STRAIN = 1e-2  # overlap per smallest radius of a column's load, where th
 SQUEEZE_STRAIN = 1e-3  # a closed box's lid: the mean overlap per smallest radius it leaves without the loads
 SQUEEZE_ROUNDS = 40    # heights of the lid one search tries after its first before a closed box is given up
 SQUEEZE_SETTLINGS = 4  # searches, each after the loads packed the balls out of the lid's reach
+SQUEEZE_SPREAD = 2.0   # where no height squeezes within 1.3 of SQUEEZE_STRAIN, the nearest within this factor
 # The equilibrium stop of a dynamic run, max |F_unbalanced| / mean contact force: well above
 # the criterion's round-off, so that turning, relabelling or rescaling a member, or running
 # it in another code, stops it at the same step (at 1e-9, seed 3 of the small family stopped
@@ -163,7 +164,9 @@ def _squeezed(case, positions, side):
     """The poured packing in a box closed by a lid: the lid lowered until the balls, jammed
     without gravity and loads, overlap by SQUEEZE_STRAIN of the smallest radius on average
     (energy minimisation, FIRE, at each height; the heights by regula falsi, halving where the
-    lid barely squeezes, lowered 3 % at a time until it does); then the
+    lid barely squeezes, lowered 3 % at a time until it does; the balls pack closer each time
+    the lid moves, so the squeeze a height gives can jump, and where no height gives 1.3 of
+    the target the nearest within SQUEEZE_SPREAD is kept); then the
     case's gravity and loads settle them (FIRE, then the exact equilibrium), and the start
     is the exact equilibrium under the lid alone from there: every ball the lid holds is
     pressed, and those it leaves free (rattlers) already rest where the loads take them.
@@ -191,10 +194,15 @@ def _squeezed(case, positions, side):
         """The lid's height (m) between `height` and the loose top, and the balls squeezed there."""
         x, strain = squeeze(height, x)
         over, under = None, (loose, 0.0)  # (height, strain) of the lid above and below the target strain
+        closest = (math.inf, None)  # (how far from the target strain, by the log of their ratio; (height, x))
         for tried in range(SQUEEZE_ROUNDS + 1):
-            if abs(math.log(max(strain, 1e-300) / SQUEEZE_STRAIN)) < math.log(1.3):
+            off = abs(math.log(max(strain, 1e-300) / SQUEEZE_STRAIN))
+            if off < math.log(1.3):
                 return height, x
+            closest = min(closest, (off, (height, x.copy())), key=lambda c: c[0])
             if tried == SQUEEZE_ROUNDS:
+                if closest[0] < math.log(SQUEEZE_SPREAD):  # the squeeze jumps as the balls rearrange:
+                    return closest[1]  # the nearest one the search found
                 break
             if strain > SQUEEZE_STRAIN:
                 over = (height, strain)
@@ -212,7 +220,8 @@ def _squeezed(case, positions, side):
             height = new
             x, strain = squeeze(height, x)
         raise ScarabError(f"a closed box: none of {SQUEEZE_ROUNDS + 1} lid heights squeezes the balls by "
-                          f"{SQUEEZE_STRAIN:g} of the smallest radius (last {strain:.3g})")
+                          f"{SQUEEZE_STRAIN:g} of the smallest radius within a factor {SQUEEZE_SPREAD:g} "
+                          f"(last {strain:.3g})")
 
     volume = float(np.sum(4.0 / 3.0 * math.pi * case.radii**3))  # m^3
     loose = float(np.max(positions[:, 2] + case.radii))  # m, the pour's top

@@ -51,15 +51,17 @@ def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(family, seed
     assert found["own_position_m"] <= case.tolerances.position < 0.25 * float(np.mean(exact.contacts.overlap))
 
 
-@pytest.mark.parametrize("seed", CLOSED_SEEDS)
-def test_a_closed_box_starts_squeezed_by_its_lid_at_rest(seed):
+@pytest.mark.parametrize("family, seed", [(SMALL_CLOSED, seed) for seed in CLOSED_SEEDS]
+                         + [(Family(closed=True), 35)], ids=["small-0", "small-1", "small-2", "small-3", "nearest"])
+def test_a_closed_box_starts_squeezed_by_its_lid_at_rest(family, seed):
     """A closed member starts at an equilibrium under its lid alone (gravity and loads ramp in
     from zero): the net force on every ball is a millionth of the mean contact force, the
     balls overlap by about SQUEEZE_STRAIN of the smallest radius on average, and the lid
-    presses on them."""
+    presses on them. Also on seed 35 of the whole range (60 balls), whose lid search finds
+    no height within 1.3 of the target squeeze and takes the nearest (SQUEEZE_SPREAD)."""
     from scarab.generate import SQUEEZE_STRAIN
 
-    case = generated_case(seed, SMALL_CLOSED)
+    case = generated_case(seed, family)
     unloaded = dataclasses.replace(case, gravity=dataclasses.replace(case.gravity, vector=np.zeros(3)), loads=())
     statics = Statics(unloaded)
     x = np.array(case.positions.T, order="C")
