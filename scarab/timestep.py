@@ -92,9 +92,9 @@ def _network(case):
     return i, j, e, np.concatenate(balls + [np.zeros(0, dtype=int)]), np.concatenate(normals + [np.zeros((0, 3))])
 
 
-def _block_matrix(case, network, which):
-    """The matrix of _assemble as a CSR matrix made from 3 x 3 blocks (blocks.block_matrix).
-    For big packings."""
+def _blocks(case, network, which):
+    """The 3 x 3 blocks of _assemble's matrix: (diagonal, (n, 3, 3)); off-diagonal, (m, 3, 3),
+    at (i, j) and (j, i) of each pair)."""
     i, j, e, wall_ball, wall_normal = network
     (pair, wall) = [coefficients[which] for coefficients in contact_coefficients(case)]
     inverse = 1.0 / np.sqrt(case.masses)
@@ -102,7 +102,24 @@ def _block_matrix(case, network, which):
     diagonal = summed_blocks(case.n_balls, *((balls, blocks * (inverse[balls] ** 2)[:, None, None])
                                              for balls, blocks in ((i, pair_blocks), (j, pair_blocks),
                                                                    (wall_ball, wall_blocks))))
-    return block_matrix(diagonal, i, j, -pair_blocks * (inverse[i] * inverse[j])[:, None, None])
+    return diagonal, -pair_blocks * (inverse[i] * inverse[j])[:, None, None]
+
+
+def _block_matrix(case, network, which):
+    """The matrix of _assemble as a CSR matrix made from 3 x 3 blocks (blocks.block_matrix).
+    For big packings."""
+    diagonal, off = _blocks(case, network, which)
+    return block_matrix(diagonal, network[0], network[1], off)
+
+
+def _largest_row_sum(case, network, which):
+    """The largest sum of |entries| over a row of _assemble's matrix: no eigenvalue of it is
+    larger (Gershgorin's theorem)."""
+    diagonal, off = _blocks(case, network, which)
+    rows, across = np.abs(diagonal).sum(axis=2), np.abs(off).sum(axis=2)  # (n, 3), (m, 3): off is symmetric
+    for a in range(3):
+        rows[:, a] += np.bincount(network[0], across[:, a], len(rows)) + np.bincount(network[1], across[:, a], len(rows))
+    return float(rows.max(initial=0.0))
 
 
 def _assemble(case, network, which):
@@ -116,17 +133,37 @@ def _assemble(case, network, which):
     return rows, cols, values * scale[rows] * scale[cols]
 
 
+def _checked_network(case):
+    """The case's contact network (_network) and its number of contacts, refused where the
+    matrices of so many would not fit in memory."""
+    network = _network(case)
+    pairs = len(network[0]) + len(network[3])
+    problem = memory_problem([network_part(pairs)]) if pairs else None
+    if problem is not None:
+        raise CaseError(case.path, "balls", f"the time-step estimate {problem}")
+    return network, pairs
+
+
+def network_bound(case):
+    """A lower bound (s) of network_limit, within its model of damped modes: no mode's squared
+    frequency exceeds the largest row sum of |entries| of M^-1/2 K M^-1/2, nor its damping
+    rate half that of M^-1/2 C M^-1/2 (Gershgorin), and a mode's limit 2 / (sqrt(w^2 + g^2)
+    + g) falls as either grows. One pass over the contacts and no eigenvalue: 0.1 s where the
+    estimate takes 7 s (1e5 balls), and up to a few per cent below it on a lattice."""
+    network, pairs = _checked_network(case)
+    if pairs == 0:
+        return math.inf
+    squared, rate = _largest_row_sum(case, network, 0), 0.5 * _largest_row_sum(case, network, 1)
+    return float(oscillator_limit(math.sqrt(squared), rate)) if squared > 0.0 else math.inf
+
+
 def network_limit(case):
     """The smallest damped leapfrog limit (s) over the highest modes of the contact network
     at the start (inf without contacts): each mode's damping rate is half its Rayleigh
     quotient in the damping matrix, g = v^T C v / 2 (v the mass-normalised mode)."""
-    network = _network(case)
-    pairs = len(network[0]) + len(network[3])
+    network, pairs = _checked_network(case)
     if pairs == 0:
         return math.inf
-    problem = memory_problem([network_part(pairs)])
-    if problem is not None:
-        raise CaseError(case.path, "balls", f"the time-step estimate {problem}")
     size = 3 * case.n_balls
     if size > SPARSE_EXACT:
         k_matrix, damping_matrix = _block_matrix(case, network, 0), _block_matrix(case, network, 1)
@@ -214,19 +251,25 @@ def localised_limit(k_matrix, damping_matrix, network, n_balls):
     return (1.0 - LOCALISED_MARGIN) * limit
 
 
-def critical_time_step(case):
-    """Estimated critical step (s) of the case: the contact network's highest modes and a
-    single new contact between a ball and the lightest ball or a wall, each damped as its
-    dashpots damp it."""
-    limits = [network_limit(case)]
+def critical_time_step(case, bound=False):
+    """Estimated critical step (s) of the case: the contact network's highest modes
+    (network_limit; with `bound`, network_bound, a lower bound) and a single new contact
+    between a ball and the lightest ball or a wall, each damped as its dashpots damp it."""
+    limits = [network_bound(case) if bound else network_limit(case)]
     for squared, gamma in single_contact_rates(case).values():
         limits.append(float(oscillator_limit(math.sqrt(squared), gamma)))
     return min(limits)
 
 
 def check_time_step(case, dt=None):
-    """Refuse a step above the estimate, stating it and a suggested value."""
+    """Refuse a step above the estimate, stating it and a suggested value. Returns the estimate,
+    or in a packing of more than SPARSE_EXACT degrees of freedom whose step is below the bound
+    (network_bound), the bound: the step is safe, and the estimate is not needed."""
     dt = case.dt if dt is None else dt
+    if 3 * case.n_balls > SPARSE_EXACT:
+        bound = critical_time_step(case, bound=True)
+        if dt <= bound:
+            return bound
     limit = critical_time_step(case)
     if dt > limit:
         raise TimeStepError(
@@ -238,8 +281,9 @@ def check_time_step(case, dt=None):
 
 
 def time_step_limit(case, unsafe_dt=False):
-    """The estimated critical step (s); unless `unsafe_dt` or the case's
-    `[stability] override_time_step_guard`, a step above it is refused."""
+    """The estimated critical step (s), or a bound of it that clears the case's step
+    (check_time_step); unless `unsafe_dt` or the case's `[stability]
+    override_time_step_guard`, a step above the estimate is refused."""
     if unsafe_dt or case.stability.override_time_step_guard:
         return critical_time_step(case)
     return check_time_step(case)

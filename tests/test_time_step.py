@@ -78,7 +78,8 @@ def test_the_localised_estimate_of_big_packings_is_safe_and_close_to_the_full_ei
     the stiffest and most damped balls and refined in the whole packing: the estimate, with
     its margin, is no higher than ARPACK's over the whole matrix and within 2 % of it, on a
     4913-ball block and on generated packings (seeds 1 and 4 came out above ARPACK's before
-    the margin), and the same turned and in other units."""
+    the margin), and the same turned and in other units. Gershgorin's bound (network_bound) is
+    below it on every one."""
     import scarab.timestep as timestep
     from scipy.spatial.transform import Rotation
 
@@ -90,9 +91,34 @@ def test_the_localised_estimate_of_big_packings_is_safe_and_close_to_the_full_ei
             (f"seed {seed}", generated_case(seed, Family(balls=(60, 200)))) for seed in (0, 1, 3, 4, 7)]:
         localised, full = _localised_and_full(case, monkeypatch)
         assert 0.98 * full < localised <= full, (name, localised / full)
+        bound = timestep.network_bound(case)  # Gershgorin's: below every mode's limit; 0.998 of it on the
+        assert (0.99 * full if name == "block" else 0.4 * full) < bound <= full, name  # block of equal balls,
+        # 0.47-0.63 on the generated packings, whose masses span decades and whose light balls are overdamped
     # the same packing turned, or in mm, g and ms, has the same limit (in ms: 1e3 times the number)
     turn = Rotation.from_euler("zyx", [0.9, -0.4, 2.1]).as_matrix()
     for other, factor in ((moved(case, turn, np.array([0.3, -1.2, 0.7])), 1.0), (rescaled(case, 1e3, 1e3, 1e3), 1e3)):
         again, full_again = _localised_and_full(other, monkeypatch)
         assert full_again == pytest.approx(factor * full, rel=1e-9)
         assert again == pytest.approx(factor * localised, rel=timestep.POWER_TOLERANCE)
+
+
+def test_a_big_packing_whose_step_the_bound_clears_is_checked_without_the_estimate(tmp_path, monkeypatch):
+    """Above SPARSE_EXACT degrees of freedom the guard first takes Gershgorin's bound of the
+    critical step: a step below it passes without the eigenvalue estimate (what start-up at
+    1e5 balls spent 7 s on), a step above it but below the estimate passes with the estimate,
+    and a step above the estimate is refused."""
+    import scarab.timestep as timestep
+
+    from conftest import block_case
+    from scarab.timestep import check_time_step
+
+    case = block_case(tmp_path, 17, 17)  # 4913 balls
+    bound, estimate = critical_time_step(case, bound=True), critical_time_step(case)
+    assert bound < estimate
+    assert check_time_step(case, 0.99 * bound) == bound
+    assert check_time_step(case, 0.5 * (bound + estimate)) == estimate
+    with pytest.raises(TimeStepError):
+        check_time_step(case, 1.01 * estimate)
+    with monkeypatch.context() as patch:
+        patch.setattr(timestep, "network_limit", lambda case: pytest.fail("the estimate was computed"))
+        assert check_time_step(case, 0.99 * bound) == bound
