@@ -172,11 +172,17 @@ def read_table(path):
         raise ValueError(f"{path} is empty")
     if not data.endswith(b"\n"):
         raise ValueError(f"{path} is truncated: its last line has no end")
+    import pyarrow
+    import pyarrow.csv
+
     header = data[:data.index(b"\n")].decode(errors="replace").split(",")
-    kinds = {name: str if name == "b" else np.int64 if name in INTEGER_COLUMNS else float for name in header}
-    try:  # pyarrow's parser refuses a row with more or fewer fields than the header, or a word for a number
-        return pd.read_csv(io.BytesIO(data), engine="pyarrow", dtype=kinds)
-    except (ValueError, pd.errors.ParserError) as exc:
+    kinds = {name: pyarrow.string() if name == "b" else pyarrow.int64() if name in INTEGER_COLUMNS else pyarrow.float64()
+             for name in header}
+    try:  # pyarrow's parser refuses a row with more or fewer fields than the header, or a word for a number;
+        return pyarrow.csv.read_csv(io.BytesIO(data), convert_options=pyarrow.csv.ConvertOptions(
+            column_types=kinds, null_values=[], strings_can_be_null=False)).to_pandas()  # read as floats, -0
+        # keeps its sign, and nothing is a null: a wall may be named NA, None or null
+    except ValueError as exc:
         raise ValueError(f"{path} does not parse as a table of numbers: {exc}") from None
 
 

@@ -125,11 +125,21 @@ def write_text(path, text):
 
 
 def write_table(path, table):
-    """A pandas DataFrame written atomically as CSV: every float with the 17 significant
-    digits that read back bit for bit, a value not measured as nan. The one CSV writer of
-    the run folders, the reports and saved packings."""
-    with open_atomic(path) as handle:
-        table.to_csv(handle, index=False, float_format="%.17g", na_rep="nan", lineterminator="\n")
+    """A pandas DataFrame written atomically as CSV: every float in the shortest form that
+    reads back bit for bit (at most 17 significant digits), a value not measured as nan. The
+    one CSV writer of the run folders, the reports and saved packings. pyarrow's writer: a
+    1e5-ball run's contacts (3e5 rows) take 0.6 s, pandas' to_csv at "%.17g" 8.7 s."""
+    import pyarrow
+    import pyarrow.csv
+
+    texts = {name: values.astype(str) for name, values in table.items() if values.dtype.kind not in "biuf"}
+    columns = {str(name): pyarrow.array(texts[name] if name in texts else values.to_numpy())
+               for name, values in table.items()}
+    quoted = any(text.str.contains('[",\r\n]').any() for text in texts.values())  # else as written, unquoted
+    with open_atomic(path, binary=True) as handle:
+        handle.write((",".join(columns) + "\n").encode())
+        pyarrow.csv.write_csv(pyarrow.table(columns), handle, pyarrow.csv.WriteOptions(
+            include_header=False, quoting_style="needed" if quoted else "none"))
 
 
 def write_manifest(folder, info, status, reason=None, not_ours=None):

@@ -6,7 +6,10 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import scarab
 from scarab.solver import run as native_run
@@ -87,3 +90,27 @@ def test_run_saves_the_state_as_the_command_line_does(tmp_path):
     assert np.array_equal(again.positions, run.positions[["x", "y", "z"]].to_numpy())
     assert np.array_equal(again.velocities, run.positions[["vx", "vy", "vz"]].to_numpy())
     assert again.ids.tolist() == run.positions["id"].tolist() and again.masses.tolist() == [0.02]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(1, 2**62), st.text(st.characters(codec="utf-8", exclude_categories=["Cs"]), max_size=8),
+                          st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True),
+                          st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True)), max_size=30)
+       .map(lambda rows: rows + [(1, name, 0.0, -0.0) for name in ("NA", "None", "null", "nan", "")]))
+def test_every_table_reads_back_bit_for_bit(tmp_path_factory, rows):
+    """write_table then read_table gives back every float bit for bit (signed zeros, subnormals,
+    the largest, nan, inf), every id, and every text, commas, quotes and line ends included,
+    and names such as NA, None or null as names."""
+    from scarab.results import read_table
+    from scarab.runfolder import write_table
+
+    table = pd.DataFrame(rows, columns=["id", "b", "x", "y"]).astype({"id": np.int64, "b": str, "x": float, "y": float})
+    path = tmp_path_factory.mktemp("table") / "t.csv"
+    write_table(path, table)
+    back = read_table(path)
+    assert list(back.columns) == ["id", "b", "x", "y"] and len(back) == len(table)
+    assert back["id"].tolist() == table["id"].tolist() and back["b"].tolist() == table["b"].tolist()
+    for name in "xy":
+        assert np.array_equal(back[name].to_numpy(), table[name].to_numpy(), equal_nan=True)
+        measured = ~np.isnan(table[name].to_numpy())  # a nan's sign means nothing
+        assert np.array_equal(np.signbit(back[name].to_numpy()[measured]), np.signbit(table[name].to_numpy()[measured]))
