@@ -133,13 +133,16 @@ def write_table(path, table):
     import pyarrow.csv
 
     texts = {name: values.astype(str) for name, values in table.items() if values.dtype.kind not in "biuf"}
+    if any(text.str.contains('[",\r\n]').any() for text in texts.values()):
+        with open_atomic(path) as handle:  # free text (the reports' checks): pandas quotes only the fields
+            table.to_csv(handle, index=False, na_rep="nan", lineterminator="\n")  # that need it, pyarrow all
+        return
     columns = {str(name): pyarrow.array(texts[name] if name in texts else values.to_numpy())
                for name, values in table.items()}
-    quoted = any(text.str.contains('[",\r\n]').any() for text in texts.values())  # else as written, unquoted
     with open_atomic(path, binary=True) as handle:
         handle.write((",".join(columns) + "\n").encode())
-        pyarrow.csv.write_csv(pyarrow.table(columns), handle, pyarrow.csv.WriteOptions(
-            include_header=False, quoting_style="needed" if quoted else "none"))
+        pyarrow.csv.write_csv(pyarrow.table(columns), handle,
+                              pyarrow.csv.WriteOptions(include_header=False, quoting_style="none"))
 
 
 def write_manifest(folder, info, status, reason=None, not_ours=None):
