@@ -16,10 +16,11 @@ half the smallest radius, and accepts it only where P falls by at least a small 
 what the quadratic model promised. After a good step lambda shrinks, so close to the
 solution the steps are Newton's (quadratic convergence); after a bad one it grows, and the
 step turns into steepest descent on the energy from the current iterate. Where H + lambda D
-is not positive definite (a packing that rearranges: the contacts' curvature makes some
-motions fall), its factorisation shows a negative pivot and lambda grows before any step
-is tried: such a step need not descend (on generated closed boxes of 270-400 balls this
-halves the wall clock, or better). The contact set
+is not positive definite (a packing that rearranges, or a ball balanced on a ball: the
+contacts' curvature makes some motions fall), its factorisation shows a negative pivot;
+such a step need not descend, and solving it again for the contacts it closes cycles, so it
+is tried as first solved (on generated closed boxes of 270-1479 balls this cuts the wall
+clock 2-8 times: most rejected steps had been such steps, each solved eight times over). The contact set
 is re-read at every iterate, so contacts may open or close on the way.
 
 Two details keep this working where a plain Newton iteration stalls:
@@ -194,14 +195,14 @@ class Statics:
             order = self._ordered[1] if self._ordered[0] is contacts else None
             factors = Factors(self.hessian(contacts, state, active, lam * metric), order)
             self._ordered = (contacts, factors.order)
-            if not factors.definite:  # H + lambda D is not positive definite: the step need not
-                return np.zeros_like(self.external), math.nan  # descend; damp more
             rhs = self.external + sum_onto_balls(contacts, (stiffness * overlap * active) * state.direction, n)
             step = factors.solve(rhs)
             lengths = _by_ball(step)
             if not np.all(np.isfinite(lengths)):
                 return step, math.nan
             step *= np.minimum(1.0, self.reach / np.maximum(lengths, 1e-300))  # each ball at most `reach`
+            if not factors.definite:  # H + lambda D is not positive definite: the step need not descend,
+                break  # and solving it again for the contacts it closes cycles; it is tried as it is
             closes = overlap + self.overlap_change(contacts, state, step) > 0.0
             if np.array_equal(closes, active):
                 break
@@ -268,7 +269,9 @@ class Factors:
 
     @property
     def definite(self):
-        return not np.any(self.lu.U.diagonal() < 0.0)
+        """Whether the matrix is positive definite as far as its pivots tell: they lie on the
+        diagonal (SuperLU pivots off it only where a diagonal entry is 0) and none is negative."""
+        return np.array_equal(self.lu.perm_r, self.lu.perm_c) and not np.any(self.lu.U.diagonal() < 0.0)
 
     def solve(self, residual):
         """The solution x ((3, n)) of A x = r for r = `residual` ((3, n))."""

@@ -96,6 +96,27 @@ def test_exact_equilibrium_of_a_ball_free_to_slide():
     assert result.positions[0, 0] == 0.0 and result.positions[0, 1] == 0.0
 
 
+@pytest.mark.parametrize("stiffness", [1e6, 1e7])
+def test_exact_equilibrium_of_a_loaded_column_balanced_on_its_balls(tmp_path, stiffness):
+    """Three balls stacked on a floor, 100 N on the top one: a balanced, unstable equilibrium
+    (each ball on a ball falls sideways, stiffness -f_n / |l|), where the damped Newton
+    matrix is indefinite. The solver finds it: each contact carries the load and the weights
+    above it, overlap f / k, and no ball moves sideways."""
+    from scarab.equilibrium import solve_equilibrium
+
+    text = case_path("resting_ball").read_text().replace("1e6", repr(stiffness)).replace(
+        "[[walls]]", "".join(f"[[balls.list]]\nid = {b}\nposition = [0.0, 0.0, {0.01 + 0.02 * (b - 1)!r}]\n"
+                             f"radius = 0.01\nmass = 0.02\n\n" for b in (2, 3)) + "[[walls]]").replace(
+        "balls = [1]", "balls = [3]")
+    path = tmp_path / "column.toml"
+    path.write_text(text)
+    result = solve_equilibrium(load_case(path))
+    weight = 0.02 * 9.80665
+    for (a, b), above in (((1, "floor"), 3), ((1, 2), 2), ((2, 3), 1)):
+        assert math.isclose(result.contacts.overlap_of(a, b), (100.0 + above * weight) / stiffness, rel_tol=1e-9)
+    assert np.abs(result.positions[:, :2]).max() == 0.0
+
+
 def test_no_equilibrium_is_reported_not_guessed(tmp_path):
     """Pushed sideways on a frictionless floor, the ball has no static state."""
     from scarab.equilibrium import solve_equilibrium
