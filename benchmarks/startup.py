@@ -69,9 +69,11 @@ def main():
         path.write_text(CASE)
         load_s, case = _median(lambda: load_case(path), args.repeat)
         guard_s, cleared = _median(lambda: check_time_step(case), args.repeat)
+        bound = critical_time_step(case, bound=True)
         estimate_s, estimate = _median(lambda: critical_time_step(case), 1)
         print(f"{n} balls, dt = {case.dt:.3g} s: load {load_s:.2f} s, time-step guard {guard_s:.2f} s "
-              f"(bound {cleared:.4g} s); the eigenvalue estimate it spares {estimate_s:.2f} s ({estimate:.4g} s)")
+              f"(it took the {cleared.method}, {cleared:.4g} s; Gershgorin's bound {bound:.4g} s); the eigenvalue "
+              f"estimate {estimate:.4g} s takes {estimate_s:.2f} s")
         wall, before_loop = [], []
         for k in range(args.repeat):
             out = folder / f"run{k}"

@@ -12,7 +12,7 @@ A run folder holds
 - trace.csv      t,id,x,y,z,vx,vy,vz,fx,fy,fz   traced balls over time
 - run.json       code, version, case hash, dt, steps, times, equilibrium reached, ...; and
                  how the run ended (status, reason) and the files it left (scarab.runfolder)
-Floats are written with 17 significant digits (round-trip exact for float64).
+Floats are written in the shortest form that reads back exactly (scarab.runfolder.write_table).
 """
 
 import io
@@ -164,8 +164,8 @@ def read_table(path):
     """A CSV file of a run folder as a DataFrame (floats read back bit for bit; contacts' b, a
     ball id or a wall name, as text), if the file is whole: it ends with a line end (a file
     cut off in the middle of a number would still parse), every row has the header's fields
-    and every column but b holds numbers (ball ids as integers). ValueError naming the file
-    otherwise."""
+    and every column but b holds numbers (ball ids as integers; a missing value is written
+    nan, and an empty field is refused). ValueError naming the file otherwise."""
     path = Path(path)
     data = path.read_bytes()
     if not data:
@@ -179,7 +179,8 @@ def read_table(path):
     kinds = {name: pyarrow.string() if name == "b" else pyarrow.int64() if name in INTEGER_COLUMNS else pyarrow.float64()
              for name in header}
     try:  # pyarrow's parser refuses a row with more or fewer fields than the header, or a word for a number;
-        return pyarrow.csv.read_csv(io.BytesIO(data), convert_options=pyarrow.csv.ConvertOptions(
+        return pyarrow.csv.read_csv(io.BytesIO(data), parse_options=pyarrow.csv.ParseOptions(
+            newlines_in_values=b'"' in data), convert_options=pyarrow.csv.ConvertOptions(  # a quoted line end
             column_types=kinds, null_values=[], strings_can_be_null=False)).to_pandas()  # read as floats, -0
         # keeps its sign, and nothing is a null: a wall may be named NA, None or null
     except ValueError as exc:

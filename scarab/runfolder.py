@@ -132,11 +132,13 @@ def write_table(path, table):
     import pyarrow
     import pyarrow.csv
 
-    texts = {name: values.astype(str) for name, values in table.items() if values.dtype.kind not in "biuf"}
+    texts = {name: values.astype(object).where(values.notna(), "nan").astype(str)  # True, False and nan as
+             for name, values in table.items() if values.dtype.kind not in "iuf"}  # pandas writes them
     if any(text.str.contains('[",\r\n]').any() for text in texts.values()):
-        with open_atomic(path) as handle:  # free text (the reports' checks): pandas quotes only the fields
-            table.to_csv(handle, index=False, na_rep="nan", lineterminator="\n")  # that need it, pyarrow all
-        return
+        table = table.assign(**{name: text.str.replace("\r\n?", "\n", regex=True) for name, text in texts.items()})
+        with open_atomic(path) as handle:  # free text (the reports' checks), its line ends as \n: pandas
+            table.to_csv(handle, index=False, na_rep="nan", lineterminator="\n")  # quotes only the fields
+        return  # that need it, pyarrow all
     columns = {str(name): pyarrow.array(texts[name] if name in texts else values.to_numpy())
                for name, values in table.items()}
     with open_atomic(path, binary=True) as handle:

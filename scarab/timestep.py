@@ -35,6 +35,10 @@ mode, put into the whole packing, is refined by power iteration until its residu
 (some eigenvalue lies within the residual of theta, though not surely the highest). The
 smallest damped limit of all these modes, less LOCALISED_MARGIN of it, is the estimate: it
 weighs the most damped modes of every patch, where ARPACK's MODES highest may not reach one.
+
+The guard (check_time_step) needs the estimate only where the step is close to it: above
+SPARSE_EXACT degrees of freedom it first takes Gershgorin's bound (network_bound), one pass
+over the contacts, and a step below the bound passes without any eigenvalue.
 """
 
 import math
@@ -145,7 +149,8 @@ def _checked_network(case):
 
 
 def network_bound(case):
-    """A lower bound (s) of network_limit, within its model of damped modes: no mode's squared
+    """A lower bound (s) of the limit network_limit estimates, within its model of damped modes
+    (not always below the localised estimate, which has its own margin): no mode's squared
     frequency exceeds the largest row sum of |entries| of M^-1/2 K M^-1/2, nor its damping
     rate half that of M^-1/2 C M^-1/2 (Gershgorin), and a mode's limit 2 / (sqrt(w^2 + g^2)
     + g) falls as either grows. One pass over the contacts and no eigenvalue: 0.1 s where the
@@ -261,6 +266,16 @@ def critical_time_step(case, bound=False):
     return min(limits)
 
 
+class CriticalStep(float):
+    """A critical step (s) with how it was found (`method`): "estimate" (critical_time_step)
+    or "bound" (Gershgorin's, network_bound, where that already clears the case's step)."""
+
+    def __new__(cls, seconds, method):
+        step = super().__new__(cls, seconds)
+        step.method = method
+        return step
+
+
 def check_time_step(case, dt=None):
     """Refuse a step above the estimate, stating it and a suggested value. Returns the estimate,
     or in a packing of more than SPARSE_EXACT degrees of freedom whose step is below the bound
@@ -269,8 +284,8 @@ def check_time_step(case, dt=None):
     if 3 * case.n_balls > SPARSE_EXACT:
         bound = critical_time_step(case, bound=True)
         if dt <= bound:
-            return bound
-    limit = critical_time_step(case)
+            return CriticalStep(bound, "bound")
+    limit = CriticalStep(critical_time_step(case), "estimate")
     if dt > limit:
         raise TimeStepError(
             f"{case.path}: [control.dt] {dt:.6g} s is above the estimated critical time step "
@@ -285,5 +300,5 @@ def time_step_limit(case, unsafe_dt=False):
     (check_time_step); unless `unsafe_dt` or the case's `[stability]
     override_time_step_guard`, a step above the estimate is refused."""
     if unsafe_dt or case.stability.override_time_step_guard:
-        return critical_time_step(case)
+        return CriticalStep(critical_time_step(case), "estimate")
     return check_time_step(case)

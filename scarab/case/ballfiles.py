@@ -364,8 +364,8 @@ def saved_format(path):
 
 
 def write_packing(path, ids, positions, velocities, radii, masses, spins, inertias=None):
-    """Write a packing atomically as STATE_COLUMNS, in the format of `path`'s suffix (CSV at
-    17 significant digits, a structured .npy array or Parquet): ids, positions (m),
+    """Write a packing atomically as STATE_COLUMNS, in the format of `path`'s suffix (CSV, each
+    float in the shortest form that reads back exactly, a structured .npy array or Parquet): ids, positions (m),
     velocities (m/s), radii (m), masses (kg), angular velocities (rad/s), moments of
     inertia (kg m^2; None: 2/5 m R^2)."""
     masses, radii = np.asarray(masses, dtype=float), np.asarray(radii, dtype=float)
