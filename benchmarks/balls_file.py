@@ -23,13 +23,19 @@ end_time = 1e-3
 """
 
 
-def _median_load(path, repeat):
+def median_seconds(action, repeat):
+    """(the median wall clock (s) of `repeat` calls of action(), the last call's value); also
+    benchmarks/startup.py's timer."""
     times = []
     for _ in range(repeat):
-        start = time.perf_counter()
-        load_case(path)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        started = time.perf_counter()
+        value = action()
+        times.append(time.perf_counter() - started)
+    return statistics.median(times), value
+
+
+def _median_load(path, repeat):
+    return median_seconds(lambda: load_case(path), repeat)[0]
 
 
 def main():

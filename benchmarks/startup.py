@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from balls_file import median_seconds  # run as a script: benchmarks/ is on the path
 from scarab.case import load_case
 from scarab.case.ballfiles import write_packing
 from scarab.timestep import check_time_step, critical_time_step
@@ -42,15 +43,6 @@ max_initial_overlap = 1e-4
 """
 
 
-def _median(action, repeat):
-    times = []
-    for _ in range(repeat):
-        started = time.perf_counter()
-        value = action()
-        times.append(time.perf_counter() - started)
-    return statistics.median(times), value
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--side", type=int, default=47, help="balls along an edge of the block (47: 103823)")
@@ -67,10 +59,10 @@ def main():
                       np.full(n, 1e-5), np.zeros((n, 3)))
         path = folder / "case.toml"
         path.write_text(CASE)
-        load_s, case = _median(lambda: load_case(path), args.repeat)
-        guard_s, cleared = _median(lambda: check_time_step(case), args.repeat)
+        load_s, case = median_seconds(lambda: load_case(path), args.repeat)
+        guard_s, cleared = median_seconds(lambda: check_time_step(case), args.repeat)
         bound = critical_time_step(case, bound=True)
-        estimate_s, estimate = _median(lambda: critical_time_step(case), 1)
+        estimate_s, estimate = median_seconds(lambda: critical_time_step(case), 1)
         print(f"{n} balls, dt = {case.dt:.3g} s: load {load_s:.2f} s, time-step guard {guard_s:.2f} s "
               f"(it took the {cleared.method}, {cleared:.4g} s; Gershgorin's bound {bound:.4g} s); the eigenvalue "
               f"estimate {estimate:.4g} s takes {estimate_s:.2f} s")
