@@ -153,8 +153,9 @@ def network_bound(case):
     (not always below the localised estimate, which has its own margin): no mode's squared
     frequency exceeds the largest row sum of |entries| of M^-1/2 K M^-1/2, nor its damping
     rate half that of M^-1/2 C M^-1/2 (Gershgorin), and a mode's limit 2 / (sqrt(w^2 + g^2)
-    + g) falls as either grows. One pass over the contacts and no eigenvalue: 0.1 s where the
-    estimate takes 7 s (1e5 balls), and up to a few per cent below it on a lattice."""
+    + g) falls as either grows. One pass over the contacts and no eigenvalue: the guard takes
+    0.3 s at 1e5 balls where the estimate takes 7.6 s; 0.998 of the estimate on a block of
+    equal balls, 0.47-0.63 of it on packings whose masses span decades."""
     network, pairs = _checked_network(case)
     if pairs == 0:
         return math.inf

@@ -79,7 +79,7 @@ def test_the_localised_estimate_of_big_packings_is_safe_and_close_to_the_full_ei
     its margin, is no higher than ARPACK's over the whole matrix and within 2 % of it, on a
     4913-ball block and on generated packings (seeds 1 and 4 came out above ARPACK's before
     the margin), and the same turned and in other units. Gershgorin's bound (network_bound) is
-    below it on every one."""
+    below it on every one, turned too, and in other units scales with the time unit."""
     import scarab.timestep as timestep
     from scipy.spatial.transform import Rotation
 
@@ -99,6 +99,9 @@ def test_the_localised_estimate_of_big_packings_is_safe_and_close_to_the_full_ei
     for other, factor in ((moved(case, turn, np.array([0.3, -1.2, 0.7])), 1.0), (rescaled(case, 1e3, 1e3, 1e3), 1e3)):
         again, full_again = _localised_and_full(other, monkeypatch)
         assert full_again == pytest.approx(factor * full, rel=1e-9)
+        bound = timestep.network_bound(other)  # row sums of |entries| depend on the axes: turned, the
+        assert bound <= full_again  # bound changes but stays below; in other units it scales exactly
+        assert factor == 1.0 or bound == pytest.approx(factor * timestep.network_bound(case), rel=1e-9)
         assert again == pytest.approx(factor * localised, rel=timestep.POWER_TOLERANCE)
 
 
