@@ -2,7 +2,7 @@
 agree with the native dynamic run to that run's own accuracy, and what does it cost?
 
     python benchmarks/equilibrium_family.py [--cases 200] [--balls 10:2000] [--first-seed 0]
-                                            [--closed] [--peers yade,liggghts]
+                                            [--seeds 78,168] [--closed] [--peers yade,liggghts]
 
 For each seed (scarab.generate; --closed: boxes closed by a lid): the case is generated, solved statically from its start
 (iterations, residual against its round-off, wall clock), run dynamically to its
@@ -85,6 +85,7 @@ def main():
     parser.add_argument("--cases", type=int, default=200)
     parser.add_argument("--balls", default="10:2000", help="MIN:MAX balls (log-uniform)")
     parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--seeds", default="", help="comma-separated seeds to run instead of --first-seed, --cases")
     parser.add_argument("--ball-steps", type=float, default=2e8, help="budget of a dynamic run, steps x balls")
     parser.add_argument("--closed", action="store_true", help="boxes closed by a lid that squeezes the balls")
     parser.add_argument("--peers", default="", help="comma-separated peer codes each member also runs through")
@@ -92,7 +93,7 @@ def main():
     args = parser.parse_args()
     balls = tuple(int(v) for v in args.balls.split(":"))
     peers = tuple(code for code in args.peers.split(",") if code)
-    seeds = range(args.first_seed, args.first_seed + args.cases)
+    seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else range(args.first_seed, args.first_seed + args.cases)
     rows, failures = [], []
     print(f"{'seed':>5} {'balls':>5} {'iter':>4} {'FIRE':>6} {'res/rnd':>7} {'static s':>8} {'dyn s':>7} {'steps':>8} "
           f"{'dx m':>8} {'own dx':>8} {'tol m':>8} {'df':>8} {'own df':>8}  verdict", flush=True)

@@ -17,7 +17,8 @@ rearrange where the new loads ask it, and exact equilibria on contacts stiffened
 hundredfold at a time bring the overlaps down to PREP_STRAIN: the balls start touching, at
 rest, in a geometry their loads hold, and a dynamic run loads them through ramps. In a
 closed box the lid is lowered onto the poured balls until they overlap by SQUEEZE_STRAIN
-of the smallest radius, and they start at rest under the lid alone (`_squeezed`): an open
+of the smallest radius (by its height, or where no height does, by the force pressing it),
+and they start at rest under the lid alone (`_squeezed`): an open
 frictionless packing's free surface carries no pressure, so it is only marginally stable
 there (its slowest modes vanish with the pressure), and large open members creep for as
 long as anyone has run them; a lid presses on every ball.
@@ -49,6 +50,7 @@ SQUEEZE_STRAIN = 1e-3  # a closed box's lid: the mean overlap per smallest radiu
 SQUEEZE_ROUNDS = 40    # heights of the lid one search tries after its first before a closed box is given up
 SQUEEZE_SETTLINGS = 4  # searches, each after the loads packed the balls out of the lid's reach
 SQUEEZE_SPREAD = 2.0   # where no height squeezes within 1.3 of SQUEEZE_STRAIN, the nearest within this factor
+PRESS_ROUNDS = 12      # lid forces tried where no lid height squeezes the balls as asked
 # The equilibrium stop of a dynamic run, max |F_unbalanced| / mean contact force: well above
 # the criterion's round-off, so that turning, relabelling or rescaling a member, or running
 # it in another code, stops it at the same step (at 1e-9, seed 3 of the small family stopped
@@ -166,7 +168,8 @@ def _squeezed(case, positions, side):
     (energy minimisation, FIRE, at each height; the heights by regula falsi, halving where the
     lid barely squeezes, lowered 3 % at a time until it does; the balls pack closer each time
     the lid moves, so the squeeze a height gives can jump, and where no height gives 1.3 of
-    the target the nearest within SQUEEZE_SPREAD is kept); then the
+    the target the nearest within SQUEEZE_SPREAD is kept; where none is, the lid becomes a
+    degree of freedom pressed by a force, scaled until it squeezes as asked); then the
     case's gravity and loads settle them (FIRE, then the exact equilibrium), and the start
     is the exact equilibrium under the lid alone from there: every ball the lid holds is
     pressed, and those it leaves free (rattlers) already rest where the loads take them.
@@ -219,8 +222,24 @@ def _squeezed(case, positions, side):
             x[2] *= new / height
             height = new
             x, strain = squeeze(height, x)
-        raise ScarabError(f"a closed box: none of {SQUEEZE_ROUNDS + 1} lid heights squeezes the balls by "
-                          f"{SQUEEZE_STRAIN:g} of the smallest radius within a factor {SQUEEZE_SPREAD:g} "
+        return pressed(x, height)
+
+    def pressed(x, height):
+        """Where no height squeezes as asked: the lid pressed by a force instead (_PressedLid),
+        the force scaled by the target over the squeeze it gave (linear springs)."""
+        force = SQUEEZE_STRAIN * smallest * min(case.ball_ball.normal_stiffness, case.ball_wall.normal_stiffness)
+        scale, force = force, force * (side / (2.0 * float(case.radii.mean()))) ** 2  # N: a contact's, a layer's
+        for _ in range(PRESS_ROUNDS):
+            lid = _PressedLid(lambda h: Statics(dataclasses.replace(lidded(h), **unloaded)), force)
+            moved = relax(lid, lid.joined(x, height), lid.joined(x, height), math.inf, Search(),
+                          max_steps=5 * FIRE_STEPS, tolerance=1e-6, force_scale=scale)
+            x, height = np.ascontiguousarray(moved[:, :-1]), float(moved[2, -1])
+            strain = squeeze(height, x)[1]
+            if abs(math.log(max(strain, 1e-300) / SQUEEZE_STRAIN)) < math.log(1.3):
+                return height, x
+            force *= SQUEEZE_STRAIN / max(strain, 0.01 * SQUEEZE_STRAIN)
+        raise ScarabError(f"a closed box: neither {SQUEEZE_ROUNDS + 1} lid heights nor {PRESS_ROUNDS} lid forces "
+                          f"squeeze the balls by {SQUEEZE_STRAIN:g} of the smallest radius within a factor 1.3 "
                           f"(last {strain:.3g})")
 
     volume = float(np.sum(4.0 / 3.0 * math.pi * case.radii**3))  # m^3
@@ -239,6 +258,45 @@ def _squeezed(case, positions, side):
             return closed, start.positions, float(overlap.max())
         x, loose = np.array(start.positions.T, order="C"), height  # the loads packed the balls closer: again
     raise ScarabError(f"a closed box: the loads pack the balls out of the lid's reach {SQUEEZE_SETTLINGS} times")
+
+
+class _PressedLid:
+    """The statics of balls under a lid that is one more degree of freedom: x has a last
+    column, the lid's point (0, 0, h), and the lid carries `force` (N) down against the
+    balls' push up, so that energy minimisation (equilibrium.relax, on this object as on a
+    Statics) finds the balls and the lid in balance: the lid presses with `force` at the
+    height that takes. `statics_at(h)`: the Statics of the box with its lid (the last wall,
+    normal -z) at height h, built again where the contacts are. The lid's residual is
+    divided by the number of balls it touches, so that it moves at about a ball's pace
+    under FIRE's one inertia (the balance it finds is the same)."""
+
+    def __init__(self, statics_at, force):
+        self.statics_at, self.force = statics_at, force
+        self.statics = None
+
+    def joined(self, x, height):
+        """(3, n + 1): the balls' positions x ((3, n), m) and the lid's point at `height` (m)."""
+        return np.concatenate([x, [[0.0], [0.0], [height]]], axis=1)
+
+    def candidates(self, x):
+        self.statics = self.statics_at(float(x[2, -1]))
+        self.reach, self.lid = self.statics.reach, len(self.statics.case.walls) - 1
+        return self.statics.candidates(x[:, :-1])
+
+    def forces(self, x, contacts):
+        on_lid = contacts.wall == self.lid
+        at_lid = dataclasses.replace(contacts, wall_offset=np.where(on_lid, -x[2, -1], contacts.wall_offset))
+        state, force = self.statics.forces(x[:, :-1], at_lid)
+        pushed = state.fn[contacts.n_pairs:][on_lid]
+        lid = (float(pushed.sum()) - self.force) / max(1, int(np.count_nonzero(pushed)))
+        return state, np.concatenate([force, [[0.0], [0.0], [lid]]], axis=1)
+
+    def damping_metric(self, contacts, state):
+        """The balls' metric (Statics.damping_metric), and the lid's: the stiffness of one
+        wall contact (its residual is per ball it touches), also while it touches none, so
+        that FIRE's inertia never lets it fall faster than a ball on a wall would move."""
+        lid = np.full(3, self.statics.laws[1].normal_stiffness)
+        return np.concatenate([self.statics.damping_metric(contacts, state), lid])
 
 
 def _column_load(case):

@@ -51,16 +51,22 @@ def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(family, seed
     assert found["own_position_m"] <= case.tolerances.position < 0.25 * float(np.mean(exact.contacts.overlap))
 
 
-@pytest.mark.parametrize("family, seed", [(SMALL_CLOSED, seed) for seed in CLOSED_SEEDS]
-                         + [(Family(closed=True), 35)], ids=["small-0", "small-1", "small-2", "small-3", "nearest"])
-def test_a_closed_box_starts_squeezed_by_its_lid_at_rest(family, seed):
+@pytest.mark.parametrize("family, seed, pressed", [(SMALL_CLOSED, seed, False) for seed in CLOSED_SEEDS]
+                         + [(Family(closed=True), 35, False), (SMALL_CLOSED, 1, True), (SMALL_CLOSED, 2, True)],
+                         ids=["small-0", "small-1", "small-2", "small-3", "nearest", "pressed-1", "pressed-2"])
+def test_a_closed_box_starts_squeezed_by_its_lid_at_rest(family, seed, pressed, monkeypatch):
     """A closed member starts at an equilibrium under its lid alone (gravity and loads ramp in
     from zero): the net force on every ball is a millionth of the mean contact force, the
     balls overlap by about SQUEEZE_STRAIN of the smallest radius on average, and the lid
     presses on them. Also on seed 35 of the whole range (60 balls), whose lid search finds
-    no height within 1.3 of the target squeeze and takes the nearest (SQUEEZE_SPREAD)."""
+    no height within 1.3 of the target squeeze and takes the nearest (SQUEEZE_SPREAD), and
+    on small members made to fall back on the lid pressed by a force (no height tried)."""
+    import scarab.generate
     from scarab.generate import SQUEEZE_STRAIN
 
+    if pressed:
+        monkeypatch.setattr(scarab.generate, "SQUEEZE_ROUNDS", 0)
+        monkeypatch.setattr(scarab.generate, "SQUEEZE_SPREAD", 1.0)
     case = generated_case(seed, family)
     unloaded = dataclasses.replace(case, gravity=dataclasses.replace(case.gravity, vector=np.zeros(3)), loads=())
     statics = Statics(unloaded)
@@ -71,6 +77,36 @@ def test_a_closed_box_starts_squeezed_by_its_lid_at_rest(family, seed):
     assert SQUEEZE_STRAIN / 3.0 <= state.overlap[touching].mean() / case.radii.min() <= 3.0 * SQUEEZE_STRAIN
     start = solve_equilibrium(unloaded)
     assert max(fn for (a, b), fn in zip(start.contacts.keys(), start.contacts.fn) if b == "lid") > 0.0
+
+
+def test_a_lid_pressed_by_a_force_balances_it_on_a_stack_of_two_balls(tmp_path):
+    """The pressed lid (the closed boxes' fall-back where no lid height squeezes as asked) is
+    a degree of freedom that carries its force F down: on two balls stacked on the floor,
+    with no gravity, every contact then carries F, so the lid stops at 2 R_1 + 2 R_2 -
+    2 F / k_wall - F / k_ball, and the balls at their series springs' overlaps."""
+    from scarab.case import ContactLaw, Wall
+    from scarab.equilibrium import Search, relax
+    from scarab.generate import _box_walls, _PressedLid, _template
+
+    radii, k_ball, k_wall, force, side = np.array([0.3, 0.2]), 2.0e6, 5.0e5, 40.0, 4.0
+    below = np.array([[side / 2, side / 2, radii[0]], [side / 2, side / 2, 2 * radii[0] + radii[1]]])
+    case = dataclasses.replace(
+        _template(tmp_path / "stack.toml", 0, Family(closed=True), np.arange(1, 3), _box_walls(side)),
+        positions=below, radii=radii, masses=np.ones(2), ball_ball=ContactLaw(k_ball, 0.0),
+        ball_wall=ContactLaw(k_wall, 0.0), max_initial_overlap=math.inf)
+
+    def statics_at(height):
+        lid = Wall("lid", np.array([0.0, 0.0, height]), np.array([0.0, 0.0, -1.0]))
+        return Statics(dataclasses.replace(case, walls=case.walls + (lid,)))
+
+    lid = _PressedLid(statics_at, force)
+    start = lid.joined(np.array(below.T, order="C"), float(below[1, 2] + radii[1]))
+    x = relax(lid, start, start.copy(), math.inf, Search(), max_steps=20000, tolerance=1e-10, force_scale=force)
+    wall_overlap, ball_overlap = force / k_wall, force / k_ball
+    expected = [radii[0] - wall_overlap, 2 * radii[0] + radii[1] - wall_overlap - ball_overlap,
+                2 * radii.sum() - 2 * wall_overlap - ball_overlap]
+    assert x[2] == pytest.approx(expected, abs=1e-8 * wall_overlap)
+    assert np.array_equal(x[:2, :2], start[:2, :2])  # nothing pushes them sideways
 
 
 def test_scarab_generate_writes_a_valid_case_and_refuses_a_bad_range(tmp_path, capsys):
