@@ -160,25 +160,29 @@ def in_case_order(case, rows, first, last):
     return out
 
 
-def ball_wall_contacts(deck, rows, position_of, radius_of):
+def ball_wall_contacts(deck, rows, state_of, case):
     """The ball-wall contacts of walls.dump `rows` that overlap or carry force: (ball, wall
     name, normal force N clamped at 0, overlap m, unit normal from the ball into the wall,
-    shear force on the ball N)."""
+    shear force on the ball N). `state_of`: each ball's row of positions.dump by id."""
+    radius_of = dict(zip(case.ids.tolist(), case.radii.tolist()))
     out = []
     for row in rows:
         i = int(row[0])
-        for wall, fn, overlap, shear in wall_contacts(deck, row, position_of[i], radius_of[i]):
+        for wall, fn, overlap, shear in wall_contacts(deck, row, state_of[i], radius_of[i], case):
             if fn > 0.0 or overlap > 0.0:
                 out.append((i, wall["name"], max(fn, 0.0), overlap, -np.array(wall["normal"]), shear))
     return out
 
 
-def wall_contacts(deck, row, x, radius):
+def wall_contacts(deck, row, ball, radius, case):
     """(wall, normal force N, overlap m, shear force N) of one ball against every wall, from its row of
-    walls.dump. A primitive wall's fix stores its own force on the ball; all mesh walls
-    share one fix (LIGGGHTS allows one mesh wall/gran), so their summed force F is split
-    over the mesh walls the ball overlaps by solving sum_w fn_w n_w = F (least squares;
-    exact for up to three walls of independent normals)."""
+    walls.dump and its row `ball` of positions.dump (id, mass, x, v, f). A primitive wall's fix
+    stores its own force on the ball; all mesh walls share one fix (LIGGGHTS allows one mesh
+    wall/gran), so their summed force F is split over the mesh walls the ball overlaps by
+    solving sum_w fn_w n_w = F (least squares; exact for up to three walls of independent
+    normals), or, where their normals are dependent (a ball between the floor and a lid),
+    by the contact law (dependent_split)."""
+    x = ball[2:5]
     out, touching = [], []
     for w in deck["walls"]:
         normal = np.array(w["normal"])
@@ -193,12 +197,36 @@ def wall_contacts(deck, row, x, radius):
     if touching:
         normals = np.array([t[1] for t in touching]).T
         if np.linalg.matrix_rank(normals) < len(touching):
-            raise ValueError(f"a ball touches mesh walls with dependent normals at {x.tolist()}")
-        fn, *_ = np.linalg.lstsq(normals, touching[0][3], rcond=None)
+            fn = dependent_split(normals, np.array([t[2] for t in touching]), touching[0][3], ball, case)
+        else:
+            fn, *_ = np.linalg.lstsq(normals, touching[0][3], rcond=None)
         # the shear force of one mesh wall is the rest of the shared force; of several, unknown
         rest = touching[0][3] - normals @ fn if len(touching) == 1 else np.full(3, math.nan)
         out += [(t[0], float(f), t[2], rest) for t, f in zip(touching, fn)]
     return out
+
+
+SPLIT_TOLERANCE = 1e-9  # of the forces summed: how closely the law's split must give the shared force
+
+
+def dependent_split(normals, overlaps, summed, ball, case):
+    """Normal forces (N) of mesh walls whose unit normals ((3, k), into the ball) are dependent,
+    which their summed force `summed` (N) cannot tell apart: each from the contact law at the
+    ball's dumped state, k_n overlap + c_n approach speed (clamped at 0 unless the case's
+    dashpots may pull), the approach speed from the velocity the dashpot saw, the half step
+    v - f dt / (2 m). Held to reproduce the summed force along the normals within
+    SPLIT_TOLERANCE of the forces, or the output is refused as unreadable."""
+    law = case.ball_wall
+    velocity = ball[5:8] - ball[8:11] * case.dt / (2.0 * ball[1])
+    fn = law.normal_stiffness * overlaps - law.normal_damping * (velocity @ normals)
+    if not case.damping_may_pull:
+        fn = np.maximum(fn, 0.0)
+    basis = np.linalg.svd(normals, full_matrices=False)[0][:, :np.linalg.matrix_rank(normals)]
+    missing = basis.T @ (summed - normals @ fn)
+    if np.linalg.norm(missing) > SPLIT_TOLERANCE * (np.linalg.norm(summed) + np.abs(fn).sum()):
+        raise ValueError(f"the shared force of the mesh walls a ball touches with dependent normals at "
+                         f"{ball[2:5].tolist()} is not what their contact law gives ({np.linalg.norm(missing):.3g} N off)")
+    return fn
 
 
 def contacts_table(contacts, shear):
@@ -492,15 +520,15 @@ class DeckAdapter(PeerAdapter):
         kbb = values["ball_ball"]["kn"]
         to_pairs = self.pair_reader(case)
         state = final_state(folder, case, self.label)
-        position_of = {int(row[0]): row[2:5] for row in state}
-        radius_of = dict(zip(case.ids.tolist(), case.radii.tolist()))
+        state_of = {int(row[0]): row for row in state}
+        position_of = {i: row[2:5] for i, row in state_of.items()}
         final_pairs, contacts = NO_PAIRS, []
         if deck["bb_dump"]:
             rows = single_block(folder / "contacts.dump")
             final_pairs = to_pairs(rows)
             contacts = self.pair_contacts(rows, final_pairs, position_of, deck)
         walls = single_block(folder / "walls.dump") if deck["walls"] else np.zeros((0, 1))
-        contacts += ball_wall_contacts(deck, walls, position_of, radius_of)
+        contacts += ball_wall_contacts(deck, walls, state_of, case)
         resets = resets_made(folder, deck, case, to_pairs)
         log = (folder / self.log).read_text(errors="replace")
         thermo = read_thermo(log, self.log, resets)
