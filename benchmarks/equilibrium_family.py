@@ -30,7 +30,8 @@ import numpy as np
 from scarab.adapters import run_case
 from scarab.equilibrium import agreement, solve_equilibrium
 from scarab.errors import ScarabError
-from scarab.generate import Family, generated_case
+from scarab.case import load_case
+from scarab.generate import Family, delivered_tolerances, generated_case, member_name
 from scarab.solver import run
 
 
@@ -55,13 +56,15 @@ def peer_figures(case, peers, native, exact):
     return figures
 
 
-def measure(seed, balls, ball_steps, peers=(), closed=False):
+def measure(seed, balls, ball_steps, peers=(), closed=False, folder=None):
     """One seed's figures, as a dict; the dynamic run stops at its equilibrium stop or after
     `ball_steps` ball-steps (steps times balls), whichever comes first. A member the
-    generator cannot make, or the exact solver cannot solve, says so in `failure`."""
-    started = time.perf_counter()
+    generator cannot make, or the exact solver cannot solve, says so in `failure`. With a
+    `folder`, the member is written there, and read from there where it already is."""
+    started, family = time.perf_counter(), Family(balls=balls, closed=closed)
     try:
-        case = generated_case(seed, Family(balls=balls, closed=closed))
+        kept = Path(folder) / f"{member_name(seed, family)}.toml" if folder else None
+        case = load_case(kept) if kept and kept.exists() else generated_case(seed, family, folder)
     except ScarabError as exc:
         return dict(seed=seed, failure=f"generation: {exc}")
     generated = time.perf_counter() - started
@@ -72,8 +75,9 @@ def measure(seed, balls, ball_steps, peers=(), closed=False):
     steps = min(case.n_steps, max(1000, int(ball_steps // case.n_balls)))
     cut = dataclasses.replace(case, end_time=steps * case.dt)
     dynamic = run(cut)
+    tolerances = delivered_tolerances(case, exact)  # the generator's rule now, whenever the member was written
     return dict(seed=seed, balls=case.n_balls, generate_s=generated, iterations=exact.info["newton_iterations"],
-                tolerance=case.tolerances.position,
+                tolerance=tolerances.position, force_tolerance=tolerances.force_relative,
                 peers=peer_figures(cut, peers, dynamic, exact), relaxation_steps=exact.info["relaxation_steps"], round_off=exact.info["residual_per_round_off"],
                 static_s=exact.info["wall_clock_s"], dynamic_s=dynamic.info["wall_clock_s"],
                 steps=dynamic.info["steps"], reached=dynamic.info["equilibrium_reached"],
@@ -88,6 +92,9 @@ def main():
     parser.add_argument("--seeds", default="", help="comma-separated seeds to run instead of --first-seed, --cases")
     parser.add_argument("--ball-steps", type=float, default=2e8, help="budget of a dynamic run, steps x balls")
     parser.add_argument("--closed", action="store_true", help="boxes closed by a lid that squeezes the balls")
+    parser.add_argument("--cases-folder", default=None,
+                        help="keep the members here and read them back next time (generating the large ones takes "
+                             "most of the run); a folder per family and generator version")
     parser.add_argument("--peers", default="", help="comma-separated peer codes each member also runs through")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: one per core)")
     args = parser.parse_args()
@@ -96,10 +103,10 @@ def main():
     seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else range(args.first_seed, args.first_seed + args.cases)
     rows, failures = [], []
     print(f"{'seed':>5} {'balls':>5} {'iter':>4} {'FIRE':>6} {'res/rnd':>7} {'static s':>8} {'dyn s':>7} {'steps':>8} "
-          f"{'dx m':>8} {'own dx':>8} {'tol m':>8} {'df':>8} {'own df':>8}  verdict", flush=True)
+          f"{'dx m':>8} {'own dx':>8} {'tol m':>8} {'df':>8} {'own df':>8} {'tol f':>8}  verdict", flush=True)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for r in pool.map(measure, seeds, [balls] * len(seeds), [args.ball_steps] * len(seeds),
-                          [peers] * len(seeds), [args.closed] * len(seeds)):
+                          [peers] * len(seeds), [args.closed] * len(seeds), [args.cases_folder] * len(seeds)):
             if "failure" in r:
                 failures.append(r)
                 print(f"{r['seed']:5d} {r.get('balls', '-'):>5} FAILED {r['failure']}", flush=True)
@@ -107,7 +114,7 @@ def main():
             rows.append(r)
             print(f"{r['seed']:5d} {r['balls']:5d} {r['iterations']:4d} {r['relaxation_steps']:6d} {r['round_off']:7.2g} "
                   f"{r['static_s']:8.3f} {r['dynamic_s']:7.2f} {r['steps']:8d} {r['position_m']:8.1e} {r['own_position_m']:8.1e} {r['tolerance']:8.1e} "
-                  f"{r['force']:8.1e} {r['own_force']:8.1e}  {r['verdict']}{'' if r['reached'] else ' (dynamic: no stop)'}",
+                  f"{r['force']:8.1e} {r['own_force']:8.1e} {r['force_tolerance']:8.1e}  {r['verdict']}{'' if r['reached'] else ' (dynamic: no stop)'}",
                   flush=True)
             for code, figures in r["peers"].items():
                 print(f"{'':11} {code}: " + (f"FAILED {figures['failure']}" if "failure" in figures else
@@ -133,6 +140,12 @@ def main():
               f"delivers) in {sum(w <= 1.0 for w in within)} of {len(stopped)} (distance / tolerance: median "
               f"{statistics.median(within):.2g}, max {max(within):.2g}; tolerances "
               f"{min(r['tolerance'] for r in stopped):.2g}-{max(r['tolerance'] for r in stopped):.2g} m)")
+        within = [r["own_force"] / r["force_tolerance"] for r in stopped]
+        print(f"  its contact forces within the member's force tolerance of that equilibrium's in "
+              f"{sum(w <= 1.0 for w in within)} of {len(stopped)} (difference / tolerance: median "
+              f"{statistics.median(within):.2g}, max {max(within):.2g}; tolerances "
+              f"{min(r['force_tolerance'] for r in stopped):.2g}-{max(r['force_tolerance'] for r in stopped):.2g} "
+              f"of the mean contact force)")
     for code in peers:
         ran = [r["peers"][code] for r in rows if "failure" not in r["peers"][code]]
         if ran:

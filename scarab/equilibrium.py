@@ -78,7 +78,7 @@ NULL_STIFFNESS = 1e-10  # a mode stiffer than this part of the largest diagonal 
 # tolerance x mean contact force / the slowest held mode's stiffness (stop_position_tolerance):
 # measured up to 89 on 72 generated members of 10-60 balls (seeds 0-71) and up to 152 on the
 # 37 of 60 members of 10-300 balls whose runs stopped: a factor 2.6 below
-STOP_POSITION_FACTOR = 400.0
+STOP_POSITION_FACTOR = 800.0
 
 
 class NoEquilibriumError(ScarabError):
@@ -558,13 +558,14 @@ def agreement(case, exact, dynamic):
     return {**figures, "verdict": verdict}
 
 
-def slowest_stiffness(case, exact):
-    """N/m: the smallest eigenvalue of the stiffness matrix H at the equilibrium `exact` (a
-    RunResult) among the modes some overlap resists, above NULL_STIFFNESS of its largest
-    diagonal entry. The others are motions no contact holds to first order (a rattler, a
-    ball sliding along a wall or in its pocket) and, at an unstable equilibrium, the
-    directions the contacts' curvature makes fall (a ball balanced on a ball: negative
-    stiffness, -f_n / |l| sideways); both are left out. inf where no mode is held."""
+def slowest_mode(case, exact):
+    """(N/m, (3, n) m) the smallest eigenvalue of the stiffness matrix H at the equilibrium
+    `exact` (a RunResult) among the modes some overlap resists, above NULL_STIFFNESS of its
+    largest diagonal entry, and its unit shape (per ball and axis; None where no mode is held).
+    The others are motions no contact holds to first order (a rattler, a ball sliding along a
+    wall or in its pocket) and, at an unstable equilibrium, the directions the contacts'
+    curvature makes fall (a ball balanced on a ball: negative stiffness, -f_n / |l|
+    sideways); both are left out. inf where no mode is held."""
     hessian = _linearised(Statics(case), exact.positions)[3]
     held = np.flatnonzero(hessian.diagonal() > 0.0)
     hessian = hessian[held][:, held]
@@ -572,14 +573,25 @@ def slowest_stiffness(case, exact):
     wanted = 16
     while True:
         if wanted >= len(held) - 1:
-            values = np.linalg.eigvalsh(hessian.toarray())
+            values, vectors = np.linalg.eigh(hessian.toarray())
         else:  # the `wanted` lowest, by shift-invert about -floor (H + floor I is regular)
-            values = scipy.sparse.linalg.eigsh(hessian, wanted, sigma=-floor, which="LM", v0=np.ones(len(held)),
-                                               return_eigenvectors=False)  # v0: the same answer every time
-        held_modes = values[values > floor]
-        if len(held_modes) or wanted >= len(held) - 1:
-            return float(held_modes.min()) if len(held_modes) else math.inf
+            values, vectors = scipy.sparse.linalg.eigsh(hessian, wanted, sigma=-floor, which="LM",
+                                                        v0=np.ones(len(held)))  # v0: the same answer every time
+        kept = np.flatnonzero(values > floor)
+        if len(kept) or wanted >= len(held) - 1:
+            break
         wanted *= 4
+    if not len(kept):
+        return math.inf, None
+    lowest = kept[np.argmin(values[kept])]
+    shape = np.zeros(3 * case.n_balls)
+    shape[held] = vectors[:, lowest]
+    return float(values[lowest]), shape.reshape(-1, 3).T
+
+
+def slowest_stiffness(case, exact):
+    """N/m: the stiffness of slowest_mode."""
+    return slowest_mode(case, exact)[0]
 
 
 def stop_position_tolerance(case, exact):
@@ -589,8 +601,23 @@ def stop_position_tolerance(case, exact):
     modes, so the positions are off by about that force over the slowest mode's stiffness
     (slowest_stiffness), times STOP_POSITION_FACTOR (the net force the stop sees includes
     the dashpots', so this is measured, not a bound)."""
+    return stop_tolerances(case, exact)[0]
+
+
+def stop_tolerances(case, exact):
+    """(m, relative to the mean contact force) how far from its equilibrium `exact` a dynamic
+    run of `case` may end in positions (stop_position_tolerance) and in contact forces: the
+    forces change as the balls move by that much along the slowest mode, the largest
+    change k_n |d overlap| over the contacts that overlap, over the mean contact force."""
     mean_force = float(np.mean(exact.contacts.fn)) if len(exact.contacts.fn) else 0.0
-    return STOP_POSITION_FACTOR * case.equilibrium.tolerance * mean_force / slowest_stiffness(case, exact)
+    stiffness, shape = slowest_mode(case, exact)
+    position = STOP_POSITION_FACTOR * case.equilibrium.tolerance * mean_force / stiffness
+    if shape is None or mean_force == 0.0:
+        return position, 0.0
+    statics = Statics(case)
+    contacts, state = _linearised(statics, exact.positions)[:2]
+    change = np.abs(contacts.stiffness * statics.overlap_change(contacts, state, shape))[state.overlap > 0.0]
+    return position, position * float(change.max(initial=0.0)) / mean_force
 
 
 def solved_from(case, state):

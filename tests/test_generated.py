@@ -18,6 +18,8 @@ from scarab.casefile import write_case
 from scarab.equilibrium import Statics, agreement, solve_equilibrium, stop_position_tolerance
 from scarab.generate import Family, generated_case
 from scarab.solver import run
+
+from conftest import CASES
 from scarab.transform import moved, relabelled, rescaled
 
 
@@ -40,7 +42,8 @@ def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(family, seed
     by a zero mode in which no contact force changes. The run ends within the member's
     position tolerance (what its stop delivers) of that equilibrium, and the tolerance is a
     part of the overlaps (a quarter at most; 15 % on these members), which a position check
-    must resolve."""
+    must resolve; its contact forces within the force tolerance its stop delivers, a
+    hundredth of the mean contact force at most."""
     case = generated_case(seed, family)
     exact = solve_equilibrium(case)
     dynamic = run(case)
@@ -49,6 +52,7 @@ def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(family, seed
     assert dynamic.info["equilibrium_reached"]
     assert found["verdict"] in ("same", "zero mode"), found
     assert found["own_position_m"] <= case.tolerances.position < 0.25 * float(np.mean(exact.contacts.overlap))
+    assert found["own_force"] <= case.tolerances.force_relative < 1e-2
 
 
 @pytest.mark.parametrize("family, seed, pressed", [(SMALL_CLOSED, seed, False) for seed in CLOSED_SEEDS]
@@ -305,6 +309,53 @@ def test_a_generated_case_passes_the_comparison_in_every_code(family, tmp_path):
     failed = [(c.code, c.name, c.measured, c.tolerance) for c in comparison.checks if c.status == "fail"]
     assert code == 0 and not failed
     assert [run.status for run in comparison.runs] == ["ran"] * (1 + len(PEERS))
+
+
+KEPT = sorted(p.stem for p in (CASES / "generated").glob("*.toml"))
+KEPT_FULL_ONLY = {"generated_78_closed"}  # 92 balls: 3 minutes through four codes
+
+
+@pytest.mark.parametrize("name", KEPT)
+def test_a_kept_member_passes_the_comparison_in_every_code(name, tmp_path, request):
+    """reference_cases/generated/: members that once broke the generator, a check or a peer
+    (each file's header says how), kept as they are now made: every check of `scarab
+    compare` passes in the exact solver, the native solver and every peer that can express
+    the member (YADE cannot make a ball-wall stiffness above twice the ball-ball one)."""
+    from scarab.api import compare
+
+    if name in KEPT_FULL_ONLY and not request.config.getoption("--full"):
+        pytest.skip("slow kept member: run with --full")
+    case = load_case(CASES / "generated" / f"{name}.toml")
+    comparison, code = compare(case, ("scarab",) + PEERS, tmp_path / "out", progress=lambda message: None)
+    failed = [(c.code, c.name, c.measured, c.tolerance) for c in comparison.checks if c.status == "fail"]
+    assert code == 0 and not failed
+    skipped = [run for run in comparison.runs if run.status != "ran"]
+    assert all(run.code == "yade" and "not supported by YADE" in run.reason for run in skipped), skipped
+    assert {"scarab", "liggghts", "lammps"} <= {run.code for run in comparison.runs if run.status == "ran"}
+
+
+def test_mesh_walls_of_opposite_normals_share_their_force_by_the_contact_law():
+    """LIGGGHTS sums the force of every mesh wall on a ball in one fix; a ball between the
+    floor and a lid (opposite normals) cannot be split from that sum by least squares, so
+    each wall's share is its contact law's, k_n overlap + c_n approach speed at the half-step
+    velocity, and it must add up to the sum LIGGGHTS gave, or the output is refused."""
+    from types import SimpleNamespace
+
+    from scarab.adapters.lammps_family import dependent_split
+    from scarab.case import ContactLaw
+
+    case = SimpleNamespace(ball_wall=ContactLaw(2.0e6, 30.0), dt=1e-5, damping_may_pull=False)
+    up = np.array([0.6, 0.0, 0.8])
+    normals = np.array([up, -up]).T  # the floor's and the lid's, into the ball
+    overlaps = np.array([3e-6, 1e-6])
+    mass, force, velocity_whole = 0.2, 0.5 * up, 1e-3 * up
+    half_step = velocity_whole - force * case.dt / (2.0 * mass)
+    expected = 2.0e6 * overlaps - 30.0 * (half_step @ normals)
+    ball = np.concatenate([[7, mass], np.zeros(3), velocity_whole, force])
+    summed = normals @ expected
+    assert dependent_split(normals, overlaps, summed, ball, case) == pytest.approx(expected, rel=1e-12)
+    with pytest.raises(ValueError, match="not what their contact law gives"):
+        dependent_split(normals, overlaps, 1.01 * summed, ball, case)
 
 
 @pytest.mark.parametrize("peer", PEERS)
