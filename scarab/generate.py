@@ -321,10 +321,13 @@ def _log_uniform(rng, low, high):
 
 def generated_case(seed, family=Family(), folder=None):
     """The case of `seed` drawn from `family` (see the module docstring), written to
-    folder/<its name>.toml (default: a new temporary folder) and read back from there:
-    as every code will read it (a wall is its three points)."""
-    path = write_generated(seed, folder or tempfile.mkdtemp(prefix="scarab_generated_"), family)
-    return load_case(path)
+    folder/<its name>.toml and read back from there: as every code will read it (a wall is
+    its three points). Without a folder, a temporary one, removed once the case is read
+    (the case's path then names the file it was read from, which no longer exists)."""
+    if folder is not None:
+        return load_case(write_generated(seed, folder, family))
+    with tempfile.TemporaryDirectory(prefix="scarab_generated_") as temporary:
+        return load_case(write_generated(seed, temporary, family))
 
 
 def _drawn(seed, family, path):
