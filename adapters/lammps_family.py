@@ -196,7 +196,7 @@ def wall_contacts(deck, row, ball, radius, case):
             out.append((w, fn, overlap, force - fn * normal))
     if touching:
         normals = np.array([t[1] for t in touching]).T
-        if np.linalg.matrix_rank(normals) < len(touching):
+        if np.linalg.matrix_rank(normals, tol=RANK_TOLERANCE) < len(touching):
             fn = dependent_split(normals, np.array([t[2] for t in touching]), touching[0][3], ball, case)
         else:
             fn, *_ = np.linalg.lstsq(normals, touching[0][3], rcond=None)
@@ -207,6 +207,7 @@ def wall_contacts(deck, row, ball, radius, case):
 
 
 SPLIT_TOLERANCE = 1e-9  # of the forces summed: how closely the law's split must give the shared force
+RANK_TOLERANCE = 1e-6   # singular value of the touching walls' unit normals below which the law splits their force
 
 
 def dependent_split(normals, overlaps, summed, ball, case):
@@ -221,7 +222,7 @@ def dependent_split(normals, overlaps, summed, ball, case):
     fn = law.normal_stiffness * overlaps - law.normal_damping * (velocity @ normals)
     if not case.damping_may_pull:
         fn = np.maximum(fn, 0.0)
-    basis = np.linalg.svd(normals, full_matrices=False)[0][:, :np.linalg.matrix_rank(normals)]
+    basis = np.linalg.svd(normals, full_matrices=False)[0][:, :np.linalg.matrix_rank(normals, tol=RANK_TOLERANCE)]
     missing = basis.T @ (summed - normals @ fn)
     if np.linalg.norm(missing) > SPLIT_TOLERANCE * (np.linalg.norm(summed) + np.abs(fn).sum()):
         raise ValueError(f"the shared force of the mesh walls a ball touches with dependent normals at "

@@ -64,6 +64,8 @@ def measure(seed, balls, ball_steps, peers=(), closed=False, folder=None):
     started, family = time.perf_counter(), Family(balls=balls, closed=closed)
     try:
         kept = Path(folder) / f"{member_name(seed, family)}.toml" if folder else None
+        if kept and kept.exists() and f"seed {seed}, {family!r}" not in kept.read_text().partition("\n")[0]:
+            raise ScarabError(f"{kept} is not seed {seed} of {family!r}: keep each family in a folder of its own")
         case = load_case(kept) if kept and kept.exists() else generated_case(seed, family, folder)
     except ScarabError as exc:
         return dict(seed=seed, failure=f"generation: {exc}")
@@ -77,7 +79,7 @@ def measure(seed, balls, ball_steps, peers=(), closed=False, folder=None):
     dynamic = run(cut)
     tolerances = delivered_tolerances(case, exact)  # the generator's rule now, whenever the member was written
     return dict(seed=seed, balls=case.n_balls, generate_s=generated, iterations=exact.info["newton_iterations"],
-                tolerance=tolerances.position, force_tolerance=tolerances.force_relative,
+                tolerance=tolerances.position, force_tolerance=tolerances.equilibrium_force_relative,
                 peers=peer_figures(cut, peers, dynamic, exact), relaxation_steps=exact.info["relaxation_steps"], round_off=exact.info["residual_per_round_off"],
                 static_s=exact.info["wall_clock_s"], dynamic_s=dynamic.info["wall_clock_s"],
                 steps=dynamic.info["steps"], reached=dynamic.info["equilibrium_reached"],
@@ -100,7 +102,11 @@ def main():
     args = parser.parse_args()
     balls = tuple(int(v) for v in args.balls.split(":"))
     peers = tuple(code for code in args.peers.split(",") if code)
-    seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else range(args.first_seed, args.first_seed + args.cases)
+    try:
+        seeds = [int(s) for s in args.seeds.split(",") if s.strip()] if args.seeds else range(
+            args.first_seed, args.first_seed + args.cases)
+    except ValueError:
+        parser.error(f"--seeds: {args.seeds!r} is not a comma-separated list of whole numbers")
     rows, failures = [], []
     print(f"{'seed':>5} {'balls':>5} {'iter':>4} {'FIRE':>6} {'res/rnd':>7} {'static s':>8} {'dyn s':>7} {'steps':>8} "
           f"{'dx m':>8} {'own dx':>8} {'tol m':>8} {'df':>8} {'own df':>8} {'tol f':>8}  verdict", flush=True)

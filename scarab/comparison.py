@@ -287,7 +287,8 @@ def _code_checks(case, run, reference, native, baseline):
         # a dynamic run stops with residual forces ~ tolerance x mean force on every ball, so
         # against the static state force errors are measured on the scale of the mean force
         out.append(_force_check(code, "contact forces vs exact equilibrium (max |dfn| / mean fn)",
-                                reference, result, tol.force_relative, per_contact=False, group="equilibrium"))
+                                reference, result, tol.equilibrium_force_relative, per_contact=False,
+                                group="equilibrium"))
     if native is not None and result is not native:
         out.append(_force_check(code, "contact forces vs scarab (max relative, per contact)",
                                 native, result, tol.force_relative, per_contact=True, group="native"))

@@ -76,8 +76,10 @@ ACTIVE_ROUNDS = 8     # times a step is solved again with the contacts it closes
 NULL_STIFFNESS = 1e-10  # a mode stiffer than this part of the largest diagonal stiffness changes an overlap
 # How far a dynamic run's end lies from the equilibrium, in units of its equilibrium stop's
 # tolerance x mean contact force / the slowest held mode's stiffness (stop_position_tolerance):
-# measured up to 89 on 72 generated members of 10-60 balls (seeds 0-71) and up to 152 on the
-# 37 of 60 members of 10-300 balls whose runs stopped: a factor 2.6 below
+# with stops at 1e-7, measured up to 89 on 72 generated members of 10-60 balls, up to 152 on
+# the 37 of 60 members of 10-300 balls whose runs stopped, and 533 on one of 88 stopped
+# members of the closed 10-2000 family (seed 53, stopped in a creep's lull); with the
+# generator's stop at 5e-8 (twice as many of these units for the same distance), FAMILYMAX
 STOP_POSITION_FACTOR = 800.0
 
 
@@ -575,8 +577,12 @@ def slowest_mode(case, exact):
         if wanted >= len(held) - 1:
             values, vectors = np.linalg.eigh(hessian.toarray())
         else:  # the `wanted` lowest, by shift-invert about -floor (H + floor I is regular)
-            values, vectors = scipy.sparse.linalg.eigsh(hessian, wanted, sigma=-floor, which="LM",
-                                                        v0=np.ones(len(held)))  # v0: the same answer every time
+            try:
+                values, vectors = scipy.sparse.linalg.eigsh(hessian, wanted, sigma=-floor, which="LM",
+                                                            v0=np.ones(len(held)))  # v0: the same answer every time
+            except scipy.sparse.linalg.ArpackNoConvergence as exc:
+                raise ScarabError(f"{case.path}: the slowest modes of the stiffness matrix at the exact equilibrium "
+                                  f"were not found (ARPACK: {exc})") from None
         kept = np.flatnonzero(values > floor)
         if len(kept) or wanted >= len(held) - 1:
             break
@@ -607,8 +613,9 @@ def stop_position_tolerance(case, exact):
 def stop_tolerances(case, exact):
     """(m, relative to the mean contact force) how far from its equilibrium `exact` a dynamic
     run of `case` may end in positions (stop_position_tolerance) and in contact forces: the
-    forces change as the balls move by that much along the slowest mode, the largest
-    change k_n |d overlap| over the contacts that overlap, over the mean contact force."""
+    forces change as the balls move along the slowest mode until the one that moves most has
+    moved by that much, the largest change k_n |d overlap| over the contacts that overlap,
+    over the mean contact force."""
     mean_force = float(np.mean(exact.contacts.fn)) if len(exact.contacts.fn) else 0.0
     stiffness, shape = slowest_mode(case, exact)
     position = STOP_POSITION_FACTOR * case.equilibrium.tolerance * mean_force / stiffness
@@ -616,6 +623,7 @@ def stop_tolerances(case, exact):
         return position, 0.0
     statics = Statics(case)
     contacts, state = _linearised(statics, exact.positions)[:2]
+    shape = shape / float(_by_ball(shape).max())  # the ball that moves most moves by 1 m
     change = np.abs(contacts.stiffness * statics.overlap_change(contacts, state, shape))[state.overlap > 0.0]
     return position, position * float(change.max(initial=0.0)) / mean_force
 

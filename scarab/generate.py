@@ -25,8 +25,8 @@ long as anyone has run them; a lid presses on every ball.
 
 Every case also carries what a dynamic run needs to settle: critical dashpots for a pair
 of the heaviest balls, ramps over ten contact periods of the heaviest ball, an
-equilibrium stop and a step of half the estimated critical one; and the position tolerance
-that stop delivers (`_stop_tolerances`). Cases are returned as
+equilibrium stop and a step of half the estimated critical one; and the position and
+contact-force tolerances that stop delivers (`delivered_tolerances`). Cases are returned as
 `Case` objects and written as case files (`scarab generate`), so every code reads them
 like any other case.
 """
@@ -70,6 +70,7 @@ PEER_ENERGY_BALANCE = 1e-4
 # equilibrium, which the stop sets: a peer's error between the two shows here
 PEER_TRACE = 1e-9  # m
 TRACE_EVERY = 1000
+MEMBER_TOLERANCES = Tolerances(peer_energy_balance_relative=PEER_ENERGY_BALANCE, trace=PEER_TRACE)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -241,9 +242,9 @@ def _squeezed(case, positions, side):
             if abs(math.log(max(strain, 1e-300) / SQUEEZE_STRAIN)) < math.log(1.3):
                 return height, x
             force *= SQUEEZE_STRAIN / max(strain, 0.01 * SQUEEZE_STRAIN)
-        raise ScarabError(f"a closed box: neither {SQUEEZE_ROUNDS + 1} lid heights nor {PRESS_ROUNDS} lid forces "
-                          f"squeeze the balls by {SQUEEZE_STRAIN:g} of the smallest radius within a factor 1.3 "
-                          f"(last {strain:.3g})")
+        raise ScarabError(f"a closed box: neither {SQUEEZE_ROUNDS + 1} lid heights (within a factor {SQUEEZE_SPREAD:g}) "
+                          f"nor {PRESS_ROUNDS} lid forces (within 1.3) squeeze the balls by {SQUEEZE_STRAIN:g} of the "
+                          f"smallest radius (last {strain:.3g})")
 
     volume = float(np.sum(4.0 / 3.0 * math.pi * case.radii**3))  # m^3
     loose = float(np.max(positions[:, 2] + case.radii))  # m, the pour's top
@@ -386,17 +387,18 @@ def _drawn(seed, family, path):
 
 
 def delivered_tolerances(case, exact):
-    """The case's tolerances with its position and contact-force tolerances widened to what
-    its equilibrium stop delivers (scarab.equilibrium.stop_tolerances, at its exact
-    equilibrium `exact`), where that is larger than the default: the stop leaves the balls
-    ~5e-8 of the mean contact force from balance, farther than 1e-10 m in a packing with
-    soft modes, and forces up to ~1e-4 of the mean apart where the slowest mode changes
-    overlaps."""
+    """A member's tolerances (MEMBER_TOLERANCES, whatever `case` holds) with its position and
+    contact-force tolerances against the exact equilibrium widened to what its equilibrium
+    stop delivers (scarab.equilibrium.stop_tolerances, at its exact equilibrium `exact`),
+    where that is larger than the default: the stop leaves the balls ~5e-8 of the mean
+    contact force from balance, farther than 1e-10 m in a packing with soft modes, and
+    forces up to ~1e-3 of the mean apart where the slowest mode changes overlaps."""
     from .equilibrium import stop_tolerances
 
     position, force = stop_tolerances(case, exact)
-    return dataclasses.replace(case.tolerances, position=max(case.tolerances.position, position),
-                               force_relative=max(case.tolerances.force_relative, force))
+    base = MEMBER_TOLERANCES
+    return dataclasses.replace(base, position=max(base.position, position),
+                               equilibrium_force_relative=max(base.equilibrium_force_relative, force))
 
 
 def _uneven_load(rng, force, ball):
@@ -418,7 +420,7 @@ def _template(path, seed, family, ids, walls):
         damping_may_pull=False, gravity=Ramp(np.zeros(3), 0.0), loads=(), dt=1.0, end_time=1.0,
         max_initial_overlap=1.0, relaxation=None, equilibrium=None, bonds=None, trace_balls=(), trace_every=1,
         energy_every=10, references=(),
-        tolerances=Tolerances(peer_energy_balance_relative=PEER_ENERGY_BALANCE, trace=PEER_TRACE),
+        tolerances=MEMBER_TOLERANCES,
         stability=StabilityLimits(), sweep=None,
     )
 

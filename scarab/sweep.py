@@ -184,7 +184,7 @@ def default_accuracy(case, metric):
     tol = case.tolerances
     return {
         "position": (tol.position, "tolerances.position"),
-        "force": (tol.force_relative, "tolerances.force_relative"),
+        "force": (tol.equilibrium_force_relative, "tolerances.equilibrium_force_relative"),
         "reference": (1.0, "each reference's own tolerance"),
         "energy": (tol.energy_balance_relative, "tolerances.energy_balance_relative"),
         "trajectory": (tol.trace, "tolerances.trace"),

@@ -52,7 +52,8 @@ def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(family, seed
     assert dynamic.info["equilibrium_reached"]
     assert found["verdict"] in ("same", "zero mode"), found
     assert found["own_position_m"] <= case.tolerances.position < 0.25 * float(np.mean(exact.contacts.overlap))
-    assert found["own_force"] <= case.tolerances.force_relative < 1e-2
+    assert found["own_force"] <= case.tolerances.equilibrium_force_relative < 1e-2
+    assert case.tolerances.force_relative == 1e-6  # against the native run: the codes agree to round-off
 
 
 @pytest.mark.parametrize("family, seed, pressed", [(SMALL_CLOSED, seed, False) for seed in CLOSED_SEEDS]

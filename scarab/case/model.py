@@ -199,7 +199,8 @@ class Tolerances:
     the exact, published or analytical reference, and against a stored baseline."""
 
     position: float = 1e-10             # m: each code's final positions vs the exact equilibrium
-    force_relative: float = 1e-6        # each contact force vs the exact equilibrium's
+    equilibrium_force_relative: float = 1e-6  # contact forces vs the exact equilibrium's, per mean force
+    force_relative: float = 1e-6        # each contact force (and shear force) vs the native solver's
     trace: float = None                 # m: traced positions vs the native solver (None: not checked)
     energy_balance_relative: float = 1e-5  # max |balance error| / work put in, native solver
     peer_energy_balance_relative: float = 1e-5  # the same for YADE and LIGGGHTS, whose ledger
