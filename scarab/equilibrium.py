@@ -79,7 +79,8 @@ NULL_STIFFNESS = 1e-10  # a mode stiffer than this part of the largest diagonal 
 # with stops at 1e-7, measured up to 89 on 72 generated members of 10-60 balls, up to 152 on
 # the 37 of 60 members of 10-300 balls whose runs stopped, and 533 on one of 88 stopped
 # members of the closed 10-2000 family (seed 53, stopped in a creep's lull); with the
-# generator's stop at 5e-8 twice as many of these units for the same distance, so 800
+# generator's stop at 5e-8 twice as many of these units for the same distance, so 800;
+# at 5e-8, up to 344 on the 97 stopped members of that family (seed 160): a factor 2.3 below
 STOP_POSITION_FACTOR = 800.0
 
 
