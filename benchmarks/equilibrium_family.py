@@ -72,12 +72,12 @@ def measure(seed, balls, ball_steps, peers=(), closed=False, folder=None):
     generated = time.perf_counter() - started
     try:
         exact = solve_equilibrium(case)
+        tolerances = delivered_tolerances(case, exact)  # the generator's rule now, whenever the member was written
     except ScarabError as exc:
         return dict(seed=seed, balls=case.n_balls, failure=f"exact solver: {exc}")
     steps = min(case.n_steps, max(1000, int(ball_steps // case.n_balls)))
     cut = dataclasses.replace(case, end_time=steps * case.dt)
     dynamic = run(cut)
-    tolerances = delivered_tolerances(case, exact)  # the generator's rule now, whenever the member was written
     return dict(seed=seed, balls=case.n_balls, generate_s=generated, iterations=exact.info["newton_iterations"],
                 tolerance=tolerances.position, force_tolerance=tolerances.equilibrium_force_relative,
                 peers=peer_figures(cut, peers, dynamic, exact), relaxation_steps=exact.info["relaxation_steps"], round_off=exact.info["residual_per_round_off"],
