@@ -73,7 +73,16 @@ FIRE_DT, FIRE_MIXING = 0.1, 0.1  # FIRE's starting step (fictitious time) and ve
 FIRE_TOLERANCE = 1e-6  # FIRE stops where the largest residual is this part of the largest external force
 SOFT_STRAIN = 0.01    # overlap per smallest radius the softest continuation stage allows the whole load
 ACTIVE_ROUNDS = 8     # times a step is solved again with the contacts it closes
+# After an accepted step the damping falls (Nielsen's rule) but not below twice the largest at
+# which H + lambda D was lately found indefinite, that memory shrinking by this factor an
+# iteration: where the packing rearranges, the damping that makes H + lambda D definite moves
+# little from one iteration to the next, and falling below it costs two or three refused
+# factorisations an iteration (seed 27 of the closed family: 138 of its 248 damped steps; 43
+# of 144 with it; the family's static time 19 % less in all, for Newton iterations median 27 -> 43)
+INDEFINITE_MEMORY = 0.8
 NULL_STIFFNESS = 1e-10  # a mode stiffer than this part of the largest diagonal stiffness changes an overlap
+DENSE_MODES = 4000    # degrees of freedom up to which all modes are found where ARPACK finds too few
+SMALL_MODES = 300     # and up to which they are found directly (ARPACK failed on 45 of seed 113)
 # How far a dynamic run's end lies from the equilibrium, in units of its equilibrium stop's
 # tolerance x mean contact force / the slowest held mode's stiffness (stop_position_tolerance):
 # with stops at 1e-7, measured up to 89 on 72 generated members of 10-60 balls, up to 152 on
@@ -182,8 +191,9 @@ class Statics:
         return np.maximum(diagonal, D_FLOOR * stiffest)
 
     def damped_step(self, contacts, state, lam, metric):
-        """The damped Newton step p (m, (3, n)) and the energy decrease (J) that the
-        piecewise-quadratic model of P predicts for it.
+        """The damped Newton step p (m, (3, n)), the energy decrease (J) that the
+        piecewise-quadratic model of P predicts for it, and whether H + lambda D was
+        positive definite.
 
         The springs are piecewise: a contact pushes only while it overlaps. The step is
         solved with the contacts that are closed at its end (a primal-dual active set):
@@ -202,7 +212,7 @@ class Statics:
             step = factors.solve(rhs)
             lengths = _by_ball(step)
             if not np.all(np.isfinite(lengths)):
-                return step, math.nan
+                return step, math.nan, factors.definite
             step *= np.minimum(1.0, self.reach / np.maximum(lengths, 1e-300))  # each ball at most `reach`
             if not factors.definite:  # H + lambda D is not positive definite: the step need not descend,
                 break  # and solving it again for the contacts it closes cycles; it is tried as it is
@@ -210,7 +220,7 @@ class Statics:
             if np.array_equal(closes, active):
                 break
             active = closes
-        return step, -self.model_change(contacts, state, step)
+        return step, -self.model_change(contacts, state, step), factors.definite
 
     def model_change(self, contacts, state, step):
         """P(x + step) - P(x) (J) of the model: every spring 1/2 k max(overlap, 0)^2 with its
@@ -328,6 +338,7 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search):
     contacts = statics.candidates(x)
     state, residual = statics.forces(x, contacts)
     lam, growth = LAMBDA_START, 2.0
+    indefinite_at = 0.0  # the largest damping at which H + lambda D was found indefinite, lately
     previous = math.inf
     for iteration in range(max_iterations + 1):
         floor = np.maximum(statics.round_off(x, contacts, state), force_tolerance or 0.0)
@@ -342,14 +353,18 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search):
                                  f"{largest:.3g} N, on balls {worst}, {ratio:.3g} times its round-off)")
         previous = ratio
         metric = statics.damping_metric(contacts, state)
+        indefinite_at *= INDEFINITE_MEMORY
         while True:
-            step, predicted = statics.damped_step(contacts, state, lam, metric)
+            step, predicted, definite = statics.damped_step(contacts, state, lam, metric)
+            if not definite:
+                indefinite_at = max(indefinite_at, lam)
             trial = x + step
             moved = np.isfinite(predicted) and bool(np.any(trial != x))
             if moved and predicted > 0.0:
                 actual = -statics.energy_change(x, trial, contacts)
                 if actual >= ACCEPT * predicted:
-                    lam = max(LAMBDA_MIN, lam * max(1.0 / 9.0, 1.0 - (2.0 * actual / predicted - 1.0) ** 3))
+                    lam = max(LAMBDA_MIN, lam * max(1.0 / 9.0, 1.0 - (2.0 * actual / predicted - 1.0) ** 3),
+                              2.0 * indefinite_at)
                     growth = 2.0
                     break
             search.rejected += 1
@@ -575,15 +590,19 @@ def slowest_mode(case, exact):
     floor = NULL_STIFFNESS * float(hessian.diagonal().max(initial=0.0))
     wanted = 16
     while True:
-        if wanted >= len(held) - 1:
+        if wanted >= len(held) - 1 or len(held) <= SMALL_MODES:
             values, vectors = np.linalg.eigh(hessian.toarray())
+            wanted = len(held)
         else:  # the `wanted` lowest, by shift-invert about -floor (H + floor I is regular)
             try:
                 values, vectors = scipy.sparse.linalg.eigsh(hessian, wanted, sigma=-floor, which="LM",
                                                             v0=np.ones(len(held)))  # v0: the same answer every time
-            except scipy.sparse.linalg.ArpackNoConvergence as exc:
-                raise ScarabError(f"{case.path}: the slowest modes of the stiffness matrix at the exact equilibrium "
-                                  f"were not found (ARPACK: {exc})") from None
+            except scipy.sparse.linalg.ArpackNoConvergence as exc:  # all of them, where that is affordable
+                if len(held) > DENSE_MODES:
+                    raise ScarabError(f"{case.path}: the slowest modes of the stiffness matrix at the exact "
+                                      f"equilibrium were not found (ARPACK: {exc})") from None
+                wanted = len(held)
+                continue
         kept = np.flatnonzero(values > floor)
         if len(kept) or wanted >= len(held) - 1:
             break
