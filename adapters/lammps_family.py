@@ -222,8 +222,8 @@ def dependent_split(normals, overlaps, summed, ball, case):
     fn = law.normal_stiffness * overlaps - law.normal_damping * (velocity @ normals)
     if not case.damping_may_pull:
         fn = np.maximum(fn, 0.0)
-    basis = np.linalg.svd(normals, full_matrices=False)[0][:, :np.linalg.matrix_rank(normals, tol=RANK_TOLERANCE)]
-    missing = basis.T @ (summed - normals @ fn)
+    directions, singular, _ = np.linalg.svd(normals, full_matrices=False)
+    missing = directions[:, singular > RANK_TOLERANCE].T @ (summed - normals @ fn)  # along the normals' span
     if np.linalg.norm(missing) > SPLIT_TOLERANCE * (np.linalg.norm(summed) + np.abs(fn).sum()):
         raise ValueError(f"the shared force of the mesh walls a ball touches with dependent normals at "
                          f"{ball[2:5].tolist()} is not what their contact law gives ({np.linalg.norm(missing):.3g} N off)")

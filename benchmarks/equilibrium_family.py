@@ -64,7 +64,7 @@ def measure(seed, balls, ball_steps, peers=(), closed=False, folder=None):
     started, family = time.perf_counter(), Family(balls=balls, closed=closed)
     try:
         kept = Path(folder) / f"{member_name(seed, family)}.toml" if folder else None
-        if kept and kept.exists() and f"seed {seed}, {family!r}" not in kept.read_text().partition("\n")[0]:
+        if kept and kept.exists() and f"seed {seed}, {family!r}" not in kept.open().readline():  # the header
             raise ScarabError(f"{kept} is not seed {seed} of {family!r}: keep each family in a folder of its own")
         case = load_case(kept) if kept and kept.exists() else generated_case(seed, family, folder)
     except ScarabError as exc:

@@ -576,15 +576,14 @@ def agreement(case, exact, dynamic):
     return {**figures, "verdict": verdict}
 
 
-def slowest_mode(case, exact):
-    """(N/m, (3, n) m) the smallest eigenvalue of the stiffness matrix H at the equilibrium
-    `exact` (a RunResult) among the modes some overlap resists, above NULL_STIFFNESS of its
-    largest diagonal entry, and its unit shape (per ball and axis; None where no mode is held).
-    The others are motions no contact holds to first order (a rattler, a ball sliding along a
-    wall or in its pocket) and, at an unstable equilibrium, the directions the contacts'
-    curvature makes fall (a ball balanced on a ball: negative stiffness, -f_n / |l|
-    sideways); both are left out. inf where no mode is held."""
-    hessian = _linearised(Statics(case), exact.positions)[3]
+def slowest_mode(case, hessian):
+    """(N/m, (3, n) m) the smallest eigenvalue of the stiffness matrix `hessian` (H at an
+    equilibrium of `case`, _linearised) among the modes some overlap resists, above
+    NULL_STIFFNESS of its largest diagonal entry, and its unit shape (per ball and axis; None
+    where no mode is held). The others are motions no contact holds to first order (a
+    rattler, a ball sliding along a wall or in its pocket) and, at an unstable equilibrium,
+    the directions the contacts' curvature makes fall (a ball balanced on a ball: negative
+    stiffness, -f_n / |l| sideways); both are left out. inf where no mode is held."""
     held = np.flatnonzero(hessian.diagonal() > 0.0)
     hessian = hessian[held][:, held]
     floor = NULL_STIFFNESS * float(hessian.diagonal().max(initial=0.0))
@@ -616,8 +615,9 @@ def slowest_mode(case, exact):
 
 
 def slowest_stiffness(case, exact):
-    """N/m: the stiffness of slowest_mode."""
-    return slowest_mode(case, exact)[0]
+    """N/m: the stiffness of the slowest held mode (slowest_mode) at the equilibrium `exact`
+    (a RunResult)."""
+    return slowest_mode(case, _linearised(Statics(case), exact.positions)[3])[0]
 
 
 def stop_position_tolerance(case, exact):
@@ -637,12 +637,12 @@ def stop_tolerances(case, exact):
     moved by that much, the largest change k_n |d overlap| over the contacts that overlap,
     over the mean contact force."""
     mean_force = float(np.mean(exact.contacts.fn)) if len(exact.contacts.fn) else 0.0
-    stiffness, shape = slowest_mode(case, exact)
+    statics = Statics(case)
+    contacts, state, _, hessian = _linearised(statics, exact.positions)
+    stiffness, shape = slowest_mode(case, hessian)
     position = STOP_POSITION_FACTOR * case.equilibrium.tolerance * mean_force / stiffness
     if shape is None or mean_force == 0.0:
         return position, 0.0
-    statics = Statics(case)
-    contacts, state = _linearised(statics, exact.positions)[:2]
     shape = shape / float(_by_ball(shape).max())  # the ball that moves most moves by 1 m
     change = np.abs(contacts.stiffness * statics.overlap_change(contacts, state, shape))[state.overlap > 0.0]
     return position, position * float(change.max(initial=0.0)) / mean_force

@@ -189,13 +189,20 @@ def _squeezed(case, positions, side):
         lid = Wall("lid", np.array([0.0, 0.0, height]), np.array([0.0, 0.0, -1.0]))
         return dataclasses.replace(case, walls=case.walls + (lid,), max_initial_overlap=math.inf)
 
+    def unloaded_at(height):
+        return Statics(dataclasses.replace(lidded(height), **unloaded))
+
+    def mean_squeeze(statics, x):
+        """The mean overlap of the contacts that overlap at x, per smallest radius."""
+        overlap = statics.forces(x, statics.candidates(x))[0].overlap
+        return float(overlap[overlap > 0.0].mean()) / smallest if np.any(overlap > 0.0) else 0.0
+
     def squeeze(height, x):
-        statics = Statics(dataclasses.replace(lidded(height), **unloaded))
+        statics = unloaded_at(height)
         state = statics.forces(x, statics.candidates(x))[0]
         scale = float(state.fn[state.fn > 0.0].mean()) if np.any(state.fn > 0.0) else 1.0  # N
         x = relax(statics, x, x.copy(), math.inf, Search(), max_steps=5 * FIRE_STEPS, tolerance=1e-6, force_scale=scale)
-        overlap = statics.forces(x, statics.candidates(x))[0].overlap
-        return x, float(overlap[overlap > 0.0].mean()) / smallest if np.any(overlap > 0.0) else 0.0
+        return x, mean_squeeze(statics, x)
 
     def lid_height(x, height, loose):
         """The lid's height (m) between `height` and the loose top, and the balls squeezed there."""
@@ -234,17 +241,18 @@ def _squeezed(case, positions, side):
         force = SQUEEZE_STRAIN * smallest * min(case.ball_ball.normal_stiffness, case.ball_wall.normal_stiffness)
         scale, force = force, force * (side / (2.0 * float(case.radii.mean()))) ** 2  # N: a contact's, a layer's
         for _ in range(PRESS_ROUNDS):
-            lid = _PressedLid(lambda h: Statics(dataclasses.replace(lidded(h), **unloaded)), force)
-            moved = relax(lid, lid.joined(x, height), lid.joined(x, height), math.inf, Search(),
-                          max_steps=5 * FIRE_STEPS, tolerance=1e-6, force_scale=scale)
+            lid = _PressedLid(unloaded_at, force)
+            start = lid.joined(x, height)
+            moved = relax(lid, start, start.copy(), math.inf, Search(), max_steps=5 * FIRE_STEPS, tolerance=1e-6,
+                          force_scale=scale)
             x, height = np.ascontiguousarray(moved[:, :-1]), float(moved[2, -1])
-            strain = squeeze(height, x)[1]
-            if abs(math.log(max(strain, 1e-300) / SQUEEZE_STRAIN)) < math.log(1.3):
+            squeezed = mean_squeeze(unloaded_at(height), x)
+            if abs(math.log(max(squeezed, 1e-300) / SQUEEZE_STRAIN)) < math.log(1.3):
                 return height, x
-            force *= SQUEEZE_STRAIN / max(strain, 0.01 * SQUEEZE_STRAIN)
+            force *= SQUEEZE_STRAIN / max(squeezed, 0.01 * SQUEEZE_STRAIN)
         raise ScarabError(f"a closed box: neither {SQUEEZE_ROUNDS + 1} lid heights (within a factor {SQUEEZE_SPREAD:g}) "
                           f"nor {PRESS_ROUNDS} lid forces (within 1.3) squeeze the balls by {SQUEEZE_STRAIN:g} of the "
-                          f"smallest radius (last {strain:.3g})")
+                          f"smallest radius (last {squeezed:.3g})")
 
     volume = float(np.sum(4.0 / 3.0 * math.pi * case.radii**3))  # m^3
     loose = float(np.max(positions[:, 2] + case.radii))  # m, the pour's top

@@ -15,12 +15,12 @@ from scipy.spatial.transform import Rotation
 
 from scarab.case import load_case
 from scarab.casefile import write_case
-from scarab.equilibrium import Statics, agreement, solve_equilibrium, stop_position_tolerance
+from scarab.equilibrium import Statics, agreement, solve_equilibrium, stop_position_tolerance, stop_tolerances
 from scarab.generate import Family, generated_case
 from scarab.solver import run
+from scarab.transform import moved, relabelled, rescaled
 
 from conftest import CASES
-from scarab.transform import moved, relabelled, rescaled
 
 
 SMALL = Family(balls=(10, 40))
@@ -225,7 +225,8 @@ def _turn():
 def test_turning_and_moving_a_generated_case_turns_and_moves_its_answers(chosen, tmp_path):
     """A rigid rotation plus translation of the whole scene (balls, walls, gravity, loads),
     written and read back as a file: both answers are the moved ones to round-off of the
-    scene's coordinates (1e-12 m), and the position tolerance its stop delivers is the same."""
+    scene's coordinates (1e-12 m), and the position and force tolerances its stop delivers
+    are the same."""
     case, exact, dynamic = chosen
     rotation, shift = _turn()
     turned = load_case(write_case(moved(case, rotation, shift), tmp_path / "turned.toml"))
@@ -233,7 +234,7 @@ def test_turning_and_moving_a_generated_case_turns_and_moves_its_answers(chosen,
     for original, again in ((exact, turned_exact), (dynamic, run(turned))):
         expected = original.positions @ rotation.T + shift
         assert np.abs(again.positions - expected).max() < 1e-12
-    assert stop_position_tolerance(turned, turned_exact) == pytest.approx(stop_position_tolerance(case, exact), rel=1e-6)
+    assert stop_tolerances(turned, turned_exact) == pytest.approx(stop_tolerances(case, exact), rel=1e-6)
 
 
 def test_new_ball_ids_give_the_same_answers_relabelled(chosen, tmp_path):
@@ -265,8 +266,9 @@ def test_consistent_new_units_give_the_scaled_answers(chosen, tmp_path, length, 
         assert again.contacts.keys() == original.contacts.keys()
         stiffest = max(base.ball_ball.normal_stiffness, base.ball_wall.normal_stiffness)  # N/m
         assert np.abs(again.contacts.fn / force_unit - original.contacts.fn).max() <= stiffest * 2e-12
-    delivered = stop_position_tolerance(scaled, solve_equilibrium(scaled))
-    assert delivered == pytest.approx(length * stop_position_tolerance(base, exact), rel=1e-6)
+    position, force = stop_tolerances(scaled, solve_equilibrium(scaled))  # m, and relative to the mean force
+    assert (position, force) == pytest.approx((length * stop_position_tolerance(base, exact),
+                                               stop_tolerances(base, exact)[1]), rel=1e-6)
     assert scaled.tolerances.position == pytest.approx(length * base.tolerances.position, rel=1e-12)
     if all(math.frexp(v)[0] == 0.5 for v in (length, mass, time)):  # powers of two: exact arithmetic
         again = run(scaled)
@@ -319,8 +321,8 @@ KEPT_FULL_ONLY = {"generated_78_closed"}  # 92 balls: 3 minutes through four cod
 @pytest.mark.parametrize("name", KEPT)
 def test_a_kept_member_passes_the_comparison_in_every_code(name, tmp_path, request):
     """reference_cases/generated/: members that once broke the generator, a check or a peer
-    (each file's header says how), kept as they are now made: every check of `scarab
-    compare` passes in the exact solver, the native solver and every peer that can express
+    (each file's header says how), kept as files, whatever the generator makes of their
+    seeds now: every check of `scarab compare` passes in the exact solver, the native solver and every peer that can express
     the member (YADE cannot make a ball-wall stiffness above twice the ball-ball one)."""
     from scarab.api import compare
 
