@@ -400,7 +400,7 @@ def delivered_tolerances(case, exact):
     stop delivers (scarab.equilibrium.stop_tolerances, at its exact equilibrium `exact`),
     where that is larger than the default: the stop leaves the balls ~5e-8 of the mean
     contact force from balance, farther than 1e-10 m in a packing with soft modes, and
-    forces up to ~1e-3 of the mean apart where the slowest mode changes overlaps."""
+    forces up to a few 1e-3 of the mean apart where the slowest mode changes overlaps."""
     from .equilibrium import stop_tolerances
 
     position, force = stop_tolerances(case, exact)
