@@ -52,3 +52,13 @@ def block_matrix(diagonal, i, j, off):
     order = np.argsort(rows * n + cols, kind="stable")
     starts = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
     return scipy.sparse.bsr_matrix((data[order], cols[order], starts), shape=(3 * n, 3 * n)).tocsr()
+
+
+def dense_block_matrix(diagonal, i, j, off):
+    """block_matrix(diagonal, i, j, off) as a dense ndarray (3n x 3n)."""
+    n = len(diagonal)
+    full = np.zeros((n, n, 3, 3))
+    full[np.arange(n), np.arange(n)] = diagonal
+    full[i, j] = off
+    full[j, i] = off
+    return full.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n)

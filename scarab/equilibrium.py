@@ -42,15 +42,17 @@ than the scene's size, the solver stops and names the balls that have no equilib
 """
 
 import dataclasses
+import functools
 import math
 import time
 
 import numpy as np
+import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
 
 from .version import __version__
-from .blocks import block_matrix, projector_blocks, summed_blocks
+from .blocks import block_matrix, dense_block_matrix, projector_blocks, summed_blocks
 from .errors import ScarabError
 from .forces import normal_contacts, row_dot, sum_onto_balls, sum_per_body
 from .neighbours import build
@@ -72,7 +74,12 @@ FIRE_STEPS = 20000    # energy-minimisation steps a stage may take before Newton
 FIRE_DT, FIRE_MIXING = 0.1, 0.1  # FIRE's starting step (fictitious time) and velocity mixing
 FIRE_TOLERANCE = 1e-6  # FIRE stops where the largest residual is this part of the largest external force
 SOFT_STRAIN = 0.01    # overlap per smallest radius the softest continuation stage allows the whole load
-ACTIVE_ROUNDS = 8     # times a step is solved again with the contacts it closes
+ACTIVE_ROUNDS = 8     # times at most a step is solved again with the contacts it closes
+# Newton iterations in which the smallest residual must halve, or the search hands over to FIRE:
+# a packing that rearranges takes damped steps of a few hundredths of `reach` for as long as it
+# is let (most of the closed 10-2000 family ran its 100 direct iterations and then converged
+# within a few after FIRE); measured on 13 of its members against 20 and against none
+STALL_WINDOW = 10
 # After an accepted step the damping falls (Nielsen's rule) but not below twice the largest at
 # which H + lambda D was lately found indefinite, that memory shrinking by this factor an
 # iteration: where the packing rearranges, the damping that makes H + lambda D definite moves
@@ -82,7 +89,9 @@ ACTIVE_ROUNDS = 8     # times a step is solved again with the contacts it closes
 INDEFINITE_MEMORY = 0.8
 NULL_STIFFNESS = 1e-10  # a mode stiffer than this part of the largest diagonal stiffness changes an overlap
 DENSE_MODES = 4000    # degrees of freedom up to which all modes are found where ARPACK finds too few
-SMALL_MODES = 300     # and up to which they are found directly (ARPACK failed on 45 of seed 113)
+SMALL_MATRIX = 300    # and up to which the stiffness is a dense matrix: its modes are found directly
+# (ARPACK failed on 45 of seed 113), its damped steps by LAPACK (at 7-26 balls SciPy's sparse
+# bookkeeping took most of a solve)
 # How far a dynamic run's end lies from the equilibrium, in units of its equilibrium stop's
 # tolerance x mean contact force / the slowest held mode's stiffness (stop_position_tolerance):
 # with stops at 1e-7, measured up to 89 on 72 generated members of 10-60 balls, up to 152 on
@@ -161,10 +170,11 @@ class Statics:
                     + np.bincount(contacts.wall_ball, scale[m:], n))
         return ROUND_OFF_UNITS * EPS * (per_ball + _by_ball(self.external))
 
-    def hessian(self, contacts, state, active, shift=None):
+    def hessian(self, contacts, state, active, shift=None, dense=False):
         """Sparse stiffness matrix (3n x 3n, N/m) of the `active` contacts: k e e^T, less
         the geometric term k overlap / |l| (I - e e^T) of the ball pairs that overlap; plus
-        the diagonal `shift` ((3n,), N/m) where given (lambda D of a damped step)."""
+        the diagonal `shift` ((3n,), N/m) where given (lambda D of a damped step). An
+        ndarray where `dense`."""
         n, m = len(self.case.radii), contacts.n_pairs
         e = state.direction.T
         dist = contacts.radius_sum - state.overlap[:m]
@@ -177,7 +187,7 @@ class Statics:
                                  (contacts.wall_ball[walls], blocks[m:][walls]))
         if shift is not None:
             diagonal += shift.reshape(n, 3)[:, :, None] * np.eye(3)
-        return block_matrix(diagonal, i, j, -blocks[:m][pairs])
+        return (dense_block_matrix if dense else block_matrix)(diagonal, i, j, -blocks[:m][pairs])
 
     def damping_metric(self, contacts, state):
         """D of (H + lambda D), N/m per degree of freedom: the diagonal of the springs'
@@ -204,10 +214,16 @@ class Statics:
         more than `reach`."""
         overlap, stiffness, n = state.overlap, contacts.stiffness, len(self.case.radii)
         active = overlap > 0.0
+        changed = math.inf  # contacts the last round opened or closed
+        dense = 3 * n <= SMALL_MATRIX
         for _ in range(ACTIVE_ROUNDS):
-            order = self._ordered[1] if self._ordered[0] is contacts else None
-            factors = Factors(self.hessian(contacts, state, active, lam * metric), order)
-            self._ordered = (contacts, factors.order)
+            matrix = self.hessian(contacts, state, active, lam * metric, dense)
+            if dense:
+                factors = DenseFactors(matrix)
+            else:
+                order = self._ordered[1] if self._ordered[0] is contacts else None
+                factors = Factors(matrix, order)
+                self._ordered = (contacts, factors.order)
             rhs = self.external + sum_onto_balls(contacts, (stiffness * overlap * active) * state.direction, n)
             step = factors.solve(rhs)
             lengths = _by_ball(step)
@@ -217,9 +233,10 @@ class Statics:
             if not factors.definite:  # H + lambda D is not positive definite: the step need not descend,
                 break  # and solving it again for the contacts it closes cycles; it is tried as it is
             closes = overlap + self.overlap_change(contacts, state, step) > 0.0
-            if np.array_equal(closes, active):
+            changes = int(np.count_nonzero(closes != active))
+            if changes == 0 or changes >= changed:  # settled, or not settling (it cycles)
                 break
-            active = closes
+            active, changed = closes, changes
         return step, -self.model_change(contacts, state, step), factors.definite
 
     def model_change(self, contacts, state, step):
@@ -280,7 +297,7 @@ class Factors:
                                            diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         self.order = np.argsort(self.lu.perm_c) if order is None else order
 
-    @property
+    @functools.cached_property
     def definite(self):
         """Whether the matrix is positive definite as far as its pivots tell: they lie on the
         diagonal (SuperLU pivots off it only where a diagonal entry is 0) and none is negative."""
@@ -294,6 +311,25 @@ class Factors:
         else:  # B = A[o][:, o] solves for x[o] from r[o]
             x = np.empty_like(r)
             x[self.given] = self.lu.solve(r[self.given])
+        return x.reshape(-1, 3).T
+
+
+class DenseFactors:
+    """Factors of a small symmetric matrix (an ndarray): Cholesky's where it is positive
+    definite, else LU's (the step of an indefinite H + lambda D is still tried). Below
+    SMALL_MATRIX degrees of freedom SciPy's sparse bookkeeping takes most of a solve's time."""
+
+    def __init__(self, matrix):
+        try:
+            self.cholesky, self.definite = scipy.linalg.cho_factor(matrix), True
+        except np.linalg.LinAlgError:
+            self.lu, self.definite = scipy.linalg.lu_factor(matrix, check_finite=False), False
+
+    def solve(self, residual):
+        """The solution x ((3, n)) of A x = r for r = `residual` ((3, n))."""
+        r = residual.T.ravel()
+        x = (scipy.linalg.cho_solve(self.cholesky, r, check_finite=False) if self.definite
+             else scipy.linalg.lu_solve(self.lu, r, check_finite=False))
         return x.reshape(-1, 3).T
 
 
@@ -339,7 +375,7 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search):
     state, residual = statics.forces(x, contacts)
     lam, growth = LAMBDA_START, 2.0
     indefinite_at = 0.0  # the largest damping at which H + lambda D was found indefinite, lately
-    previous = math.inf
+    previous, ratios = math.inf, []
     for iteration in range(max_iterations + 1):
         floor = np.maximum(statics.round_off(x, contacts, state), force_tolerance or 0.0)
         ratio = _ratio(_by_ball(residual), floor)  # residual in units of its round-off
@@ -350,6 +386,10 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search):
         worst = case.ids[np.argsort(-_by_ball(residual))[:5]].tolist()
         if iteration == max_iterations:
             raise _Unfinished(x, f"did not converge in {max_iterations} iterations (largest residual force "
+                                 f"{largest:.3g} N, on balls {worst}, {ratio:.3g} times its round-off)")
+        ratios.append(ratio)
+        if len(ratios) > STALL_WINDOW and min(ratios[-STALL_WINDOW:]) > 0.5 * min(ratios[:-STALL_WINDOW]):
+            raise _Unfinished(x, f"stalled: {STALL_WINDOW} iterations did not halve the residual (largest residual force "
                                  f"{largest:.3g} N, on balls {worst}, {ratio:.3g} times its round-off)")
         previous = ratio
         metric = statics.damping_metric(contacts, state)
@@ -370,8 +410,8 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search):
             search.rejected += 1
             lam *= growth
             growth *= 2.0
-            if lam > LAMBDA_MAX or (np.isfinite(predicted) and not moved):  # no step can lower the energy
-                trial = None
+            if lam > LAMBDA_MAX or (np.isfinite(predicted) and not moved) or ratio <= 1.0:
+                trial = None  # no step can lower the energy, or the residual is round-off and its step too
                 break
         search.iterations += 1
         if trial is None:
@@ -589,7 +629,7 @@ def slowest_mode(case, hessian):
     floor = NULL_STIFFNESS * float(hessian.diagonal().max(initial=0.0))
     wanted = 16
     while True:
-        if wanted >= len(held) - 1 or len(held) <= SMALL_MODES:
+        if wanted >= len(held) - 1 or len(held) <= SMALL_MATRIX:
             values, vectors = np.linalg.eigh(hessian.toarray())
             wanted = len(held)
         else:  # the `wanted` lowest, by shift-invert about -floor (H + floor I is regular)
