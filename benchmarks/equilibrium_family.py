@@ -119,7 +119,7 @@ def main():
                 continue
             rows.append(r)
             print(f"{r['seed']:5d} {r['balls']:5d} {r['iterations']:4d} {r['relaxation_steps']:6d} {r['round_off']:7.2g} "
-                  f"{r['static_s']:8.3f} {r['dynamic_s']:7.2f} {r['steps']:8d} {r['position_m']:8.1e} {r['own_position_m']:8.1e} {r['tolerance']:8.1e} "
+                  f"{r['static_s']:8.3f} {r['dynamic_s']:7.3f} {r['steps']:8d} {r['position_m']:8.1e} {r['own_position_m']:8.1e} {r['tolerance']:8.1e} "
                   f"{r['force']:8.1e} {r['own_force']:8.1e} {r['force_tolerance']:8.1e}  {r['verdict']}{'' if r['reached'] else ' (dynamic: no stop)'}",
                   flush=True)
             for code, figures in r["peers"].items():
@@ -127,15 +127,19 @@ def main():
                       f"{figures['native_m']:.1e} m from the native end, {figures['exact_m']:.1e} m from the exact "
                       f"answer, {'the same' if figures['same_step'] else 'another'} stop step"), flush=True)
     iterations = [r["iterations"] for r in rows]
-    ratio = [r["static_s"] / r["dynamic_s"] for r in rows]
     verdicts = {v: sum(r["verdict"] == v for r in rows) for v in ("same", "zero mode", "different")}
     print(f"\n{len(rows)} cases solved, {min(r['balls'] for r in rows)}-{max(r['balls'] for r in rows)} balls; "
           f"failed: {sum(f['failure'].startswith('exact') for f in failures)} in the exact solver, "
           f"{sum(f['failure'].startswith('generation') for f in failures)} in the generator")
     print(f"Newton iterations: median {statistics.median(iterations):g}, max {max(iterations)}; "
           f"FIRE fallback in {sum(r['relaxation_steps'] > 0 for r in rows)} cases")
-    print(f"static / dynamic wall clock: median {statistics.median(ratio):.3g}, max {max(ratio):.3g}; "
-          f"the dynamic run reached its stop in {sum(r['reached'] for r in rows)} cases")
+    for reached, which in ((True, "reached its stop"), (False, "was cut by the budget (an upper bound)")):
+        ratio = {r["seed"]: r["static_s"] / r["dynamic_s"] for r in rows if r["reached"] == reached}
+        if ratio:
+            over = sorted((seed for seed, q in ratio.items() if q > 1.0), key=ratio.get, reverse=True)
+            print(f"static / dynamic wall clock where the dynamic run {which}: {len(ratio)} cases, median "
+                  f"{statistics.median(ratio.values()):.3g}, max {max(ratio.values()):.3g}; over 1 in {len(over)}"
+                  + (" (seeds " + ", ".join(f"{seed}: {ratio[seed]:.2f}" for seed in over[:10]) + ")" if over else ""))
     print("agreement with the dynamic run: " + ", ".join(f"{k} {v}" for k, v in verdicts.items()))
     stopped = [r for r in rows if r["reached"]]
     if stopped:

@@ -78,7 +78,9 @@ ACTIVE_ROUNDS = 8     # times at most a step is solved again with the contacts i
 # Newton iterations in which the smallest residual must halve, or the search hands over to FIRE:
 # a packing that rearranges takes damped steps of a few hundredths of `reach` for as long as it
 # is let (most of the closed 10-2000 family ran its 100 direct iterations and then converged
-# within a few after FIRE); measured on 13 of its members against 20 and against none
+# within a few after FIRE). The family's static time with it 517 s (5 of its 97 stopped members
+# slower than their dynamic run), with 30 iterations 748 s (4); before it and the active-set
+# rounds that stop cycling, 1352 s (9)
 STALL_WINDOW = 10
 # After an accepted step the damping falls (Nielsen's rule) but not below twice the largest at
 # which H + lambda D was lately found indefinite, that memory shrinking by this factor an
@@ -432,20 +434,26 @@ def relax(statics, x, start, size, search, max_steps=FIRE_STEPS, tolerance=FIRE_
     positions x ((3, n), m): damped dynamics with fictitious inertia that keeps the
     velocity turned along the force while the power F . v stays positive and stops it
     when it does not. The fictitious inertia is twice the largest damping metric D (N/m),
-    so that no mode is faster than one radian per unit of fictitious time; a ball moves at
-    most `reach` / 4 a step. Returns positions where the largest residual is
+    so that no mode is faster than one radian per unit of fictitious time (found again where
+    a contact opens or closes, and every 20 steps); a ball moves at most `reach` / 4 a step.
+    Returns positions where the largest residual is
     below `tolerance` of `force_scale` (N; default the largest external force on a ball),
     or after max_steps."""
     contacts, built = statics.candidates(x), x.copy()
     velocity, dt, mixing, calm = np.zeros_like(x), FIRE_DT, FIRE_MIXING, 0
     target = tolerance * (float(_by_ball(statics.external).max()) if force_scale is None else force_scale)
-    for _ in range(max_steps):
+    touching, metric_age = None, 0
+    for step in range(max_steps):
         if float(_by_ball(x - built).max()) > 0.5 * statics.reach:
             contacts, built = statics.candidates(x), x.copy()
         state, force = statics.forces(x, contacts)
         if float(_by_ball(force).max()) <= target:
             break
-        inertia = 2.0 * float(statics.damping_metric(contacts, state).max())  # every contact at <= 1 rad per unit time
+        now = state.overlap > 0.0  # the inertia is found again where a contact opens or closes, and
+        if metric_age >= 20 or touching is None or not np.array_equal(now, touching):  # as the normals turn
+            inertia = 2.0 * float(statics.damping_metric(contacts, state).max())  # every contact <= 1 rad per unit time
+            touching, metric_age = now, 0
+        metric_age += 1
         power = float(np.vdot(force, velocity))
         if power > 0.0:
             speed, pull = float(np.linalg.norm(velocity)), float(np.linalg.norm(force))
@@ -462,9 +470,10 @@ def relax(statics, x, start, size, search, max_steps=FIRE_STEPS, tolerance=FIRE_
         move *= np.minimum(1.0, 0.25 * statics.reach / np.maximum(lengths, 1e-300))
         x = x + move
         search.relaxation_steps += 1
-        escaped = _by_ball(x - start) > size
-        if escaped.any():
-            raise NoEquilibriumError(_escape_message(statics, escaped, size))
+        if step % 64 == 0:  # a step moves a ball at most reach / 4, far less than the scene's size
+            escaped = _by_ball(x - start) > size
+            if escaped.any():
+                raise NoEquilibriumError(_escape_message(statics, escaped, size))
     return x
 
 
