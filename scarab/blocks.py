@@ -57,8 +57,9 @@ def block_matrix(diagonal, i, j, off):
 def dense_block_matrix(diagonal, i, j, off):
     """block_matrix(diagonal, i, j, off) as a dense ndarray (3n x 3n)."""
     n = len(diagonal)
-    full = np.zeros((n, n, 3, 3))
-    full[np.arange(n), np.arange(n)] = diagonal
-    full[i, j] = off
-    full[j, i] = off
-    return full.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n)
+    full = np.zeros((n, 3, n, 3))  # (ball, axis, ball, axis): its reshape is the matrix, not a copy
+    balls = np.arange(n)
+    full[balls, :, balls, :] = diagonal
+    full[i, :, j, :] = off
+    full[j, :, i, :] = off
+    return full.reshape(3 * n, 3 * n)

@@ -5,7 +5,8 @@ The equilibrium minimises the total potential energy
     P(x) = sum_contacts 1/2 k_n overlap^2 - sum_balls (F_i + m_i g) . x_i
 
 (only conservative forces: dashpots do no work at rest). Its gradient is minus the net
-force on each ball, r(x) = -grad P, and its exact sparse Hessian is
+force on each ball, r(x) = -grad P, and its exact Hessian (sparse; dense below 300
+degrees of freedom) is
 
     pair:  k e e^T - (k overlap / |l|) (I - e e^T)   (blocks +H on i,i and j,j, -H on i,j)
     wall:  k n n^T
@@ -21,7 +22,10 @@ contacts' curvature makes some motions fall), its factorisation shows a negative
 such a step need not descend, and solving it again for the contacts it closes cycles, so it
 is tried as first solved (on generated closed boxes of 270-1479 balls this cuts the wall
 clock 2-8 times: most rejected steps had been such steps, each solved eight times over). The contact set
-is re-read at every iterate, so contacts may open or close on the way.
+is re-read at every iterate, so contacts may open or close on the way. Where STALL_WINDOW
+iterations do not halve the residual (a packing that rearranges: its damped steps stay a
+few hundredths of a radius), the search hands over to energy minimisation (FIRE) from its
+iterate, and Newton goes on from where that left.
 
 Two details keep this working where a plain Newton iteration stalls:
 - the energy change of a trial step is summed from the change of each overlap, computed
@@ -32,7 +36,8 @@ Two details keep this working where a plain Newton iteration stalls:
   the forces that cancel in it (every contact's k_n times the coordinates' size, plus its
   force, plus the external force): a light ball among heavy ones, or a scene of forces of
   a few newtons, is judged on its own scale. The iteration stops once every ball is below
-  that floor and Newton's last step no longer halved the residual (it is round-off).
+  that floor and Newton's last step no longer halved the residual, or no step from there
+  lowers the energy (it is round-off).
 
 Free directions (a frictionless ball on a floor can slide) have no stiffness: with the
 damping floor they take no step while nothing pushes along them. Balls that carry no load
@@ -50,6 +55,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
+from threadpoolctl import threadpool_limits
 
 from .version import __version__
 from .blocks import block_matrix, dense_block_matrix, projector_blocks, summed_blocks
@@ -69,7 +75,7 @@ ROUND_OFF_UNITS = 8.0  # the residual floor, in units of eps times the forces th
 STALL_LIMIT = 1e3     # where no step lowers the energy, a residual up to this many floors is round-off
 AGREE_POSITION, AGREE_FORCE = 1e-12, 1e-9  # round-off of positions (per scene size) and forces (per mean force)
 ACCEPT = 1e-4         # a step must realise this fraction of the predicted energy decrease
-DIRECT_ITERATIONS = 100  # before the stiffness continuation takes over
+DIRECT_ITERATIONS = 100  # the most a round of Newton iterations takes before FIRE or the continuation
 FIRE_STEPS = 20000    # energy-minimisation steps a stage may take before Newton takes over again
 FIRE_DT, FIRE_MIXING = 0.1, 0.1  # FIRE's starting step (fictitious time) and velocity mixing
 FIRE_TOLERANCE = 1e-6  # FIRE stops where the largest residual is this part of the largest external force
@@ -212,8 +218,9 @@ class Statics:
         contacts it opens leave the system, contacts it closes join it as springs from their
         present (negative) overlap, and it is solved again until the set settles, so that a
         ball falling onto another lands on it in one step and a ball rolling off one is not
-        held back by a spring that cannot pull. The step is scaled so that no ball moves
-        more than `reach`."""
+        held back by a spring that cannot pull; or until a round opens or closes no fewer
+        contacts than the one before (the set cycles or cascades: its last step is tried).
+        The step is scaled so that no ball moves more than `reach`."""
         overlap, stiffness, n = state.overlap, contacts.stiffness, len(self.case.radii)
         active = overlap > 0.0
         changed = math.inf  # contacts the last round opened or closed
@@ -323,7 +330,7 @@ class DenseFactors:
 
     def __init__(self, matrix):
         try:
-            self.cholesky, self.definite = scipy.linalg.cho_factor(matrix), True
+            self.cholesky, self.definite = scipy.linalg.cho_factor(matrix, check_finite=False), True
         except np.linalg.LinAlgError:
             self.lu, self.definite = scipy.linalg.lu_factor(matrix, check_finite=False), False
 
@@ -366,12 +373,12 @@ class Search:
         self.iterations, self.rejected, self.history, self.stages, self.relaxation_steps = 0, 0, [], [], 0
 
 
-def minimise(statics, x, start, size, force_tolerance, max_iterations, search):
+def minimise(statics, x, start, size, force_tolerance, max_iterations, search, window=STALL_WINDOW):
     """Damped Newton iterations on the potential energy of `statics` from positions x
     ((3, n), m) until every ball's residual is at round-off (or below force_tolerance, N);
     returns (x, contacts, state, residual, ratio). Raises NoEquilibriumError if a ball moves
-    farther than `size` (m) from `start`, _Unfinished if the budget runs out or no step
-    lowers the energy."""
+    farther than `size` (m) from `start`, _Unfinished if the budget runs out, `window`
+    iterations have not halved the residual or no step lowers the energy."""
     case = statics.case
     contacts = statics.candidates(x)
     state, residual = statics.forces(x, contacts)
@@ -390,8 +397,8 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search):
             raise _Unfinished(x, f"did not converge in {max_iterations} iterations (largest residual force "
                                  f"{largest:.3g} N, on balls {worst}, {ratio:.3g} times its round-off)")
         ratios.append(ratio)
-        if len(ratios) > STALL_WINDOW and min(ratios[-STALL_WINDOW:]) > 0.5 * min(ratios[:-STALL_WINDOW]):
-            raise _Unfinished(x, f"stalled: {STALL_WINDOW} iterations did not halve the residual (largest residual force "
+        if len(ratios) > window and min(ratios[-window:]) > 0.5 * min(ratios[:-window]):
+            raise _Unfinished(x, f"stalled: {window} iterations did not halve the residual (largest residual force "
                                  f"{largest:.3g} N, on balls {worst}, {ratio:.3g} times its round-off)")
         previous = ratio
         metric = statics.damping_metric(contacts, state)
@@ -442,17 +449,17 @@ def relax(statics, x, start, size, search, max_steps=FIRE_STEPS, tolerance=FIRE_
     contacts, built = statics.candidates(x), x.copy()
     velocity, dt, mixing, calm = np.zeros_like(x), FIRE_DT, FIRE_MIXING, 0
     target = tolerance * (float(_by_ball(statics.external).max()) if force_scale is None else force_scale)
-    touching, metric_age = None, 0
+    touching, metric_age, weighed = None, 0, None
     for step in range(max_steps):
         if float(_by_ball(x - built).max()) > 0.5 * statics.reach:
             contacts, built = statics.candidates(x), x.copy()
         state, force = statics.forces(x, contacts)
         if float(_by_ball(force).max()) <= target:
             break
-        now = state.overlap > 0.0  # the inertia is found again where a contact opens or closes, and
-        if metric_age >= 20 or touching is None or not np.array_equal(now, touching):  # as the normals turn
-            inertia = 2.0 * float(statics.damping_metric(contacts, state).max())  # every contact <= 1 rad per unit time
-            touching, metric_age = now, 0
+        now = state.overlap > 0.0  # the inertia is found again for new candidates, where a contact
+        if metric_age >= 20 or contacts is not weighed or not np.array_equal(now, touching):  # opens or closes, and
+            inertia = 2.0 * float(statics.damping_metric(contacts, state).max())  # as the normals turn:
+            touching, metric_age, weighed = now, 0, contacts  # every contact <= 1 rad per unit time
         metric_age += 1
         power = float(np.vdot(force, velocity))
         if power > 0.0:
@@ -501,7 +508,9 @@ def _fall_back(case, statics, x, start, size, force_tolerance, max_iterations, s
     """Where Newton alone did not get there: the stiffness continuation (each softer stage
     relaxed by FIRE, then Newton-iterated), then on the case's own contacts rounds of FIRE
     from the current iterate and Newton from where it left, until Newton converges or
-    `max_iterations` Newton iterations in all are spent."""
+    `max_iterations` Newton iterations in all are spent; each round lets Newton stall twice
+    as long as the last (up to DIRECT_ITERATIONS), so that a case that fails spends its
+    budget on Newton, not on FIRE."""
     for softening in softenings(case):
         soft = Statics(case, softening)
         x = relax(soft, x, start, size, search)
@@ -510,12 +519,14 @@ def _fall_back(case, statics, x, start, size, force_tolerance, max_iterations, s
         except _Unfinished as still:
             x = still.x  # the next, stiffer stage goes on from here
         search.stages.append(softening)
+    window = STALL_WINDOW
     while True:
         x = relax(statics, x, start, size, search)
         budget = min(DIRECT_ITERATIONS, max_iterations - search.iterations)
         try:
-            return minimise(statics, x, start, size, force_tolerance, budget, search)
+            return minimise(statics, x, start, size, force_tolerance, budget, search, window)
         except _Unfinished as unfinished:
+            window = min(2 * window, DIRECT_ITERATIONS)
             if search.iterations >= max_iterations:
                 raise NoEquilibriumError(f"{case.path}: the equilibrium search {unfinished}; "
                                          f"{search.iterations} Newton iterations and {search.relaxation_steps} "
@@ -541,15 +552,25 @@ def solve_equilibrium(case, force_tolerance=None, max_iterations=2000):
 
     Stops once the net force on every ball is below the round-off of its own terms (see
     the module docstring), or below `force_tolerance` (N) where that is given and larger,
-    and the last Newton step no longer halved it. Where DIRECT_ITERATIONS do not get there
-    (balls that must travel far over stiff contacts, such as a loose cloud poured into a
-    box: a step along a curved contact cannot be longer than about sqrt(2 R overlap); or a
-    packing that rearranges under its loads), the search falls back on energy minimisation
+    and the last Newton step no longer halved it. Where Newton does not get there (within
+    DIRECT_ITERATIONS, or STALL_WINDOW iterations do not halve the residual: balls that must
+    travel far over stiff contacts, such as a loose cloud poured into a box, where a step
+    along a curved contact cannot be longer than about sqrt(2 R overlap); or a packing that
+    rearranges under its loads), the search falls back on energy minimisation
     (FIRE, `relax`) from the iterate it reached (`_fall_back`). Raises NoEquilibriumError,
     naming the balls, where there is no equilibrium or the search fails within
     `max_iterations` Newton iterations.
+
+    BLAS runs on one thread: its factorisations are small or sparse, and a second thread
+    only spins (seed 100 of the closed family: 4.4 s -> 3.1 s; seed 143: 0.55 -> 0.29 s).
     """
     started = time.perf_counter()
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _solved(case, force_tolerance, max_iterations, started)
+
+
+def _solved(case, force_tolerance, max_iterations, started):
+    """solve_equilibrium's search, timed from `started` (perf_counter, s)."""
     statics = Statics(case)
     x = np.array(case.positions.T, order="C")
     start = x.copy()
@@ -569,7 +590,7 @@ def solve_equilibrium(case, force_tolerance=None, max_iterations=2000):
         "case": case.name,
         "case_file": str(case.path),
         "case_sha256": case.sha256,
-        "method": "Levenberg-Marquardt-damped Newton on the potential energy, exact sparse Hessian, "
+        "method": "Levenberg-Marquardt-damped Newton on the potential energy, exact Hessian, "
                   "primal-dual active contact set" + (", stiffness continuation" if search.stages else ""),
         "newton_iterations": search.iterations,
         "rejected_steps": search.rejected,

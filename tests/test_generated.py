@@ -391,3 +391,18 @@ def test_every_peer_stops_at_the_native_step(chosen, peer_runs, peer):
     assert native.info["equilibrium_reached"] and theirs.info["equilibrium_reached"]
     assert theirs.info["steps"] == native.info["steps"]
     assert theirs.info["unbalanced_ratio"] == pytest.approx(native.info["unbalanced_ratio"], rel=1e-3)
+
+
+def test_a_stalled_newton_search_hands_over_to_fire_and_lands_on_the_equilibrium(monkeypatch):
+    """Forced to stall at once (a window of one iteration), the search goes through FIRE and
+    back to Newton (its window doubling each round) and still ends at an equilibrium that
+    the native dynamic run agrees with, to that run's own accuracy."""
+    import scarab.equilibrium as equilibrium
+
+    case = generated_case(0, SMALL_CLOSED)
+    monkeypatch.setattr(equilibrium, "STALL_WINDOW", 1)
+    exact = solve_equilibrium(case)
+    assert exact.info["relaxation_steps"] > 0
+    assert exact.info["residual_per_round_off"] <= 1e3
+    found = agreement(case, exact, run(case))
+    assert found["verdict"] in ("same", "zero mode"), found
