@@ -373,12 +373,14 @@ class Search:
         self.iterations, self.rejected, self.history, self.stages, self.relaxation_steps = 0, 0, [], [], 0
 
 
-def minimise(statics, x, start, size, force_tolerance, max_iterations, search, window=STALL_WINDOW):
+def minimise(statics, x, start, size, force_tolerance, max_iterations, search, window=None):
     """Damped Newton iterations on the potential energy of `statics` from positions x
     ((3, n), m) until every ball's residual is at round-off (or below force_tolerance, N);
     returns (x, contacts, state, residual, ratio). Raises NoEquilibriumError if a ball moves
     farther than `size` (m) from `start`, _Unfinished if the budget runs out, `window`
-    iterations have not halved the residual or no step lowers the energy."""
+    (default STALL_WINDOW) iterations have not halved the residual or no step lowers the
+    energy."""
+    window = window or STALL_WINDOW
     case = statics.case
     contacts = statics.candidates(x)
     state, residual = statics.forces(x, contacts)
