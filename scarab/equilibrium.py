@@ -84,9 +84,9 @@ ACTIVE_ROUNDS = 8     # times at most a step is solved again with the contacts i
 # Newton iterations in which the smallest residual must halve, or the search hands over to FIRE:
 # a packing that rearranges takes damped steps of a few hundredths of `reach` for as long as it
 # is let (most of the closed 10-2000 family ran its 100 direct iterations and then converged
-# within a few after FIRE). The family's static time with it 517 s (5 of its 97 stopped members
-# slower than their dynamic run), with 30 iterations 748 s (4); before it and the active-set
-# rounds that stop cycling, 1352 s (9)
+# within a few after FIRE). The family's static time with it 517-576 s in two passes (3-5 of its
+# 97 stopped members slower than their dynamic run), with 30 iterations 748 s (4); before it
+# and the active-set rounds that stop cycling, 1352 s (9)
 STALL_WINDOW = 10
 # After an accepted step the damping falls (Nielsen's rule) but not below twice the largest at
 # which H + lambda D was lately found indefinite, that memory shrinking by this factor an
@@ -106,7 +106,7 @@ SMALL_MATRIX = 300    # and up to which the stiffness is a dense matrix: its mod
 # the 37 of 60 members of 10-300 balls whose runs stopped, and 533 on one of 88 stopped
 # members of the closed 10-2000 family (seed 53, stopped in a creep's lull); with the
 # generator's stop at 5e-8 twice as many of these units for the same distance, so 800;
-# at 5e-8, up to 344 on the 97 stopped members of that family (seed 160): a factor 2.3 below
+# at 5e-8, up to about 350 on the 97 stopped members of that family (seed 160): 2.3 times below
 STOP_POSITION_FACTOR = 800.0
 
 
@@ -386,13 +386,13 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search, w
     state, residual = statics.forces(x, contacts)
     lam, growth = LAMBDA_START, 2.0
     indefinite_at = 0.0  # the largest damping at which H + lambda D was found indefinite, lately
-    previous, ratios = math.inf, []
+    ratios = []  # the residual per round-off of each iteration so far
     for iteration in range(max_iterations + 1):
         floor = np.maximum(statics.round_off(x, contacts, state), force_tolerance or 0.0)
         ratio = _ratio(_by_ball(residual), floor)  # residual in units of its round-off
         largest = float(_by_ball(residual).max())
         search.history.append(largest)
-        if ratio <= 1.0 and (previous < 2.0 * ratio or largest == 0.0):
+        if ratio <= 1.0 and ((ratios and ratios[-1] < 2.0 * ratio) or largest == 0.0):
             return x, contacts, state, residual, ratio
         worst = case.ids[np.argsort(-_by_ball(residual))[:5]].tolist()
         if iteration == max_iterations:
@@ -402,7 +402,6 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search, w
         if len(ratios) > window and min(ratios[-window:]) > 0.5 * min(ratios[:-window]):
             raise _Unfinished(x, f"stalled: {window} iterations did not halve the residual (largest residual force "
                                  f"{largest:.3g} N, on balls {worst}, {ratio:.3g} times its round-off)")
-        previous = ratio
         metric = statics.damping_metric(contacts, state)
         indefinite_at *= INDEFINITE_MEMORY
         while True:
@@ -458,10 +457,12 @@ def relax(statics, x, start, size, search, max_steps=FIRE_STEPS, tolerance=FIRE_
         state, force = statics.forces(x, contacts)
         if float(_by_ball(force).max()) <= target:
             break
-        now = state.overlap > 0.0  # the inertia is found again for new candidates, where a contact
-        if metric_age >= 20 or contacts is not weighed or not np.array_equal(now, touching):  # opens or closes, and
-            inertia = 2.0 * float(statics.damping_metric(contacts, state).max())  # as the normals turn:
-            touching, metric_age, weighed = now, 0, contacts  # every contact <= 1 rad per unit time
+        # the inertia (every contact at <= 1 rad per unit time) is found again for new candidates,
+        # where a contact opens or closes, and every 20 steps as the normals turn
+        now = state.overlap > 0.0
+        if metric_age >= 20 or contacts is not weighed or not np.array_equal(now, touching):
+            inertia = 2.0 * float(statics.damping_metric(contacts, state).max())
+            touching, metric_age, weighed = now, 0, contacts
         metric_age += 1
         power = float(np.vdot(force, velocity))
         if power > 0.0:

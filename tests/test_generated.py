@@ -20,7 +20,7 @@ from scarab.generate import Family, generated_case
 from scarab.solver import run
 from scarab.transform import moved, relabelled, rescaled
 
-from conftest import CASES
+from conftest import CASES, SHIFT, TURN
 
 
 SMALL = Family(balls=(10, 40))
@@ -406,3 +406,30 @@ def test_a_stalled_newton_search_hands_over_to_fire_and_lands_on_the_equilibrium
     assert exact.info["residual_per_round_off"] <= 1e3
     found = agreement(case, exact, run(case))
     assert found["verdict"] in ("same", "zero mode"), found
+
+
+@pytest.mark.parametrize("variant", ["paper", "generated", "turned", "rescaled"])
+def test_dense_and_sparse_damped_steps_reach_the_same_equilibrium(variant, monkeypatch):
+    """Below SMALL_MATRIX degrees of freedom the damped steps are dense LAPACK solves;
+    forced onto SuperLU's sparse factors the search lands on the same equilibrium, within
+    the two answers' own position error estimates (the paper's case, and a closed member
+    that goes through FIRE, as drawn, turned and in other units)."""
+    import scarab.equilibrium as equilibrium
+
+    case = load_case(CASES / "paper_50_balls.toml") if variant == "paper" else generated_case(0, SMALL_CLOSED)
+    if variant == "turned":
+        case = moved(case, TURN, SHIFT)
+    elif variant == "rescaled":
+        case = rescaled(case, 2.0**3, 2.0**-2, 2.0**5)
+    dense_steps, original = [], equilibrium.DenseFactors
+    monkeypatch.setattr(equilibrium, "DenseFactors", lambda matrix: dense_steps.append(1) or original(matrix))
+    dense = equilibrium.solve_equilibrium(case)
+    assert dense_steps
+    monkeypatch.setattr(equilibrium, "SMALL_MATRIX", 0)
+    dense_steps.clear()
+    sparse = equilibrium.solve_equilibrium(case)
+    assert not dense_steps
+    own = dense.info["position_error_estimate_m"] + sparse.info["position_error_estimate_m"]
+    size = float(np.abs(case.positions).max() + case.radii.max())
+    assert own < 1e-10 * size
+    assert np.abs(sparse.positions - dense.positions).max() <= own + 1e-15 * size

@@ -80,20 +80,3 @@ def test_cli_equilibrium_writes_positions_and_contacts(tmp_path):
     assert back.velocities is None
     assert abs(back.contacts.force_of(31, 46) - 1259.01) < 0.01
 
-
-def test_dense_and_sparse_damped_steps_reach_the_same_equilibrium(paper_case, monkeypatch):
-    """The paper's 150 degrees of freedom take dense LAPACK steps; forced onto SuperLU's
-    sparse factors the search lands on the same equilibrium, to round-off."""
-    import scarab.equilibrium as equilibrium
-
-    dense_steps, original = [], equilibrium.DenseFactors
-    monkeypatch.setattr(equilibrium, "DenseFactors", lambda matrix: dense_steps.append(1) or original(matrix))
-    dense = equilibrium.solve_equilibrium(paper_case)
-    assert dense_steps
-    monkeypatch.setattr(equilibrium, "SMALL_MATRIX", 0)
-    dense_steps.clear()
-    sparse = equilibrium.solve_equilibrium(paper_case)
-    assert not dense_steps
-    for result in (dense, sparse):
-        assert result.info["max_residual_force_N"] < 1e-6
-    assert np.abs(sparse.positions - dense.positions).max() < 1e-12
