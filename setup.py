@@ -1,6 +1,6 @@
 """Build of the compiled step kernel; all other metadata is in pyproject.toml.
 
-scarab/_kernel.c is built twice: scarab._kernel for the baseline of the processor family
+scarab/_kernel.c (with scarab/_fire.c) is built twice: scarab._kernel for the baseline of the processor family
 (x86-64: SSE2), which every machine runs, and, where the compiler takes the flags,
 scarab._kernel_v4 for x86-64-v4 (AVX-512: the pair loop runs 8 pairs a SIMD instruction,
 with hardware gathers of the balls' data). scarab/compiled.py loads the second only where
@@ -12,6 +12,7 @@ import tempfile
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
+SOURCES = ["scarab/_kernel.c", "scarab/_fire.c"]  # the step kernel; FIRE energy minimisation
 BASE = ["-O3", "-fno-math-errno", "-fopenmp"]  # OpenMP: threads over the contacts
 # no fused multiply-adds in either build: the kernel's arithmetic is the NumPy reference's
 # (to round-off), and the two builds give the same numbers
@@ -45,6 +46,8 @@ class BuildKernel(build_ext):
 
 
 setup(ext_modules=[
-    Extension("scarab._kernel", ["scarab/_kernel.c"], extra_compile_args=BASE, extra_link_args=["-fopenmp"]),
-    Extension("scarab._kernel_v4", ["scarab/_kernel.c"], extra_compile_args=BASE + WIDE, extra_link_args=["-fopenmp"]),
+    Extension("scarab._kernel", SOURCES, extra_compile_args=BASE, extra_link_args=["-fopenmp"],
+              depends=["scarab/_layout.h"]),
+    Extension("scarab._kernel_v4", SOURCES, extra_compile_args=BASE + WIDE, extra_link_args=["-fopenmp"],
+              depends=["scarab/_layout.h"]),
 ], cmdclass={"build_ext": BuildKernel})

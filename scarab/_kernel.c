@@ -30,6 +30,7 @@
  * counts differ from it by round-off in the order of the sums).
  */
 #include <Python.h>
+#include "_layout.h"
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -90,26 +91,9 @@ typedef struct {
     X(history) X(sliding) X(shear_stiffness) X(friction) X(static_friction) X(shear_energy) X(friction_loss) X(threads) \
     X(team) X(ball_split) X(pair_split) X(wall_split) X(record_split) X(records) X(cleared)
 
-/* The layout of KernelState as this compiler lays it out: sizeof(KernelState), then the name, offset
- * and size of every field in declaration order. scarab/stepping.py checks its ctypes
- * mirror against it when the library loads (a field added on one side only would
- * otherwise shift every later one and corrupt memory silently). */
-#define SCENE_FIELD(name) {#name, offsetof(KernelState, name), sizeof(((KernelState *)0)->name)},
-static const struct { const char *name; size_t offset, size; } scene_fields[] = {SCENE_FIELDS(SCENE_FIELD)};
-
-/* Writes up to `capacity` field names, offsets and sizes (offsets and sizes interleaved);
- * returns sizeof(KernelState), and the field count in *count. */
-int64_t scarab_scene_layout(const char **names, int64_t *offsets_sizes, int64_t capacity, int64_t *count)
-{
-    const int64_t fields = (int64_t)(sizeof(scene_fields) / sizeof(scene_fields[0]));
-    for (int64_t f = 0; f < fields && f < capacity; f++) {
-        names[f] = scene_fields[f].name;
-        offsets_sizes[2 * f] = (int64_t)scene_fields[f].offset;
-        offsets_sizes[2 * f + 1] = (int64_t)scene_fields[f].size;
-    }
-    *count = fields;
-    return (int64_t)sizeof(KernelState);
-}
+/* The layout of KernelState, for scarab/stepping.py's ctypes mirror (scarab/_layout.h). */
+#define SCENE_FIELD(name) LAYOUT_FIELD(KernelState, name)
+STRUCT_LAYOUT(scarab_scene_layout, KernelState, SCENE_FIELDS(SCENE_FIELD))
 
 /* A vector of three components, passed by value: the compiler keeps its parts in
  * registers (arrays of three in structures it kept on the stack). */

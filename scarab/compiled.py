@@ -1,6 +1,6 @@
 """The compiled kernel (scarab/_kernel.c) loaded through ctypes, or None where it is not
-built: the leapfrog step (used by scarab.stepping) and the cell-list pair search (used by
-scarab.neighbours)."""
+built: the leapfrog step (used by scarab.stepping), the cell-list pair search (used by
+scarab.neighbours) and FIRE energy minimisation (scarab/_fire.c, used by scarab.fire)."""
 
 import ctypes
 import importlib.util
@@ -38,21 +38,38 @@ def _library():
     lib.scarab_pairs.restype = ctypes.c_int64
     lib.scarab_pairs.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_int64, ctypes.c_void_p,
                                  ctypes.c_int64]
-    lib.scarab_scene_layout.restype = ctypes.c_int64
-    lib.scarab_scene_layout.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p]
+    for layout in (lib.scarab_scene_layout, lib.scarab_fire_layout):
+        layout.restype = ctypes.c_int64
+        layout.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p]
+    lib.scarab_fire.restype = ctypes.c_int64
+    lib.scarab_fire.argtypes = [ctypes.c_void_p]
     return lib
 
 
 LIBRARY = _library()
 
 
-def scene_layout(library):
-    """(sizeof(KernelState), [(field name, offset, size)]) of the C struct KernelState as the library was
-    compiled (scarab_scene_layout), in bytes."""
+def struct_layout(function):
+    """(sizeof, [(field name, offset, size)]) in bytes of a C struct as the library was compiled,
+    from its layout function (scarab_scene_layout: KernelState; scarab_fire_layout: Fire)."""
     capacity = 128
     names, numbers, count = (ctypes.c_char_p * capacity)(), (ctypes.c_int64 * (2 * capacity))(), ctypes.c_int64()
-    size = library.scarab_scene_layout(names, numbers, capacity, ctypes.byref(count))
+    size = function(names, numbers, capacity, ctypes.byref(count))
     return size, [(names[f].decode(), numbers[2 * f], numbers[2 * f + 1]) for f in range(min(count.value, capacity))]
+
+
+def check_layout(structure, layout, c_struct):
+    """Raise RuntimeError unless the ctypes `structure` has the fields, in order, offsets,
+    sizes and total size of `layout` (struct_layout's, of the C struct named `c_struct`)."""
+    size, fields = layout
+    mirror = [(name, getattr(structure, name).offset, getattr(structure, name).size) for name, _ in structure._fields_]
+    if mirror == fields and ctypes.sizeof(structure) == size:
+        return
+    differ = next((f"{theirs} in C against {mine} in ctypes" for mine, theirs in zip(mirror, fields)
+                   if mine != theirs), f"{len(fields)} fields in C against {len(mirror)} in ctypes")
+    raise RuntimeError(f"the ctypes mirror {structure.__name__} ({structure.__module__}) does not match the C struct "
+                       f"{c_struct}: field (name, offset, size) {differ}; sizes {size} (C) and "
+                       f"{ctypes.sizeof(structure)} (ctypes). Change both sides alike and rebuild the kernel")
 
 
 def cell_list_pairs(points, reach, pad):

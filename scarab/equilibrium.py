@@ -59,8 +59,9 @@ from threadpoolctl import threadpool_limits
 
 from .version import __version__
 from .blocks import block_matrix, dense_block_matrix, projector_blocks, summed_blocks
+from . import fire
 from .errors import ScarabError
-from .forces import normal_contacts, row_dot, sum_onto_balls, sum_per_body
+from .forces import magnitudes, normal_contacts, row_dot, sum_onto_balls, sum_per_body
 from .neighbours import build
 from .results import RunResult, attach_contact_points, contacts_in_touch, write_result
 from .runfolder import claim, write_manifest
@@ -77,7 +78,6 @@ AGREE_POSITION, AGREE_FORCE = 1e-12, 1e-9  # round-off of positions (per scene s
 ACCEPT = 1e-4         # a step must realise this fraction of the predicted energy decrease
 DIRECT_ITERATIONS = 100  # the most a round of Newton iterations takes before FIRE or the continuation
 FIRE_STEPS = 20000    # energy-minimisation steps a stage may take before Newton takes over again
-FIRE_DT, FIRE_MIXING = 0.1, 0.1  # FIRE's starting step (fictitious time) and velocity mixing
 FIRE_TOLERANCE = 1e-6  # FIRE stops where the largest residual is this part of the largest external force
 SOFT_STRAIN = 0.01    # overlap per smallest radius the softest continuation stage allows the whole load
 ACTIVE_ROUNDS = 8     # times at most a step is solved again with the contacts it closes
@@ -124,6 +124,8 @@ class Statics:
     """The conservative part of a case's scene: its springs and final external forces, and
     the pieces of the damped Newton iteration on its potential energy."""
 
+    springs_only = True  # forces() are the springs' and the external forces: FIRE may run compiled (scarab.fire)
+
     def __init__(self, case, softening=1.0):
         scene = Setup.of(case)
         if scene.rotation or case.bonds is not None:
@@ -136,6 +138,8 @@ class Statics:
                      for law in (case.ball_ball, case.ball_wall)]  # a continuation's softer springs
         self.external = scene.external_forces(math.inf)  # N, (3, n): gravity and loads at full value
         self.reach = 0.5 * float(case.radii.min())  # m, the largest move of a ball in one iteration
+        # N/m: FIRE's inertia is twice the largest of the damping metric, at least twice this
+        self.metric_floor = D_FLOOR * max(law.normal_stiffness for law in self.laws)
         self._ordered = (None, None)  # (contacts, the fill-reducing order of their last factorisation)
 
     def candidates(self, x):
@@ -176,7 +180,7 @@ class Statics:
         m = contacts.n_pairs
         per_ball = (np.bincount(contacts.i, scale[:m], n) + np.bincount(contacts.j, scale[:m], n)
                     + np.bincount(contacts.wall_ball, scale[m:], n))
-        return ROUND_OFF_UNITS * EPS * (per_ball + _by_ball(self.external))
+        return ROUND_OFF_UNITS * EPS * (per_ball + magnitudes(self.external))
 
     def hessian(self, contacts, state, active, shift=None, dense=False):
         """Sparse stiffness matrix (3n x 3n, N/m) of the `active` contacts: k e e^T, less
@@ -235,7 +239,7 @@ class Statics:
                 self._ordered = (contacts, factors.order)
             rhs = self.external + sum_onto_balls(contacts, (stiffness * overlap * active) * state.direction, n)
             step = factors.solve(rhs)
-            lengths = _by_ball(step)
+            lengths = magnitudes(step)
             if not np.all(np.isfinite(lengths)):
                 return step, math.nan, factors.definite
             step *= np.minimum(1.0, self.reach / np.maximum(lengths, 1e-300))  # each ball at most `reach`
@@ -279,11 +283,6 @@ def _ratio(residual, floor):
     """The largest residual in units of its ball's round-off floor (a ball with neither force
     nor contact has both zero: it counts as 0)."""
     return float(np.max(np.divide(residual, floor, out=np.zeros_like(residual), where=residual > 0.0)))
-
-
-def _by_ball(vectors):
-    """|v| per ball of a (3, n) array."""
-    return np.sqrt(np.add.reduce(vectors * vectors, 0))
 
 
 def newton_step(system, residual, lam, metric):
@@ -347,7 +346,7 @@ def distance_to_equilibrium(case, positions):
     how far a state (a dynamic run's end, say) is from it, to first order."""
     statics = Statics(case)
     contacts, state, residual, hessian = _linearised(statics, positions)
-    return _by_ball(newton_step(hessian, residual, LAMBDA_MIN, statics.damping_metric(contacts, state)))
+    return magnitudes(newton_step(hessian, residual, LAMBDA_MIN, statics.damping_metric(contacts, state)))
 
 
 def _linearised(statics, positions):
@@ -389,12 +388,12 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search, w
     ratios = []  # the residual per round-off of each iteration so far
     for iteration in range(max_iterations + 1):
         floor = np.maximum(statics.round_off(x, contacts, state), force_tolerance or 0.0)
-        ratio = _ratio(_by_ball(residual), floor)  # residual in units of its round-off
-        largest = float(_by_ball(residual).max())
+        ratio = _ratio(magnitudes(residual), floor)  # residual in units of its round-off
+        largest = float(magnitudes(residual).max())
         search.history.append(largest)
         if ratio <= 1.0 and ((ratios and ratios[-1] < 2.0 * ratio) or largest == 0.0):
             return x, contacts, state, residual, ratio
-        worst = case.ids[np.argsort(-_by_ball(residual))[:5]].tolist()
+        worst = case.ids[np.argsort(-magnitudes(residual))[:5]].tolist()
         if iteration == max_iterations:
             raise _Unfinished(x, f"did not converge in {max_iterations} iterations (largest residual force "
                                  f"{largest:.3g} N, on balls {worst}, {ratio:.3g} times its round-off)")
@@ -432,58 +431,21 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search, w
         x = trial
         contacts = statics.candidates(x)
         state, residual = statics.forces(x, contacts)
-        escaped = _by_ball(x - start) > size
+        escaped = magnitudes(x - start) > size
         if escaped.any():
             raise NoEquilibriumError(_escape_message(statics, escaped, size))
 
 
 def relax(statics, x, start, size, search, max_steps=FIRE_STEPS, tolerance=FIRE_TOLERANCE, force_scale=None):
-    """Energy minimisation by FIRE (Bitzek et al. 2006, Phys. Rev. Lett. 97, 170201) from
-    positions x ((3, n), m): damped dynamics with fictitious inertia that keeps the
-    velocity turned along the force while the power F . v stays positive and stops it
-    when it does not. The fictitious inertia is twice the largest damping metric D (N/m),
-    so that no mode is faster than one radian per unit of fictitious time (found again where
-    a contact opens or closes, and every 20 steps); a ball moves at most `reach` / 4 a step.
-    Returns positions where the largest residual is
-    below `tolerance` of `force_scale` (N; default the largest external force on a ball),
-    or after max_steps."""
-    contacts, built = statics.candidates(x), x.copy()
-    velocity, dt, mixing, calm = np.zeros_like(x), FIRE_DT, FIRE_MIXING, 0
-    target = tolerance * (float(_by_ball(statics.external).max()) if force_scale is None else force_scale)
-    touching, metric_age, weighed = None, 0, None
-    for step in range(max_steps):
-        if float(_by_ball(x - built).max()) > 0.5 * statics.reach:
-            contacts, built = statics.candidates(x), x.copy()
-        state, force = statics.forces(x, contacts)
-        if float(_by_ball(force).max()) <= target:
-            break
-        # the inertia (every contact at <= 1 rad per unit time) is found again for new candidates,
-        # where a contact opens or closes, and every 20 steps as the normals turn
-        now = state.overlap > 0.0
-        if metric_age >= 20 or contacts is not weighed or not np.array_equal(now, touching):
-            inertia = 2.0 * float(statics.damping_metric(contacts, state).max())
-            touching, metric_age, weighed = now, 0, contacts
-        metric_age += 1
-        power = float(np.vdot(force, velocity))
-        if power > 0.0:
-            speed, pull = float(np.linalg.norm(velocity)), float(np.linalg.norm(force))
-            velocity = (1.0 - mixing) * velocity + mixing * speed * force / pull
-            calm += 1
-            if calm > 5:
-                dt, mixing = min(1.1 * dt, 10.0 * FIRE_DT), 0.99 * mixing
-        else:
-            velocity[:] = 0.0
-            dt, mixing, calm = 0.5 * dt, FIRE_MIXING, 0
-        velocity += force / inertia * dt
-        move = velocity * dt
-        lengths = _by_ball(move)
-        move *= np.minimum(1.0, 0.25 * statics.reach / np.maximum(lengths, 1e-300))
-        x = x + move
-        search.relaxation_steps += 1
-        if step % 64 == 0:  # a step moves a ball at most reach / 4, far less than the scene's size
-            escaped = _by_ball(x - start) > size
-            if escaped.any():
-                raise NoEquilibriumError(_escape_message(statics, escaped, size))
+    """Energy minimisation by FIRE (scarab.fire) from positions x ((3, n), m); returns
+    positions where the largest residual is below `tolerance` of `force_scale` (N; default
+    the largest external force on a ball), or after max_steps. Raises NoEquilibriumError
+    where a ball moves farther than `size` (m) from `start`."""
+    target = tolerance * (float(magnitudes(statics.external).max()) if force_scale is None else force_scale)
+    x, steps, escaped = fire.minimise(statics, x, start, size, max_steps, target)
+    search.relaxation_steps += steps
+    if escaped is not None:
+        raise NoEquilibriumError(_escape_message(statics, escaped, size))
     return x
 
 
@@ -499,7 +461,7 @@ def _escape_message(statics, escaped, size):
 def softenings(case):
     """Stiffness factors (< 1, ascending by tenfolds) of the continuation: the softest lets
     the whole external load squeeze a contact by SOFT_STRAIN of the smallest radius."""
-    total = float(np.sum(_by_ball(Statics(case).external)))
+    total = float(np.sum(magnitudes(Statics(case).external)))
     stiffness = min(case.ball_ball.normal_stiffness, case.ball_wall.normal_stiffness if case.walls else math.inf)
     softest = total / (SOFT_STRAIN * float(case.radii.min()) * stiffness)
     if not 0.0 < softest < 1.0:
@@ -600,9 +562,9 @@ def _solved(case, force_tolerance, max_iterations, started):
         "continuation_stiffness_factors": search.stages,
         "relaxation_steps": search.relaxation_steps,
         "residual_history_N": search.history,
-        "max_residual_force_N": float(_by_ball(residual).max()),
+        "max_residual_force_N": float(magnitudes(residual).max()),
         "residual_per_round_off": ratio,
-        "position_error_estimate_m": float(_by_ball(correction).max()),
+        "position_error_estimate_m": float(magnitudes(correction).max()),
         "wall_clock_s": time.perf_counter() - started,
         "equilibrium_reached": True,
         "n_balls": case.n_balls,
@@ -716,7 +678,7 @@ def stop_tolerances(case, exact):
     position = STOP_POSITION_FACTOR * case.equilibrium.tolerance * mean_force / stiffness
     if shape is None or mean_force == 0.0:
         return position, 0.0
-    shape = shape / float(_by_ball(shape).max())  # the ball that moves most moves by 1 m
+    shape = shape / float(magnitudes(shape).max())  # the ball that moves most moves by 1 m
     change = np.abs(contacts.stiffness * statics.overlap_change(contacts, state, shape))[state.overlap > 0.0]
     return position, position * float(change.max(initial=0.0)) / mean_force
 

@@ -42,6 +42,11 @@ def row_dot(a, b):
     return np.add.reduce(a * b, 0)
 
 
+def magnitudes(vectors):
+    """|v| of each column of a (3, m) array."""
+    return np.sqrt(row_dot(vectors, vectors))
+
+
 def spring_force(overlap, stiffness):
     """Elastic normal force magnitudes k_n max(overlap, 0) (N)."""
     return stiffness * np.maximum(overlap, 0.0)

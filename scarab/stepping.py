@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from .bonds import bond_forces, glue
-from .compiled import LIBRARY, scene_layout
+from .compiled import LIBRARY, check_layout, struct_layout
 from .errors import UsageError
 from .forces import ContactState, normal_contacts, spring_force
 from .rolling import rolling_torques
@@ -243,23 +243,8 @@ class KernelState(ctypes.Structure):
     ]
 
 
-def check_layout(structure, layout):
-    """Raise RuntimeError unless the ctypes `structure` has the fields, in order, offsets,
-    sizes and total size of `layout` ((size, [(name, offset, size)]), the C struct's, from
-    scene_layout)."""
-    size, fields = layout
-    mirror = [(name, getattr(structure, name).offset, getattr(structure, name).size) for name, _ in structure._fields_]
-    if mirror == fields and ctypes.sizeof(structure) == size:
-        return
-    differ = next((f"{theirs} in C against {mine} in ctypes" for mine, theirs in zip(mirror, fields)
-                   if mine != theirs), f"{len(fields)} fields in C against {len(mirror)} in ctypes")
-    raise RuntimeError(f"the ctypes mirror {structure.__name__} (scarab/stepping.py) does not match the C struct "
-                       f"KernelState of scarab/_kernel.c: field (name, offset, size) {differ}; sizes {size} (C) and "
-                       f"{ctypes.sizeof(structure)} (ctypes). Change both sides alike and rebuild the kernel")
-
-
 if LIBRARY is not None:
-    check_layout(KernelState, scene_layout(LIBRARY))
+    check_layout(KernelState, struct_layout(LIBRARY.scarab_scene_layout), "KernelState of scarab/_kernel.c")
 
 
 def _ptr(array, kind=_P):

@@ -1,6 +1,7 @@
 """The compiled step kernel against the NumPy reference (with and without shear springs),
 and the neighbour search paths."""
 
+import math
 import os
 import subprocess
 import sys
@@ -96,19 +97,77 @@ def test_kernel_options_it_cannot_honour_are_one_line_errors(tmp_path, capsys):
     assert "the NumPy kernel runs on one thread" in err and "Traceback" not in err
 
 
-def test_the_ctypes_mirror_of_the_scene_matches_the_compiled_struct_and_a_wrong_one_is_refused():
-    """The C struct's sizes and offsets (scarab_scene_layout) against the ctypes mirror; a
-    mirror with a field missing, or a field of another size, is a clear error."""
+@pytest.mark.parametrize("mirror, c_struct", [("scarab.stepping.KernelState", "KernelState"),
+                                               ("scarab.fire.FireRecord", "Fire")])
+def test_a_ctypes_mirror_matches_its_compiled_struct_and_a_wrong_one_is_refused(mirror, c_struct):
+    """The C structs' sizes and offsets (scarab_scene_layout, scarab_fire_layout) against
+    their ctypes mirrors; a mirror with a field missing, or a field of another size, is a
+    clear error."""
     import ctypes
+    import importlib
 
-    from scarab.compiled import scene_layout
-    from scarab.stepping import KernelState, check_layout
+    from scarab.compiled import check_layout, struct_layout
 
-    layout = scene_layout(LIBRARY)
-    assert [field[0] for field in layout[1]] == [name for name, _ in KernelState._fields_]
-    check_layout(KernelState, layout)
-    for fields in (KernelState._fields_[:3] + KernelState._fields_[4:],  # n_groups dropped
-                   [(name, ctypes.c_int32 if name == "m_walls" else kind) for name, kind in KernelState._fields_]):
-        wrong = type("KernelState", (ctypes.Structure,), {"_fields_": fields})
-        with pytest.raises(RuntimeError, match="does not match the C struct KernelState"):
-            check_layout(wrong, layout)
+    module, name = mirror.rsplit(".", 1)
+    structure = getattr(importlib.import_module(module), name)
+    layout = struct_layout(getattr(LIBRARY, {"KernelState": "scarab_scene_layout", "Fire": "scarab_fire_layout"}[c_struct]))
+    assert [field[0] for field in layout[1]] == [field for field, _ in structure._fields_]
+    check_layout(structure, layout, c_struct)
+    fields = structure._fields_
+    for changed in (fields[:3] + fields[4:],  # the fourth field dropped
+                    [(field, ctypes.c_int32 if field == "m_walls" else kind) for field, kind in fields]):
+        wrong = type(name, (ctypes.Structure,), {"_fields_": changed})
+        with pytest.raises(RuntimeError, match=f"does not match the C struct {c_struct}"):
+            check_layout(wrong, layout, c_struct)
+
+
+def _fire_both_ways(case, size=math.inf):
+    """(NumPy, compiled) results of scarab.fire.minimise from the case's start to 1e-6 of its
+    largest external force, each with the number of candidate lists it built."""
+    from scarab.equilibrium import Statics
+    from scarab.fire import magnitudes, minimise
+
+    runs = []
+    for compiled in (False, True):
+        statics, built = Statics(case), []
+        candidates = statics.candidates
+        statics.candidates = lambda x: built.append(1) or candidates(x)
+        x = np.array(case.positions.T, order="C")
+        target = 1e-6 * float(magnitudes(statics.external).max())
+        runs.append((*minimise(statics, x, x.copy(), size, 20000, target, compiled=compiled), len(built)))
+    return runs
+
+
+@pytest.mark.parametrize("variant", ["paper", "generated", "turned"])
+def test_compiled_and_numpy_fire_steps_agree_to_round_off(variant):
+    """FIRE energy minimisation (scarab/_fire.c against scarab.fire.numpy_steps): the same
+    number of steps and of candidate lists, and the same positions to round-off, on the
+    paper's case and on a closed generated member, as drawn and turned (its balls move
+    across a rebuild of the candidate list)."""
+    from scarab.generate import Family, generated_case
+    from scarab.transform import moved
+
+    from conftest import CASES, SHIFT, TURN
+
+    case = load_case(CASES / "paper_50_balls.toml") if variant == "paper" else \
+        generated_case(0, Family(balls=(10, 40), closed=True))
+    if variant == "turned":
+        case = moved(case, TURN, SHIFT)
+    (x_ref, steps_ref, escaped_ref, lists_ref), (x, steps, escaped, lists) = _fire_both_ways(case)
+    assert (steps, lists, escaped) == (steps_ref, lists_ref, None) and escaped_ref is None
+    assert 0 < steps < 20000 and (lists >= 2 or variant == "paper")
+    size = float(np.abs(case.positions).max() + case.radii.max())
+    assert np.abs(x - x_ref).max() <= 1e-12 * size
+    assert np.abs(x - case.positions.T).max() > 1e-6 * size  # it did move the balls
+
+
+def test_compiled_and_numpy_fire_both_stop_a_ball_that_escapes(tmp_path):
+    """A ball pushed sideways on a frictionless floor slides away: both FIRE paths stop at the
+    same check (every 64 steps) once it is farther than the scene's size, and name it."""
+    text = case_path("resting_ball").read_text().replace("force = [0.0, 0.0, -100.0]", "force = [10.0, 0.0, -100.0]")
+    path = tmp_path / "pushed.toml"
+    path.write_text(text)
+    (x_ref, steps_ref, escaped_ref, _), (x, steps, escaped, _) = _fire_both_ways(load_case(path), size=0.05)
+    assert steps == steps_ref and steps % 64 == 1
+    assert escaped.tolist() == escaped_ref.tolist() == [True]
+    assert np.abs(x - x_ref).max() <= 1e-12 * 0.05
