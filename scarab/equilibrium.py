@@ -95,6 +95,12 @@ STALL_WINDOW = 10
 # factorisations an iteration (seed 27 of the closed family: 138 of its 248 damped steps; 43
 # of 144 with it; the family's static time 19 % less in all, for Newton iterations median 27 -> 43)
 INDEFINITE_MEMORY = 0.8
+# Where even the model of a refused step does not descend (the step, cut to `reach`, runs deep
+# into contacts its active set left open), lambda grows this much more than Nielsen's doubling:
+# damping too weak to shorten such a step changes nothing in it (seed 184 of the closed family
+# tried the same cut step at lambda 1e-8 to 1e-5, 20 factorisations; with compiled FIRE, the
+# family's static time 370 -> 286 s, Newton iterations max 139 -> 75)
+NON_DESCENT_GROWTH = 10.0
 NULL_STIFFNESS = 1e-10  # a mode stiffer than this part of the largest diagonal stiffness changes an overlap
 DENSE_MODES = 4000    # degrees of freedom up to which all modes are found where ARPACK finds too few
 SMALL_MATRIX = 300    # and up to which the stiffness is a dense matrix: its modes are found directly
@@ -417,7 +423,7 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search, w
                     growth = 2.0
                     break
             search.rejected += 1
-            lam *= growth
+            lam *= growth if predicted > 0.0 else NON_DESCENT_GROWTH * growth
             growth *= 2.0
             if lam > LAMBDA_MAX or (np.isfinite(predicted) and not moved) or ratio <= 1.0:
                 trial = None  # no step can lower the energy, or the residual is round-off and its step too
@@ -529,9 +535,8 @@ def solve_equilibrium(case, force_tolerance=None, max_iterations=2000):
     BLAS runs on one thread: its factorisations are small or sparse, and a second thread
     only spins (seed 100 of the closed family: 4.4 s -> 3.1 s; seed 143: 0.55 -> 0.29 s).
     """
-    started = time.perf_counter()
-    with threadpool_limits(limits=1, user_api="blas"):
-        return _solved(case, force_tolerance, max_iterations, started)
+    with threadpool_limits(limits=1, user_api="blas"):  # timed inside, as a dynamic run is (scarab.solver.run)
+        return _solved(case, force_tolerance, max_iterations, time.perf_counter())
 
 
 def _solved(case, force_tolerance, max_iterations, started):

@@ -25,7 +25,8 @@ long as anyone has run them; a lid presses on every ball.
 
 Every case also carries what a dynamic run needs to settle: critical dashpots for a pair
 of the heaviest balls, ramps over ten contact periods of the heaviest ball, an
-equilibrium stop and a step of half the estimated critical one; and the position and
+equilibrium stop (tight enough for the position tolerance it delivers to resolve the
+contacts' overlaps) and a step of half the estimated critical one; and the position and
 contact-force tolerances that stop delivers (`delivered_tolerances`). Cases are returned as
 `Case` objects and written as case files (`scarab generate`), so every code reads them
 like any other case.
@@ -59,6 +60,12 @@ PRESS_ROUNDS = 12      # lid forces tried where no lid height squeezes the balls
 # 10-2000 family stopped at step 46060 in a creep, 1.26 position tolerances from its
 # equilibrium; at 5e-8 it stops at 47520, settled, 0.25 tolerances away)
 DYNAMIC_TOLERANCE = 5e-8
+# A position check must resolve a member's contacts: where the stop at DYNAMIC_TOLERANCE would
+# deliver a position tolerance above this part of the mean overlap (a packing with a soft mode:
+# seed 1 of the small closed family, 0.27), the member's stop is made as much tighter, but not
+# below STOP_FLOOR (a fifth of it; at 1e-9 the codes no longer stopped at the same step, above)
+RESOLVED_OVERLAP = 0.2
+STOP_FLOOR = 1e-8
 # The peers' ledgers sum the dashpot work by the midpoint rule (first order in dt); the
 # generated cases' dashpots are critical for the heaviest balls, so the peers' balance
 # errors are larger than in the reference cases (YADE 1.3e-5 on seed 3 of the small family).
@@ -389,7 +396,7 @@ def _drawn(seed, family, path):
                                equilibrium=EquilibriumStop(DYNAMIC_TOLERANCE, 20), energy_every=1000,
                                trace_balls=tuple(int(b) for b in case.ids[[0, case.n_balls // 2, -1]]),
                                trace_every=TRACE_EVERY)
-    case = dataclasses.replace(case, tolerances=delivered_tolerances(case, solve_equilibrium(case)))
+    case = _resolving_stop(case, solve_equilibrium(case))
     rotation = Rotation.random(random_state=rng).as_matrix()
     return moved(case, rotation, rng.uniform(-1.0, 1.0, 3) * side)
 
@@ -403,10 +410,28 @@ def delivered_tolerances(case, exact):
     forces up to a few 1e-3 of the mean apart where the slowest mode changes overlaps."""
     from .equilibrium import stop_tolerances
 
-    position, force = stop_tolerances(case, exact)
+    return _member_tolerances(*stop_tolerances(case, exact))
+
+
+def _member_tolerances(position, force):
     base = MEMBER_TOLERANCES
     return dataclasses.replace(base, position=max(base.position, position),
                                equilibrium_force_relative=max(base.equilibrium_force_relative, force))
+
+
+def _resolving_stop(case, exact):
+    """The member with its delivered tolerances, its stop made tighter (down to STOP_FLOOR)
+    where DYNAMIC_TOLERANCE would deliver a position tolerance above RESOLVED_OVERLAP of the
+    mean overlap at its exact equilibrium `exact`: both tolerances the stop delivers are
+    proportional to its own."""
+    from .equilibrium import stop_tolerances
+
+    position, force = stop_tolerances(case, exact)
+    resolved = RESOLVED_OVERLAP * float(np.mean(exact.contacts.overlap)) if len(exact.contacts.overlap) else math.inf
+    stop = case.equilibrium.tolerance
+    tighter = min(1.0, max(STOP_FLOOR / stop, resolved / position)) if position > 0.0 else 1.0
+    return dataclasses.replace(case, equilibrium=dataclasses.replace(case.equilibrium, tolerance=tighter * stop),
+                               tolerances=_member_tolerances(tighter * position, tighter * force))
 
 
 def _uneven_load(rng, force, ball):

@@ -41,9 +41,10 @@ def test_a_generated_case_converges_and_agrees_with_the_dynamic_run(family, seed
     from it as from the equilibrium nearest its own end: they are the same state, or differ
     by a zero mode in which no contact force changes. The run ends within the member's
     position tolerance (what its stop delivers) of that equilibrium, and the tolerance is a
-    part of the overlaps (a quarter at most; 15 % on these members), which a position check
-    must resolve; its contact forces within the force tolerance its stop delivers, a
-    hundredth of the mean contact force at most."""
+    part of the overlaps (a quarter at most; the generator tightens a stop that would
+    deliver more than a fifth), which a position check must resolve; its contact forces
+    within the force tolerance its stop delivers, a hundredth of the mean contact force at
+    most."""
     case = generated_case(seed, family)
     exact = solve_equilibrium(case)
     dynamic = run(case)
