@@ -31,12 +31,11 @@ def block_entries(i, j, pair_blocks, wall_ball, wall_blocks):
 
 def summed_blocks(n, *terms):
     """(n, 3, 3): per ball, the sum of the blocks of each term (balls (k,), blocks (k, 3, 3))."""
-    total = np.zeros((9, n))
-    for balls, blocks in terms:
-        flat = blocks.reshape(-1, 9)
-        for c in range(9):
-            total[c] += np.bincount(balls, flat[:, c], minlength=n)
-    return total.T.reshape(n, 3, 3)
+    balls = np.concatenate([balls for balls, _ in terms])
+    entries = np.concatenate([blocks.reshape(-1, 9) for _, blocks in terms])
+    bins = (9 * balls[:, None] + np.arange(9)).ravel()  # one bincount, not nine a term
+    total = np.bincount(bins, entries.ravel(), minlength=9 * n)
+    return total.astype(float, copy=False).reshape(n, 3, 3)  # without entries bincount counts in integers
 
 
 def block_matrix(diagonal, i, j, off):
