@@ -86,7 +86,8 @@ ACTIVE_ROUNDS = 8     # times at most a step is solved again with the contacts i
 # is let (most of the closed 10-2000 family ran its 100 direct iterations and then converged
 # within a few after FIRE). The family's static time with it 517-576 s in two passes (3-5 of its
 # 97 stopped members slower than their dynamic run), with 30 iterations 748 s (4); before it
-# and the active-set rounds that stop cycling, 1352 s (9)
+# and the active-set rounds that stop cycling, 1352 s (9); with FIRE compiled and
+# NON_DESCENT_GROWTH, 286-322 s (none)
 STALL_WINDOW = 10
 # After an accepted step the damping falls (Nielsen's rule) but not below twice the largest at
 # which H + lambda D was lately found indefinite, that memory shrinking by this factor an
