@@ -72,7 +72,7 @@ def measure(seed, balls, ball_steps, peers=(), closed=False, folder=None):
     generated = time.perf_counter() - started
     try:
         exact = solve_equilibrium(case)
-        tolerances = delivered_tolerances(case, exact)  # the generator's rule now, whenever the member was written
+        tolerances = delivered_tolerances(case, exact)  # by the generator's rule now, for the stop the member carries
     except ScarabError as exc:
         return dict(seed=seed, balls=case.n_balls, failure=f"exact solver: {exc}")
     steps = min(case.n_steps, max(1000, int(ball_steps // case.n_balls)))

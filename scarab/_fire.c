@@ -8,7 +8,7 @@
  * wn[c * m_walls + k] for ball-wall contact k; contacts are ball pairs first, then ball-wall
  * contacts. A call runs on one candidate list: it returns FIRE_REBUILD as soon as a ball has
  * moved more than half of `reach` from where the list was built, and the caller builds the
- * list again and calls once more with the same Fire record.
+ * list again and calls once more with FIRE's state carried over.
  */
 #include <math.h>
 #include <stdint.h>
@@ -26,7 +26,8 @@ typedef struct {
     const double *wn, *stiffness, *external;    /* (3, m_walls) inward normals; k_n (N/m); (3, n) N */
     const double *built, *start;                /* (3, n) m: where the list was built; where the run began */
     double reach, size, target, metric_floor;   /* m, m, N, N/m (the least damping metric) */
-    double dt_start, dt_max, mixing_start;      /* fictitious time; velocity mixing */
+    double dt_max, mixing_start;                /* fictitious time; velocity mixing */
+    int64_t reweigh, escape_every;              /* steps between weighings; between escape checks */
     double *x, *velocity, *force, *metric;      /* (3, n): positions, FIRE velocity, net force, scratch */
     uint8_t *touching;                          /* per contact: overlapping when the inertia was weighed */
     double dt, mixing, inertia;                 /* FIRE's state across calls */
@@ -41,7 +42,7 @@ static double largest_length(const double *v, const double *from, int64_t n)
         for (int c = 0; c < 3; c++)
             d[c] = from ? v[c * n + b] - from[c * n + b] : v[c * n + b];
         double l = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-        if (l > largest)
+        if (!(l <= largest))  /* a NaN is the largest, as NumPy's max has it */
             largest = l;
     }
     return largest;
@@ -90,7 +91,8 @@ static int64_t spring_forces(Fire *f)
     }
     for (int64_t k = 0; k < mw; k++) {
         const int64_t b = f->wb[k];
-        const double *nk = f->wn, overlap = wall_overlap(f, k);
+        const double *nk = f->wn;
+        const double overlap = wall_overlap(f, k);
         const uint8_t touch = overlap > 0.0;
         changed |= touch != f->touching[mp + k];
         if (touch) {
@@ -131,7 +133,7 @@ static void weigh(Fire *f)
                 D[c * n + b] += f->stiffness[mp + k] * nk[c * mw + k] * nk[c * mw + k];
     }
     for (int64_t q = 0; q < 3 * n; q++)
-        if (D[q] > largest)
+        if (!(D[q] <= largest))
             largest = D[q];
     f->inertia = 2.0 * largest;
     f->age = 0;
@@ -140,7 +142,7 @@ static void weigh(Fire *f)
 
 /* FIRE steps (Bitzek et al. 2006) until the largest net force on a ball is at most `target`
  * (FIRE_CONVERGED), a ball has moved half of `reach` since the list was built (FIRE_REBUILD),
- * a ball is farther than `size` from `start` (FIRE_ESCAPED, checked every 64 steps) or
+ * a ball is farther than `size` from `start` (FIRE_ESCAPED, checked every `escape_every` steps) or
  * max_steps steps are done (FIRE_OUT_OF_STEPS). */
 int64_t scarab_fire(Fire *f)
 {
@@ -152,7 +154,7 @@ int64_t scarab_fire(Fire *f)
         const int64_t changed = spring_forces(f);
         if (largest_length(F, NULL, n) <= f->target)
             return FIRE_CONVERGED;
-        if (f->age >= 20 || !f->weighed || changed)
+        if (f->age >= f->reweigh || !f->weighed || changed)
             weigh(f);
         f->age++;
         double power = 0.0;
@@ -189,7 +191,7 @@ int64_t scarab_fire(Fire *f)
             for (int c = 0; c < 3; c++)
                 x[c * n + b] += move[c] * scale;
         }
-        if (f->step++ % 64 == 0 && largest_length(x, f->start, n) > f->size)
+        if (f->step++ % f->escape_every == 0 && largest_length(x, f->start, n) > f->size)
             return FIRE_ESCAPED;
     }
     return FIRE_OUT_OF_STEPS;
@@ -198,8 +200,8 @@ int64_t scarab_fire(Fire *f)
 /* Every field of Fire, in order, and its layout for scarab/fire.py's ctypes mirror (scarab/_layout.h). */
 #define FIRE_FIELDS(X) \
     X(n) X(m_pairs) X(m_walls) X(max_steps) X(pi) X(pj) X(wb) X(radius_sum) X(wall_reach) X(wn) X(stiffness) \
-    X(external) X(built) X(start) X(reach) X(size) X(target) X(metric_floor) X(dt_start) X(dt_max) \
-    X(mixing_start) X(x) X(velocity) X(force) X(metric) X(touching) X(dt) X(mixing) X(inertia) X(calm) X(age) \
+    X(external) X(built) X(start) X(reach) X(size) X(target) X(metric_floor) X(dt_max) X(mixing_start) \
+    X(reweigh) X(escape_every) X(x) X(velocity) X(force) X(metric) X(touching) X(dt) X(mixing) X(inertia) X(calm) X(age) \
     X(step) X(weighed)
 #define FIRE_FIELD(name) LAYOUT_FIELD(Fire, name)
 STRUCT_LAYOUT(scarab_fire_layout, Fire, FIRE_FIELDS(FIRE_FIELD))

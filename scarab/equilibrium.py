@@ -424,7 +424,7 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search, w
                     growth = 2.0
                     break
             search.rejected += 1
-            lam *= growth if predicted > 0.0 else NON_DESCENT_GROWTH * growth
+            lam *= NON_DESCENT_GROWTH * growth if predicted <= 0.0 else growth  # (a NaN prediction: Nielsen's)
             growth *= 2.0
             if lam > LAMBDA_MAX or (np.isfinite(predicted) and not moved) or ratio <= 1.0:
                 trial = None  # no step can lower the energy, or the residual is round-off and its step too

@@ -53,6 +53,8 @@ def minimise(statics, x, start, size, max_steps, target, compiled=None):
     the compiled steps (default: where built and the statics are springs only)."""
     if compiled is None:
         compiled = LIBRARY is not None and getattr(statics, "springs_only", False)
+    elif compiled and LIBRARY is None:
+        raise RuntimeError("scarab.fire: the compiled kernel is not built (pip install -e . builds it)")
     run = compiled_steps if compiled else numpy_steps
     x = np.array(x, dtype=float, order="C")
     motion = Motion(velocity=np.zeros_like(x), touching=np.zeros(0, dtype=np.uint8))
@@ -103,8 +105,9 @@ class FireRecord(ctypes.Structure):
     _fields_ = ([(name, ctypes.c_int64) for name in ("n", "m_pairs", "m_walls", "max_steps")]
                 + [(name, ctypes.c_void_p) for name in ("pi", "pj", "wb", "radius_sum", "wall_reach", "wn",
                                                          "stiffness", "external", "built", "start")]
-                + [(name, ctypes.c_double) for name in ("reach", "size", "target", "metric_floor", "dt_start",
-                                                         "dt_max", "mixing_start")]
+                + [(name, ctypes.c_double) for name in ("reach", "size", "target", "metric_floor", "dt_max",
+                                                         "mixing_start")]
+                + [(name, ctypes.c_int64) for name in ("reweigh", "escape_every")]
                 + [(name, ctypes.c_void_p) for name in ("x", "velocity", "force", "metric", "touching")]
                 + [(name, ctypes.c_double) for name in ("dt", "mixing", "inertia")]
                 + [(name, ctypes.c_int64) for name in ("calm", "age", "step", "weighed")])
@@ -117,7 +120,9 @@ _STATE = ("dt", "mixing", "inertia", "calm", "age", "step", "weighed")
 
 
 def compiled_steps(statics, contacts, x, built, start, size, target, max_steps, motion):
-    """numpy_steps' steps in one call of scarab/_fire.c, on a Statics (`springs_only`)."""
+    """numpy_steps' steps in one call of scarab/_fire.c, on a Statics (`springs_only`); x and
+    motion.velocity are C-contiguous float64 (3, n), motion.touching uint8 per candidate
+    (as `minimise` makes them): the kernel writes through them."""
     arrays = {  # kept referenced while the kernel reads them
         "pi": np.ascontiguousarray(contacts.i, dtype=np.int64),
         "pj": np.ascontiguousarray(contacts.j, dtype=np.int64),
@@ -134,7 +139,7 @@ def compiled_steps(statics, contacts, x, built, start, size, target, max_steps, 
     record = FireRecord(
         n=x.shape[1], m_pairs=contacts.n_pairs, m_walls=len(contacts.wall_ball), max_steps=max_steps,
         reach=statics.reach, size=size, target=target, metric_floor=statics.metric_floor,
-        dt_start=FIRE_DT, dt_max=10.0 * FIRE_DT, mixing_start=FIRE_MIXING,
+        dt_max=10.0 * FIRE_DT, mixing_start=FIRE_MIXING, reweigh=REWEIGH, escape_every=ESCAPE_EVERY,
         **{name: array.ctypes.data for name, array in arrays.items()},
         **{name: getattr(motion, name) for name in _STATE})
     outcome = LIBRARY.scarab_fire(ctypes.byref(record))

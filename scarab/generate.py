@@ -43,6 +43,7 @@ from scipy.spatial.transform import Rotation
 from .case import Case, ContactLaw, EquilibriumStop, Load, Ramp, StabilityLimits, Tolerances, Wall, load_case
 from .casefile import write_case
 from .errors import ScarabError
+from .forces import magnitudes
 
 GRAVITY = 9.80665  # m/s^2
 PREP_STRAIN = 1e-7  # overlap per smallest radius of all the case's loads on one contact: where it starts
@@ -63,7 +64,9 @@ DYNAMIC_TOLERANCE = 5e-8
 # A position check must resolve a member's contacts: where the stop at DYNAMIC_TOLERANCE would
 # deliver a position tolerance above this part of the mean overlap (a packing with a soft mode:
 # seed 1 of the small closed family, 0.27), the member's stop is made as much tighter, but not
-# below STOP_FLOOR (a fifth of it; at 1e-9 the codes no longer stopped at the same step, above)
+# below STOP_FLOOR (a fifth of it; at 1e-9 the codes no longer stopped at the same step, above).
+# Its tolerance shrinks with the stop, as stop_tolerances has it (proportional): measured only
+# on that member so far, whose run at a stop of 3.65e-8 ends 0.035 of its tolerance away
 RESOLVED_OVERLAP = 0.2
 STOP_FLOOR = 1e-8
 # The peers' ledgers sum the dashpot work by the midpoint rule (first order in dt); the
@@ -322,7 +325,7 @@ def _column_load(case):
     """N: the external load a column of balls carries, the whole load over the balls of a layer."""
     from .equilibrium import Statics
 
-    return 2.0 * float(np.sum(np.sqrt(np.add.reduce(Statics(case).external ** 2, 0)))) / case.n_balls ** (2 / 3)
+    return 2.0 * float(np.sum(magnitudes(Statics(case).external))) / case.n_balls ** (2 / 3)
 
 
 def _heavy_critical(stiffness, masses):
@@ -405,8 +408,8 @@ def delivered_tolerances(case, exact):
     """A member's tolerances (MEMBER_TOLERANCES, whatever `case` holds) with its position and
     contact-force tolerances against the exact equilibrium widened to what its equilibrium
     stop delivers (scarab.equilibrium.stop_tolerances, at its exact equilibrium `exact`),
-    where that is larger than the default: the stop leaves the balls ~5e-8 of the mean
-    contact force from balance, farther than 1e-10 m in a packing with soft modes, and
+    where that is larger than the default: the stop (DYNAMIC_TOLERANCE, or tighter:
+    _resolving_stop) leaves the balls that part of the mean contact force from balance, farther than 1e-10 m in a packing with soft modes, and
     forces up to a few 1e-3 of the mean apart where the slowest mode changes overlaps."""
     from .equilibrium import stop_tolerances
 
