@@ -167,13 +167,15 @@ def test_compiled_and_numpy_fire_both_stop_a_ball_that_escapes(tmp_path, scene):
     """A ball pushed sideways on a frictionless floor slides away, one with no wall falls (no
     contact at all): both FIRE paths stop at the same check (every ESCAPE_EVERY steps) once it
     is farther than the scene's size, and name it."""
+    import dataclasses
+
     text = case_path("resting_ball").read_text().replace("force = [0.0, 0.0, -100.0]", "force = [10.0, 0.0, -100.0]")
-    if scene == "falling with no wall":
-        text = text.replace('[[walls]]\nname = "floor"\npoints = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]', "")
-        assert "[[walls]]" not in text
     path = tmp_path / "pushed.toml"
     path.write_text(text)
-    (x_ref, steps_ref, escaped_ref, _), (x, steps, escaped, _) = _fire_both_ways(load_case(path), size=0.05)
+    case = load_case(path)
+    if scene == "falling with no wall":
+        case = dataclasses.replace(case, walls=())
+    (x_ref, steps_ref, escaped_ref, _), (x, steps, escaped, _) = _fire_both_ways(case, size=0.05)
     assert steps == steps_ref and steps % ESCAPE_EVERY == 1
     assert escaped.tolist() == escaped_ref.tolist() == [True]
     assert np.abs(x - x_ref).max() <= 1e-12 * 0.05
