@@ -31,7 +31,8 @@ typedef struct {
     double *x, *velocity, *force, *metric;      /* (3, n): positions, FIRE velocity, net force, scratch */
     uint8_t *touching;                          /* per contact: overlapping when the inertia was weighed */
     double dt, mixing, inertia;                 /* FIRE's state across calls */
-    int64_t calm, age, step, weighed;           /* steps since power turned positive; since weighed; done */
+    int64_t calm, age, step;                    /* steps since power turned positive; since weighed (reweigh:
+                                                 * due, as on a new list); done */
 } Fire;
 
 static double largest_length(const double *v, const double *from, int64_t n)
@@ -137,7 +138,6 @@ static void weigh(Fire *f)
             largest = D[q];
     f->inertia = 2.0 * largest;
     f->age = 0;
-    f->weighed = 1;
 }
 
 /* FIRE steps (Bitzek et al. 2006) until the largest net force on a ball is at most `target`
@@ -154,7 +154,7 @@ int64_t scarab_fire(Fire *f)
         const int64_t changed = spring_forces(f);
         if (largest_length(F, NULL, n) <= f->target)
             return FIRE_CONVERGED;
-        if (f->age >= f->reweigh || !f->weighed || changed)
+        if (f->age >= f->reweigh || changed)
             weigh(f);
         f->age++;
         double power = 0.0;
@@ -202,6 +202,6 @@ int64_t scarab_fire(Fire *f)
     X(n) X(m_pairs) X(m_walls) X(max_steps) X(pi) X(pj) X(wb) X(radius_sum) X(wall_reach) X(wn) X(stiffness) \
     X(external) X(built) X(start) X(reach) X(size) X(target) X(metric_floor) X(dt_max) X(mixing_start) \
     X(reweigh) X(escape_every) X(x) X(velocity) X(force) X(metric) X(touching) X(dt) X(mixing) X(inertia) X(calm) X(age) \
-    X(step) X(weighed)
+    X(step)
 #define FIRE_FIELD(name) LAYOUT_FIELD(Fire, name)
 STRUCT_LAYOUT(scarab_fire_layout, Fire, FIRE_FIELDS(FIRE_FIELD))

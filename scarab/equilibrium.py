@@ -145,7 +145,7 @@ class Statics:
                      for law in (case.ball_ball, case.ball_wall)]  # a continuation's softer springs
         self.external = scene.external_forces(math.inf)  # N, (3, n): gravity and loads at full value
         self.reach = 0.5 * float(case.radii.min())  # m, the largest move of a ball in one iteration
-        # N/m: FIRE's inertia is twice the largest of the damping metric, at least twice this
+        # N/m: the damping metric's floor where no contact is stiffer than the laws' springs
         self.metric_floor = D_FLOOR * max(law.normal_stiffness for law in self.laws)
         self._ordered = (None, None)  # (contacts, the fill-reducing order of their last factorisation)
 
@@ -216,8 +216,7 @@ class Statics:
         n, m = len(self.case.radii), contacts.n_pairs
         weight = np.where(state.overlap > 0.0, contacts.stiffness, 0.0) * state.direction * state.direction
         diagonal = sum_per_body(contacts, weight[:, :m], weight, n).T.ravel()  # degree of freedom 3 ball + axis
-        stiffest = max([float(diagonal.max(initial=0.0))] + [law.normal_stiffness for law in self.laws])
-        return np.maximum(diagonal, D_FLOOR * stiffest)
+        return np.maximum(diagonal, max(self.metric_floor, D_FLOOR * float(diagonal.max(initial=0.0))))
 
     def damped_step(self, contacts, state, lam, metric):
         """The damped Newton step p (m, (3, n)), the energy decrease (J) that the
@@ -395,12 +394,13 @@ def minimise(statics, x, start, size, force_tolerance, max_iterations, search, w
     ratios = []  # the residual per round-off of each iteration so far
     for iteration in range(max_iterations + 1):
         floor = np.maximum(statics.round_off(x, contacts, state), force_tolerance or 0.0)
-        ratio = _ratio(magnitudes(residual), floor)  # residual in units of its round-off
-        largest = float(magnitudes(residual).max())
+        per_ball = magnitudes(residual)
+        ratio = _ratio(per_ball, floor)  # residual in units of its round-off
+        largest = float(per_ball.max())
         search.history.append(largest)
         if ratio <= 1.0 and ((ratios and ratios[-1] < 2.0 * ratio) or largest == 0.0):
             return x, contacts, state, residual, ratio
-        worst = case.ids[np.argsort(-magnitudes(residual))[:5]].tolist()
+        worst = case.ids[np.argsort(-per_ball)[:5]].tolist()
         if iteration == max_iterations:
             raise _Unfinished(x, f"did not converge in {max_iterations} iterations (largest residual force "
                                  f"{largest:.3g} N, on balls {worst}, {ratio:.3g} times its round-off)")

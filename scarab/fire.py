@@ -26,6 +26,7 @@ from .compiled import LIBRARY, check_layout, struct_layout
 from .forces import magnitudes
 
 FIRE_DT, FIRE_MIXING = 0.1, 0.1  # FIRE's starting step (fictitious time) and velocity mixing
+FIRE_DT_MAX = 10.0 * FIRE_DT     # the longest step it grows to
 REWEIGH = 20        # steps after which the inertia is weighed again
 ESCAPE_EVERY = 64   # steps between checks that no ball has left the scene (a step moves it reach / 4 at most)
 CONVERGED, REBUILD, ESCAPED, OUT_OF_STEPS = range(4)  # how a run on one candidate list ends (as scarab/_fire.c)
@@ -41,9 +42,8 @@ class Motion:
     mixing: float = FIRE_MIXING
     inertia: float = math.nan  # N/m per (unit of fictitious time)^2
     calm: int = 0            # steps since the power last turned negative
-    age: int = 0             # steps since the inertia was weighed
+    age: int = REWEIGH       # steps since the inertia was weighed (REWEIGH: due, as on a new list)
     step: int = 0            # steps done
-    weighed: bool = False    # whether the inertia is weighed on the present candidate list
 
 
 def minimise(statics, x, start, size, max_steps, target, compiled=None):
@@ -61,7 +61,7 @@ def minimise(statics, x, start, size, max_steps, target, compiled=None):
     outcome = REBUILD
     while outcome == REBUILD:
         contacts = statics.candidates(x)
-        motion.touching, motion.weighed = np.zeros(len(contacts.keys), dtype=np.uint8), False
+        motion.touching, motion.age = np.zeros(len(contacts.keys), dtype=np.uint8), REWEIGH  # weighed anew
         outcome = run(statics, contacts, x, x.copy(), start, size, target, max_steps, motion)
     escaped = magnitudes(x - start) > size if outcome == ESCAPED else None
     return x, motion.step, escaped
@@ -76,9 +76,9 @@ def numpy_steps(statics, contacts, x, built, start, size, target, max_steps, mot
         if float(magnitudes(force).max()) <= target:
             return CONVERGED
         now = state.overlap > 0.0
-        if motion.age >= REWEIGH or not motion.weighed or not np.array_equal(now, motion.touching):
+        if motion.age >= REWEIGH or not np.array_equal(now, motion.touching):
             motion.inertia = 2.0 * float(statics.damping_metric(contacts, state).max())
-            motion.touching, motion.age, motion.weighed = now, 0, True
+            motion.touching, motion.age = now, 0
         motion.age += 1
         velocity = motion.velocity
         if float(np.vdot(force, velocity)) > 0.0:
@@ -86,7 +86,7 @@ def numpy_steps(statics, contacts, x, built, start, size, target, max_steps, mot
             velocity[:] = (1.0 - motion.mixing) * velocity + motion.mixing * speed * force / pull
             motion.calm += 1
             if motion.calm > 5:
-                motion.dt, motion.mixing = min(1.1 * motion.dt, 10.0 * FIRE_DT), 0.99 * motion.mixing
+                motion.dt, motion.mixing = min(1.1 * motion.dt, FIRE_DT_MAX), 0.99 * motion.mixing
         else:
             velocity[:] = 0.0
             motion.dt, motion.mixing, motion.calm = 0.5 * motion.dt, FIRE_MIXING, 0
@@ -110,13 +110,13 @@ class FireRecord(ctypes.Structure):
                 + [(name, ctypes.c_int64) for name in ("reweigh", "escape_every")]
                 + [(name, ctypes.c_void_p) for name in ("x", "velocity", "force", "metric", "touching")]
                 + [(name, ctypes.c_double) for name in ("dt", "mixing", "inertia")]
-                + [(name, ctypes.c_int64) for name in ("calm", "age", "step", "weighed")])
+                + [(name, ctypes.c_int64) for name in ("calm", "age", "step")])
 
 
 if LIBRARY is not None:
     check_layout(FireRecord, struct_layout(LIBRARY.scarab_fire_layout), "Fire of scarab/_fire.c")
 
-_STATE = ("dt", "mixing", "inertia", "calm", "age", "step", "weighed")
+_STATE = ("dt", "mixing", "inertia", "calm", "age", "step")
 
 
 def compiled_steps(statics, contacts, x, built, start, size, target, max_steps, motion):
@@ -139,7 +139,7 @@ def compiled_steps(statics, contacts, x, built, start, size, target, max_steps, 
     record = FireRecord(
         n=x.shape[1], m_pairs=contacts.n_pairs, m_walls=len(contacts.wall_ball), max_steps=max_steps,
         reach=statics.reach, size=size, target=target, metric_floor=statics.metric_floor,
-        dt_max=10.0 * FIRE_DT, mixing_start=FIRE_MIXING, reweigh=REWEIGH, escape_every=ESCAPE_EVERY,
+        dt_max=FIRE_DT_MAX, mixing_start=FIRE_MIXING, reweigh=REWEIGH, escape_every=ESCAPE_EVERY,
         **{name: array.ctypes.data for name, array in arrays.items()},
         **{name: getattr(motion, name) for name in _STATE})
     outcome = LIBRARY.scarab_fire(ctypes.byref(record))

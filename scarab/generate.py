@@ -409,8 +409,9 @@ def delivered_tolerances(case, exact):
     contact-force tolerances against the exact equilibrium widened to what its equilibrium
     stop delivers (scarab.equilibrium.stop_tolerances, at its exact equilibrium `exact`),
     where that is larger than the default: the stop (DYNAMIC_TOLERANCE, or tighter:
-    _resolving_stop) leaves the balls that part of the mean contact force from balance, farther than 1e-10 m in a packing with soft modes, and
-    forces up to a few 1e-3 of the mean apart where the slowest mode changes overlaps."""
+    _resolving_stop) leaves the balls that part of the mean contact force from balance,
+    farther than 1e-10 m in a packing with soft modes, and forces up to a few 1e-3 of the
+    mean apart where the slowest mode changes overlaps."""
     from .equilibrium import stop_tolerances
 
     return _member_tolerances(*stop_tolerances(case, exact))

@@ -139,14 +139,14 @@ def _fire_both_ways(case, size=math.inf):
     return runs
 
 
-@pytest.mark.parametrize("variant", ["paper", "generated", "turned"])
+@pytest.mark.parametrize("variant", ["paper", "generated", "turned", "rescaled"])
 def test_compiled_and_numpy_fire_steps_agree_to_round_off(variant):
     """FIRE energy minimisation (scarab/_fire.c against scarab.fire.numpy_steps): the same
     number of steps and of candidate lists, and the same positions to round-off, on the
-    paper's case and on a closed generated member, as drawn and turned (its balls move
-    across a rebuild of the candidate list)."""
+    paper's case and on a closed generated member, as drawn, turned and in other units (its
+    balls move across a rebuild of the candidate list)."""
     from scarab.generate import Family, generated_case
-    from scarab.transform import moved
+    from scarab.transform import moved, rescaled
 
     from conftest import CASES, SHIFT, TURN
 
@@ -154,6 +154,8 @@ def test_compiled_and_numpy_fire_steps_agree_to_round_off(variant):
         generated_case(0, Family(balls=(10, 40), closed=True))
     if variant == "turned":
         case = moved(case, TURN, SHIFT)
+    elif variant == "rescaled":
+        case = rescaled(case, 2.0**3, 2.0**-2, 2.0**5)
     (x_ref, steps_ref, escaped_ref, lists_ref), (x, steps, escaped, lists) = _fire_both_ways(case)
     assert (steps, lists, escaped) == (steps_ref, lists_ref, None) and escaped_ref is None
     assert 0 < steps < 20000 and (lists >= 2 or variant == "paper")
@@ -179,3 +181,27 @@ def test_compiled_and_numpy_fire_both_stop_a_ball_that_escapes(tmp_path, scene):
     assert steps == steps_ref and steps % ESCAPE_EVERY == 1
     assert escaped.tolist() == escaped_ref.tolist() == [True]
     assert np.abs(x - x_ref).max() <= 1e-12 * 0.05
+
+
+@pytest.mark.parametrize("turned", [False, True], ids=["as written", "turned"])
+def test_compiled_fire_rests_a_loaded_ball_at_its_analytical_overlap(turned):
+    """FIRE alone, compiled, brings the resting ball (weight and a 100 N load on a floor,
+    k = 1e6 N/m) to the overlap (F + m g) / k = 1.00196133e-4 m, to within its force target
+    over the stiffness; turned and moved, to the turned answer."""
+    from scarab.equilibrium import Statics
+    from scarab.fire import minimise
+    from scarab.transform import moved
+
+    from conftest import SHIFT, TURN
+
+    case = load_case(case_path("resting_ball"))
+    if turned:
+        case = moved(case, TURN, SHIFT)
+    statics, target = Statics(case), 1e-9  # N
+    x = np.array(case.positions.T, order="C")
+    rest, steps, escaped = minimise(statics, x, x.copy(), math.inf, 20000, target, compiled=True)
+    assert escaped is None and 0 < steps < 20000
+    expected = np.array([0.0, 0.0, 0.01 - (100.0 + 0.02 * 9.80665) / 1e6])
+    if turned:
+        expected = TURN @ expected + SHIFT
+    assert np.abs(rest[:, 0] - expected).max() <= 2.0 * target / 1e6

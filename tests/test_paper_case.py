@@ -79,4 +79,3 @@ def test_cli_equilibrium_writes_positions_and_contacts(tmp_path):
     back = read_result(out)
     assert back.velocities is None
     assert abs(back.contacts.force_of(31, 46) - 1259.01) < 0.01
-
