@@ -31,11 +31,11 @@ def block_entries(i, j, pair_blocks, wall_ball, wall_blocks):
 
 def summed_blocks(n, *terms):
     """(n, 3, 3): per ball, the sum of the blocks of each term (balls (k,), blocks (k, 3, 3))."""
-    balls = np.concatenate([balls for balls, _ in terms])
-    entries = np.concatenate([blocks.reshape(-1, 9) for _, blocks in terms])
-    bins = (9 * balls[:, None] + np.arange(9)).ravel()  # one bincount, not nine a term
-    total = np.bincount(bins, entries.ravel(), minlength=9 * n)
-    return total.astype(float, copy=False).reshape(n, 3, 3)  # without entries bincount counts in integers
+    total = np.zeros(9 * n)
+    for balls, blocks in terms:  # one bincount a term over its nine entries a ball, the sums in
+        bins = (9 * balls[:, None] + np.arange(9)).ravel()  # the order of nine bincounts a term
+        total += np.bincount(bins, blocks.reshape(-1, 9).ravel(), minlength=9 * n)
+    return total.reshape(n, 3, 3)
 
 
 def block_matrix(diagonal, i, j, off):

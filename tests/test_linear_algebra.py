@@ -43,3 +43,19 @@ def test_dense_and_sparse_factors_agree_on_definiteness_and_solve(shift):
         assert factors.definite == (shift > 0.0)
         x = factors.solve(residual)
         assert np.abs(matrix @ x.T.ravel() - residual.T.ravel()).max() < 1e-9 * np.abs(matrix).max() * np.abs(x).max()
+
+
+@pytest.mark.parametrize("counts", [(0, 0), (7, 0), (0, 5), (40, 12)])
+def test_the_per_ball_block_sums_are_those_of_adding_each_block_in_turn(counts):
+    """summed_blocks against np.add.at, block by block, over terms that may be empty (a
+    scene with no pairs or no walls)."""
+    from scarab.blocks import summed_blocks
+
+    rng, n = np.random.default_rng(7), 9
+    terms = [(rng.integers(0, n, k), rng.normal(size=(k, 3, 3))) for k in counts]
+    expected = np.zeros((n, 3, 3))
+    for balls, blocks in terms:
+        np.add.at(expected, balls, blocks)
+    total = summed_blocks(n, *terms)
+    assert total.dtype == float and total.shape == (n, 3, 3)
+    assert np.allclose(total, expected, rtol=1e-14, atol=1e-14)
