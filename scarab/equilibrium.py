@@ -2,13 +2,15 @@
 
 The equilibrium minimises the total potential energy
 
-    P(x) = sum_contacts 1/2 k_n overlap^2 - sum_balls (F_i + m_i g) . x_i
+    P(x) = sum_contacts U(overlap) - sum_balls (F_i + m_i g) . x_i
 
-(only conservative forces: dashpots do no work at rest). Its gradient is minus the net
+with U = 1/2 k_n overlap^2 for linear springs, 2/5 K overlap^(5/2) for Hertz's (scarab.hertz;
+only conservative forces: dashpots do no work at rest). Its gradient is minus the net
 force on each ball, r(x) = -grad P, and its exact Hessian (sparse; dense below 300
-degrees of freedom) is
+degrees of freedom) is, with f = U' the spring force and k = U'' its tangent stiffness
+(k_n, or 3/2 K sqrt(overlap)),
 
-    pair:  k e e^T - (k overlap / |l|) (I - e e^T)   (blocks +H on i,i and j,j, -H on i,j)
+    pair:  k e e^T - (f / |l|) (I - e e^T)   (blocks +H on i,i and j,j, -H on i,j)
     wall:  k n n^T
 
 The method is a Levenberg-Marquardt-damped Newton iteration on P: each iteration solves
@@ -59,7 +61,7 @@ from threadpoolctl import threadpool_limits
 
 from .version import __version__
 from .blocks import block_matrix, dense_block_matrix, projector_blocks, summed_blocks
-from . import fire
+from . import fire, hertz
 from .errors import ScarabError
 from .forces import magnitudes, normal_contacts, row_dot, sum_onto_balls, sum_per_body
 from .neighbours import build
@@ -123,18 +125,15 @@ class NoEquilibriumError(ScarabError):
 
 def has_exact_equilibrium(case):
     """Whether a case ends in the static state this solver finds: it has an equilibrium
-    stop (after which every moving wall is at rest where it stopped), no friction or bonds
-    (whose statics depend on the loading path) and linear springs (Hertz's law is not in the
-    solver yet)."""
+    stop (after which every moving wall is at rest where it stopped), and no friction or
+    bonds (whose statics depend on the loading path); its springs linear or Hertz's."""
     scene = Setup.of(case)
-    return case.equilibrium is not None and not scene.rotation and case.bonds is None and not scene.hertz
+    return case.equilibrium is not None and not scene.rotation and case.bonds is None
 
 
 class Statics:
     """The conservative part of a case's scene: its springs and final external forces, and
     the pieces of the damped Newton iteration on its potential energy."""
-
-    springs_only = True  # forces() are the springs' and the external forces: FIRE may run compiled (scarab.fire)
 
     def __init__(self, case, softening=1.0):
         scene = Setup.of(case)
@@ -143,17 +142,17 @@ class Statics:
                 f"{case.path}: the exact equilibrium covers frictionless, bond-free cases only; this case has "
                 "shear springs or bonds, whose static state depends on the loading path"
             )
-        if scene.hertz:
-            raise ScarabError(f"{case.path}: the exact equilibrium has linear springs only: Hertz contacts are not "
-                              "in it yet")
         self.case, self.scene = case, scene
-        self.laws = [dataclasses.replace(law, normal_stiffness=softening * law.normal_stiffness)
+        self.hertz = scene.hertz
+        self.springs_only = not scene.hertz  # forces() are linear springs and external forces: FIRE may run compiled
+        self.laws = [dataclasses.replace(law, normal_stiffness=softening * law.normal_stiffness,
+                                         young_modulus=softening * law.young_modulus)
                      for law in (case.ball_ball, case.ball_wall)]  # a continuation's softer springs
         self.external = scene.external_forces(math.inf)  # N, (3, n): gravity and loads at full value
         self.wall_points = scene.walls_at(math.inf).points  # m: where moving walls come to rest
         self.reach = 0.5 * float(case.radii.min())  # m, the largest move of a ball in one iteration
         # N/m: the damping metric's floor where no contact is stiffer than the laws' springs
-        self.metric_floor = D_FLOOR * max(law.normal_stiffness for law in self.laws)
+        self.metric_floor = D_FLOOR * max(reference_stiffness(law, float(case.radii.min())) for law in self.laws)
         self._ordered = (None, None)  # (contacts, the fill-reducing order of their last factorisation)
 
     def candidates(self, x):
@@ -182,7 +181,17 @@ class Statics:
         both = (overlap0 > 0.0) & (overlap1 > 0.0)
         elastic = np.where(both, change * (overlap0 + overlap1),
                            np.maximum(overlap1, 0.0) ** 2 - np.maximum(overlap0, 0.0) ** 2)
-        return 0.5 * float(elastic @ contacts.stiffness) - float(np.vdot(self.external, dx))
+        energy = 0.5 * float(elastic @ contacts.stiffness)
+        if self.hertz:
+            energy += float(np.sum(hertz.energy_change(contacts.hertz_factors[0], overlap0, overlap1, change)))
+        return energy - float(np.vdot(self.external, dx))
+
+    def tangent(self, contacts, state):
+        """d f_el / d overlap (N/m) of every contact at its overlap: k_n of the linear springs,
+        3/2 K sqrt(overlap) of the Hertz ones (0 where they do not overlap)."""
+        if not self.hertz:
+            return contacts.stiffness
+        return contacts.stiffness + hertz.tangent_stiffness(contacts.hertz_factors[0], state.overlap)
 
     def round_off(self, x, contacts, state):
         """Per ball, the size (N) of the round-off in its net force: eps times what cancels
@@ -190,23 +199,24 @@ class Statics:
         the external force."""
         n = x.shape[1]
         size = float(np.abs(x).max() + self.scene.radii.max())
-        scale = np.where(state.overlap > 0.0, contacts.stiffness * size + state.fn, 0.0)
+        scale = np.where(state.overlap > 0.0, self.tangent(contacts, state) * size + state.fn, 0.0)
         m = contacts.n_pairs
         per_ball = (np.bincount(contacts.i, scale[:m], n) + np.bincount(contacts.j, scale[:m], n)
                     + np.bincount(contacts.wall_ball, scale[m:], n))
         return ROUND_OFF_UNITS * EPS * (per_ball + magnitudes(self.external))
 
-    def hessian(self, contacts, state, active, shift=None, dense=False):
+    def hessian(self, contacts, state, active, shift=None, dense=False, stiffness=None):
         """Sparse stiffness matrix (3n x 3n, N/m) of the `active` contacts: k e e^T, less
-        the geometric term k overlap / |l| (I - e e^T) of the ball pairs that overlap; plus
-        the diagonal `shift` ((3n,), N/m) where given (lambda D of a damped step). An
-        ndarray where `dense`."""
+        the geometric term f_el / |l| (I - e e^T) of the ball pairs that overlap (f_el =
+        k overlap, or Hertz's); plus the diagonal `shift` ((3n,), N/m) where given (lambda D
+        of a damped step). k is each contact's `stiffness` (N/m), by default its tangent
+        d f_el / d overlap. An ndarray where `dense`."""
         n, m = len(self.case.radii), contacts.n_pairs
         e = state.direction.T
         dist = contacts.radius_sum - state.overlap[:m]
         geometric = np.zeros(len(e))
-        geometric[:m] = contacts.stiffness[:m] * np.maximum(state.overlap[:m], 0.0) / dist
-        blocks = projector_blocks(contacts.stiffness, -geometric, e)
+        geometric[:m] = state.elastic_fn[:m] / dist
+        blocks = projector_blocks(self.tangent(contacts, state) if stiffness is None else stiffness, -geometric, e)
         pairs, walls = active[:m], active[m:]
         i, j = contacts.i[pairs], contacts.j[pairs]
         diagonal = summed_blocks(n, (i, blocks[:m][pairs]), (j, blocks[:m][pairs]),
@@ -221,7 +231,7 @@ class Statics:
         can make H's own diagonal vanish or turn negative), floored so that directions no
         contact holds still have a small metric."""
         n, m = len(self.case.radii), contacts.n_pairs
-        weight = np.where(state.overlap > 0.0, contacts.stiffness, 0.0) * state.direction * state.direction
+        weight = np.where(state.overlap > 0.0, self.tangent(contacts, state), 0.0) * state.direction * state.direction
         diagonal = sum_per_body(contacts, weight[:, :m], weight, n).T.ravel()  # degree of freedom 3 ball + axis
         return np.maximum(diagonal, max(self.metric_floor, D_FLOOR * float(diagonal.max(initial=0.0))))
 
@@ -237,20 +247,26 @@ class Statics:
         ball falling onto another lands on it in one step and a ball rolling off one is not
         held back by a spring that cannot pull; or until a round opens or closes no fewer
         contacts than the one before (the set cycles or cascades: its last step is tried).
-        The step is scaled so that no ball moves more than `reach`."""
-        overlap, stiffness, n = state.overlap, contacts.stiffness, len(self.case.radii)
+        A Hertz contact that overlaps is linearised about its overlap (its tangent
+        stiffness); one that closes, which has none yet, joins as the linear spring from
+        overlap 0 that gives Hertz's force at the overlap the last round predicted for it
+        (its secant K sqrt(overlap)). The step is scaled so that no ball moves more than
+        `reach`."""
+        overlap, n = state.overlap, len(self.case.radii)
+        tangent = self.tangent(contacts, state)
+        stiffness, pushing = tangent, np.where(overlap > 0.0, state.elastic_fn, tangent * overlap)
         active = overlap > 0.0
         changed = math.inf  # contacts the last round opened or closed
         dense = 3 * n <= SMALL_MATRIX
         for _ in range(ACTIVE_ROUNDS):
-            matrix = self.hessian(contacts, state, active, lam * metric, dense)
+            matrix = self.hessian(contacts, state, active, lam * metric, dense, stiffness)
             if dense:
                 factors = DenseFactors(matrix)
             else:
                 order = self._ordered[1] if self._ordered[0] is contacts else None
                 factors = Factors(matrix, order)
                 self._ordered = (contacts, factors.order)
-            rhs = self.external + sum_onto_balls(contacts, (stiffness * overlap * active) * state.direction, n)
+            rhs = self.external + sum_onto_balls(contacts, (pushing * active) * state.direction, n)
             step = factors.solve(rhs)
             lengths = magnitudes(step)
             if not np.all(np.isfinite(lengths)):
@@ -258,32 +274,52 @@ class Statics:
             step *= np.minimum(1.0, self.reach / np.maximum(lengths, 1e-300))  # each ball at most `reach`
             if not factors.definite:  # H + lambda D is not positive definite: the step need not descend,
                 break  # and solving it again for the contacts it closes cycles; it is tried as it is
-            closes = overlap + self.overlap_change(contacts, state, step) > 0.0
+            predicted = overlap + self.overlap_change(contacts, state, step)
+            closes = predicted > 0.0
             changes = int(np.count_nonzero(closes != active))
             if changes == 0 or changes >= changed:  # settled, or not settling (it cycles)
                 break
             active, changed = closes, changes
+            if self.hertz:  # the closing Hertz contacts' secants at their predicted overlaps
+                force = contacts.hertz_factors[0]
+                secant = contacts.stiffness + force * np.sqrt(np.maximum(predicted, 0.0))
+                stiffness = np.where(overlap > 0.0, tangent, secant)
+                pushing = np.where(overlap > 0.0, state.elastic_fn, stiffness * overlap)
         return step, -self.model_change(contacts, state, step), factors.definite
 
     def model_change(self, contacts, state, step):
-        """P(x + step) - P(x) (J) of the model: every spring 1/2 k max(overlap, 0)^2 with its
-        overlap changed to first order, the geometric term of the pairs that overlap now,
-        and the work of the external forces."""
+        """P(x + step) - P(x) (J) of the model: every spring's energy (1/2 k max(overlap, 0)^2,
+        or Hertz's 2/5 K max(overlap, 0)^(5/2)) with its overlap changed to first order, the
+        geometric term of the pairs that overlap now, and the work of the external forces."""
         overlap, m = state.overlap, contacts.n_pairs
-        after = np.maximum(overlap + self.overlap_change(contacts, state, step), 0.0)
+        change = self.overlap_change(contacts, state, step)
+        after = np.maximum(overlap + change, 0.0)
         elastic = 0.5 * float(contacts.stiffness @ (after * after - np.maximum(overlap, 0.0) ** 2))
+        if self.hertz:
+            elastic += float(np.sum(hertz.energy_change(contacts.hertz_factors[0], overlap, overlap + change, change)))
         relative = _relative(contacts, step)[:, :m]
         e = state.direction[:, :m]
         across = relative - e * row_dot(relative, e)  # the relative step across each pair's normal
         dist = contacts.radius_sum - overlap[:m]
         bent = (after[:m] > 0.0) & (overlap[:m] > 0.0)
-        geometric = 0.5 * float(np.sum((contacts.stiffness[:m] * overlap[:m] / dist * row_dot(across, across))[bent]))
+        geometric = 0.5 * float(np.sum((state.elastic_fn[:m] / dist * row_dot(across, across))[bent]))
         return elastic - geometric - float(np.vdot(self.external, step))
 
     @staticmethod
     def overlap_change(contacts, state, step):
         """Change of each contact's overlap (m) to first order in a displacement `step`."""
         return -row_dot(state.direction, _relative(contacts, step))
+
+
+def reference_stiffness(law, radius):
+    """N/m: a contact law's normal stiffness on the scale of balls of `radius` (m): k_n, or a
+    Hertz law's tangent stiffness between two such balls squeezed by SOFT_STRAIN of it (the
+    continuation's softest overlap)."""
+    if not law.hertz:
+        return law.normal_stiffness
+    overlap = SOFT_STRAIN * radius
+    force, _ = hertz.factors(law, 0.5 * radius, 0.0)
+    return float(hertz.tangent_stiffness(force, overlap))
 
 
 def _relative(contacts, p):
@@ -476,8 +512,10 @@ def softenings(case):
     """Stiffness factors (< 1, ascending by tenfolds) of the continuation: the softest lets
     the whole external load squeeze a contact by SOFT_STRAIN of the smallest radius."""
     total = float(np.sum(magnitudes(Statics(case).external)))
-    stiffness = min(case.ball_ball.normal_stiffness, case.ball_wall.normal_stiffness if case.walls else math.inf)
-    softest = total / (SOFT_STRAIN * float(case.radii.min()) * stiffness)
+    smallest = float(case.radii.min())
+    stiffness = min(reference_stiffness(case.ball_ball, smallest),
+                    reference_stiffness(case.ball_wall, smallest) if case.walls else math.inf)
+    softest = total / (SOFT_STRAIN * smallest * stiffness)
     if not 0.0 < softest < 1.0:
         return []
     return [10.0 ** k for k in range(math.floor(math.log10(softest)), 0)]
@@ -692,7 +730,7 @@ def stop_tolerances(case, exact):
     if shape is None or mean_force == 0.0:
         return position, 0.0
     shape = shape / float(magnitudes(shape).max())  # the ball that moves most moves by 1 m
-    change = np.abs(contacts.stiffness * statics.overlap_change(contacts, state, shape))[state.overlap > 0.0]
+    change = np.abs(statics.tangent(contacts, state) * statics.overlap_change(contacts, state, shape))[state.overlap > 0.0]
     return position, position * float(change.max(initial=0.0)) / mean_force
 
 

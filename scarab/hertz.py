@@ -70,3 +70,22 @@ def impact_overlap(law, reduced_radius, reduced_mass, speed):
     energy 1/2 m* v^2 stored as 2/5 K delta^(5/2)."""
     force, _ = factors(law, reduced_radius, reduced_mass)
     return (1.25 * reduced_mass * speed * speed / force) ** 0.4
+
+
+def tangent_stiffness(force, overlap):
+    """d f_el / d overlap = 3/2 K sqrt(d) (N/m) at d = max(overlap, 0), given K."""
+    return 1.5 * force * np.sqrt(np.maximum(overlap, 0.0))
+
+
+def energy_change(force, before, after, change):
+    """2/5 K (d1^(5/2) - d0^(5/2)) (J) per contact, d0, d1 = max(overlap, 0) of the overlaps
+    `before` and `after` (m), whose difference `change` (m) is given as computed from the
+    step itself: where both overlap, d1^(5/2) - d0^(5/2) = (d1 - d0) (s^4 + s^3 t + s^2 t^2
+    + s t^3 + t^4) / (s + t) with s, t their roots, which keeps its digits where the two
+    differ little (their difference has lost them)."""
+    d0, d1 = np.maximum(before, 0.0), np.maximum(after, 0.0)
+    t, s = np.sqrt(d0), np.sqrt(d1)
+    both = (before > 0.0) & (after > 0.0)
+    summed = d1 * d1 + s * t * (d1 + d0) + d1 * d0 + d0 * d0
+    factored = np.divide(change * summed, s + t, out=np.zeros_like(change), where=both)
+    return ELASTIC_SHARE * force * np.where(both, factored, d1 * d1 * s - d0 * d0 * t)

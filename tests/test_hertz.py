@@ -18,7 +18,7 @@ from scarab import hertz
 from scarab.case import load_case
 from scarab.case.variants import with_damping, with_time_step
 from scarab.checks import check_references
-from scarab.errors import CaseError, NotSupportedError, ScarabError
+from scarab.errors import CaseError, NotSupportedError
 from scarab.measure import contact_duration, max_overlap, restitution
 from scarab.solver import run
 from scarab.stepping import LIBRARY
@@ -245,14 +245,11 @@ def test_kernel_threads_run_hertz_as_one_thread(tmp_path):
 
 
 def test_what_has_no_hertz_yet_refuses_it_with_its_reason():
-    """The exact static solve, YADE and LAMMPS refuse Hertz contacts, each saying so; a
-    damping sweep, which sets c_n, too."""
+    """YADE and LAMMPS refuse Hertz contacts, each saying so; a damping sweep, which sets
+    c_n, too."""
     from scarab.adapters.registry import get_adapter
-    from scarab.equilibrium import Statics
 
     case = load_case(case_path("hertz_wall_impact"))
-    with pytest.raises(ScarabError, match="Hertz contacts are not in it yet"):
-        Statics(case)
     for code in ("yade", "lammps"):
         with pytest.raises(NotSupportedError, match="Hertz contacts are not exported"):
             get_adapter(code).check_supported(case)
