@@ -600,6 +600,7 @@ def _solved(case, force_tolerance, max_iterations, started):
     x, contacts, state, residual, ratio = found
     hessian = statics.hessian(contacts, state, state.overlap > 0.0)
     correction = newton_step(hessian, residual, LAMBDA_MIN, statics.damping_metric(contacts, state))
+    falling, lowest = falling_modes(hessian)
     info = {
         "code": "scarab-equilibrium",
         "version": __version__,
@@ -616,6 +617,8 @@ def _solved(case, force_tolerance, max_iterations, started):
         "max_residual_force_N": float(magnitudes(residual).max()),
         "residual_per_round_off": ratio,
         "position_error_estimate_m": float(magnitudes(correction).max()),
+        "falling_modes": falling,
+        "lowest_stiffness_N_per_m": lowest,
         "wall_clock_s": time.perf_counter() - started,
         "equilibrium_reached": True,
         "n_balls": case.n_balls,
@@ -698,6 +701,42 @@ def slowest_mode(case, hessian):
     shape = np.zeros(3 * case.n_balls)
     shape[held] = vectors[:, lowest]
     return float(values[lowest]), shape.reshape(-1, 3).T
+
+
+def falling_modes(hessian):
+    """(count, lowest) of the modes in which the potential energy falls at an equilibrium
+    whose stiffness matrix is `hessian` (sparse, N/m): eigenvalues below -NULL_STIFFNESS of
+    its largest diagonal entry, and the lowest eigenvalue (N/m; None where the matrix is too
+    large to find it densely). A count of 0: a minimum of the energy, stable (zero modes,
+    sliding balls and rattlers, neither rise nor fall). More: a saddle, an unstable
+    equilibrium, such as a ball balanced on a ball with nothing beside them (sideways the
+    pair's stiffness is -f_n / |l|); a dynamic run keeps it only by symmetry, and a packing
+    may leave it for a stable state nearby. Above SMALL_MATRIX degrees of freedom the count
+    is the negative pivots of the L D L^T factors of H + floor I (Sylvester's law of
+    inertia); None where SuperLU had to pivot off the diagonal (the count unknown)."""
+    floor = NULL_STIFFNESS * float(hessian.diagonal().max(initial=0.0))
+    if hessian.shape[0] <= SMALL_MATRIX:
+        values = np.linalg.eigvalsh(hessian.toarray())
+        return int(np.count_nonzero(values < -floor)), float(values.min(initial=math.inf))
+    factors = Factors(hessian + floor * scipy.sparse.identity(hessian.shape[0], format="csc"))
+    if not np.array_equal(factors.lu.perm_r, factors.lu.perm_c):
+        return None, None
+    return int(np.count_nonzero(factors.lu.U.diagonal() < 0.0)), None
+
+
+def saddle_note(exact):
+    """What a report says of the exact equilibrium `exact` (a RunResult) where it is a saddle
+    (falling_modes), else None."""
+    falling, lowest = exact.info.get("falling_modes"), exact.info.get("lowest_stiffness_N_per_m")
+    if falling == 0:
+        return None
+    if falling is None:
+        return "whether it is stable was not determined (its stiffness matrix had to be pivoted off the diagonal)"
+    modes = f"{falling} mode{'s' if falling > 1 else ''} in which the energy falls"
+    if lowest is not None:
+        modes += f", the lowest stiffness {lowest:.3g} N/m"
+    return (f"an unstable equilibrium (a saddle: {modes}), which a run keeps only by symmetry: a code that "
+            "leaves it for a stable state nearby is not wrong")
 
 
 def slowest_stiffness(case, exact):

@@ -128,6 +128,8 @@ def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=F
     if equilibrium is not None and not interrupted and native is not None and native.status == "ran":
         equilibrium, reference_note = _reached_reference(case, equilibrium, native.result, out / "equilibrium_reached",
                                                          overwrite, progress)
+    if equilibrium is not None:
+        reference_note = _with_saddle_note(equilibrium, reference_note, progress)
     _write_final_states(case, ordered, equilibrium, out)
 
     path = baseline_path(case)
@@ -192,6 +194,17 @@ def _reached_reference(case, exact, native, folder, overwrite, progress):
         write_result(reached, claim(folder, overwrite))
         progress(f"  exact equilibrium: {note} (written to {folder})")
     return reached, note
+
+
+def _with_saddle_note(equilibrium, note, progress):
+    """`note` (or None) with what scarab.equilibrium.saddle_note says of `equilibrium`."""
+    from scarab.equilibrium import saddle_note
+
+    saddle = saddle_note(equilibrium)
+    if saddle is None:
+        return note
+    progress(f"  exact equilibrium: {saddle}")
+    return f"{note}; {saddle}" if note else saddle
 
 
 def _outcome(code, future, out, started, progress):
