@@ -19,6 +19,25 @@ of the class in `fix property/atom d_lfKx d_lfKy d_lfKz` (`set atom ID d_lfKx fx
 atom-style variables read through `compute property/atom` (in this version they cannot name
 d_lfKx themselves); no atom group a load (LAMMPS allows 32 groups).
 
+Hertz contacts (scarab.hertz) are `hertz/material E eta nu` (Fn = kh sqrt(R* delta) delta, kh =
+4/3 E*, R* and m* as natively, a wall R* = R, m* = m) with `damping tsuji`: c = alpha sqrt(m*
+kh sqrt(R* delta)), the native c = 2 sqrt(5/6) beta sqrt(2 E* sqrt(R* delta) m*) when alpha =
+sqrt(5) beta. (This LAMMPS has no `coeff_restitution` damping, which later versions added after
+LIGGGHTS' and MFIX's.) Its two inputs are not the case's numbers, measured and read in its
+source: `damping tsuji` takes a restitution cor and uses Tsuji's fit alpha(cor), a polynomial
+(tsuji_alpha), so the deck gives the cor whose alpha is sqrt(5) beta (tsuji_coefficient; for e
+= 1 the dashpot is `damping velocity` 0); pair granular's kh is 4/3 E / (2 (1 - nu^2)), but fix
+wall/gran's is 4/3 E / (2 (1 - nu)), (1 + nu) times stiffer (a wall impact at nu = 0.3 ends 6.6e-6
+m from the native one), so the walls get E / (1 + nu) (hertz_moduli: each the double whose kh is
+the native one). Fix wall/gran also turns its cor into alpha at every init (each run but those
+with `pre no`), not once: where relaxation resets run `run 0`, the wall fixes are defined again
+before it (frictionless Hertz walls keep no history). The ledger's Hertz terms are 2/5 f_el
+delta, f_el = kh sqrt(R*) delta^1.5 (lammps_family.PairSpring for the pairs, the walls in the
+deck). Refused: Hertz contacts in a case with shear springs or friction (Mindlin's law, not yet
+native), and an equilibrium stop with Hertz ball pairs (its indicator needs their elastic forces,
+which pair granular does not report apart from the dashpot's, and the deck has no per-contact
+arithmetic for K delta^1.5).
+
 Time semantics. `nve/sphere` is velocity Verlet with the force of step n computed after the
 first half kick, with v_(n-1/2), as in LIGGGHTS: the native leapfrog sequence up to round-off.
 Unlike LIGGGHTS 3.8.0, `run N pre no` still recomputes the forces (Verlet::setup_minimal), with
@@ -46,11 +65,12 @@ import re
 
 import numpy as np
 
+from scarab import hertz
 from scarab.errors import NotSupportedError
 from scarab.schedule import schedule_of
 
 from .base import Profile
-from .context import case_context
+from .context import case_context, exact_argument
 from .lammps_family import NO_PAIRS, DeckAdapter, run_logged
 from .lammps_family_decks import (
     common_deck_values, common_wall_values, contact_dump_values, deck_runs, motion_formulas, render_inputs,
@@ -86,6 +106,15 @@ def refusals(case, values):
                 f"not supported by {LABEL}: {kind} tangential_damping (LAMMPS' tangential dashpot is xgammat times "
                 "the normal one and also acts while a link slips; the native one acts only while it sticks)")
     shear = any(law["kt"] > 0.0 for _, law in laws)
+    if case.hertz and (shear or any(law["mu"] > 0.0 for _, law in laws)):
+        raise NotSupportedError(
+            f"not supported by {LABEL}: Hertz contacts in a case with shear springs or friction (a Hertz contact's "
+            "tangential law is Mindlin's, which the native solver does not have yet)")
+    if case.hertz and values["ball_ball"]["hertz"] and case.equilibrium is not None and case.n_balls > 1:
+        raise NotSupportedError(
+            f"not supported by {LABEL}: an equilibrium stop with Hertz ball-ball contacts (its indicator needs their "
+            "elastic forces K delta^1.5, which pair granular does not report apart from the dashpot's, and the deck "
+            "has no per-contact arithmetic)")
     if shear and case.moving_walls:
         raise NotSupportedError(
             f"not supported by {LABEL}: shear springs with moving walls (pair granular's tangential law takes "
@@ -100,6 +129,49 @@ def refusals(case, values):
         raise NotSupportedError(
             f"not supported by {LABEL}: moments of inertia other than a solid sphere's 2/5 m R^2 "
             "(nve/sphere fixes that one)")
+
+
+def tsuji_alpha(cor):
+    """alpha of LAMMPS' `damping tsuji` for its coefficient cor: Tsuji's fit, as fix wall/gran
+    (29 Sep 2021) evaluates it."""
+    return (1.2728 - 4.2783 * cor + 11.087 * math.pow(cor, 2) - 22.348 * math.pow(cor, 3) + 27.467 * math.pow(cor, 4)
+            - 18.022 * math.pow(cor, 5) + 4.8218 * math.pow(cor, 6))
+
+
+def tsuji_coefficient(restitution):
+    """The `damping tsuji` coefficient whose alpha is sqrt(5) beta(e), LIGGGHTS' (the native)
+    Hertz dashpot: the double nearest the root, alpha falling monotonically from 1.2728 at 0 and
+    from above 4 at -0.3 to below 0 at 1.1 (its minimum is at 1.119)."""
+    target = math.sqrt(5.0) * hertz.damping_ratio(restitution)
+    low, high = -0.3, 1.1
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if tsuji_alpha(middle) > target else (low, middle)
+    return min((low, high), key=lambda cor: abs(tsuji_alpha(cor) - target))
+
+
+def hertz_moduli(law):
+    """(pair E, wall E) (Pa) to give LAMMPS for a Hertz law (context values): the doubles for
+    which pair granular's kh = 4/3 / ((1 - nu^2)/E + (1 - nu^2)/E) and fix wall/gran's kh = E / (2
+    (1 - nu)) 4/3 are the native 4/3 E / (2 (1 - nu^2)) (a wall: E / (1 + nu)), or the nearest."""
+    nu, kh = law["nu"], law["kh"]
+    guesses = (law["E"], law["E"] / (1.0 + nu))
+    rules = (lambda e: 4.0 / 3.0 * (1.0 / ((1.0 - nu * nu) / e + (1.0 - nu * nu) / e)),
+             lambda e: e / (2.0 * (1.0 - nu)) * (4.0 / 3.0))
+    exact = [exact_argument(rule, kh, guess) for rule, guess in zip(rules, guesses)]
+    return tuple(guess if found is None else found for found, guess in zip(exact, guesses))
+
+
+def hertz_values(law):
+    """What the deck's `hertz/material` of a Hertz law (context values) takes: E of the pairs
+    and of the walls (hertz_moduli), nu, and its dashpot: `damping tsuji` with its coefficient
+    (tsuji_coefficient), or `damping velocity` 0 for e = 1; None for a linear law."""
+    if not law["hertz"]:
+        return None
+    pair, wall = hertz_moduli(law)
+    tsuji = law["e"] < 1.0
+    return dict(pair_E=pair, wall_E=wall, nu=law["nu"], damping="tsuji" if tsuji else "velocity",
+                eta=tsuji_coefficient(law["e"]) if tsuji else 0.0)
 
 
 def wall_values(case_walls, dt):
@@ -141,6 +213,9 @@ def template_values(case, ledger=True, bare_steps=None):
         walls=walls, moving=[w for w in walls if w["motion"] is not None],
         history_walls=walls if bare_steps is None else [],  # each wall's own fix: walls.csv for every wall
         limit="" if values["damping_may_pull"] else " limit_damping",
+        pair_hertz=hertz_values(values["ball_ball"]), wall_hertz=hertz_values(values["ball_wall"]),
+        # fix wall/gran turns a tsuji coefficient into alpha at every init: define the walls again before one
+        redefine_walls=values["ball_wall"]["hertz"] and values["ball_wall"]["e"] < 1.0,
         contacts="" if bare_steps is not None else " contacts",
         **contact_dump_values(ledger, values["energy_every"], (LOC_COLUMNS, LOCFMT_FAST),
                               (LOC_DISTANCES, LOCFMT_DISTANCES),
@@ -213,6 +288,7 @@ class LammpsAdapter(DeckAdapter):
     version_line = VERSION_LINE
     derived = "lm"
     friction_model = "pair granular linear_history"
+    exports_hertz = True
     exports_motion = True
 
     template_values = staticmethod(template_values)
