@@ -245,14 +245,14 @@ def test_kernel_threads_run_hertz_as_one_thread(tmp_path):
 
 
 def test_what_has_no_hertz_yet_refuses_it_with_its_reason():
-    """YADE and LAMMPS refuse Hertz contacts, each saying so; a damping sweep, which sets
-    c_n, too."""
+    """YADE refuses Hertz contacts, saying so (LAMMPS runs them: test_lammps.py has what it
+    refuses); a damping sweep, which sets c_n, too."""
     from scarab.adapters.registry import get_adapter
 
     case = load_case(case_path("hertz_wall_impact"))
-    for code in ("yade", "lammps"):
-        with pytest.raises(NotSupportedError, match="Hertz contacts are not exported"):
-            get_adapter(code).check_supported(case)
+    with pytest.raises(NotSupportedError, match="Hertz contacts are not exported"):
+        get_adapter("yade").check_supported(case)
+    get_adapter("lammps").check_supported(case)
     with pytest.raises(CaseError, match="Hertz contacts"):
         with_damping(case, 1.0)
 
@@ -288,20 +288,25 @@ def test_any_undamped_wall_impact_is_hertz_impact(tmp_path_factory, radius, dens
 
 
 LIGGGHTS = pytest.mark.skipif(shutil.which("liggghts") is None, reason="liggghts is not installed")
+LAMMPS = pytest.mark.skipif(shutil.which("lmp") is None, reason="lammps (lmp) is not installed")
+PEERS = [pytest.param("liggghts", marks=LIGGGHTS), pytest.param("lammps", marks=LAMMPS)]
 
 
-@LIGGGHTS
+@pytest.mark.parametrize("code", PEERS)
 @pytest.mark.parametrize("name", ["hertz_wall_impact", "hertz_head_on", "hertz_wall_restitution_e050"])
-def test_liggghts_model_hertz_follows_the_native_trajectory(tmp_path, name):
-    """LIGGGHTS' `model hertz` is the native law (the same E*, R*, m*, dashpot and clamp) in the
-    same leapfrog: its trace is the native one to round-off, it meets the case's references,
-    and its own ledger measures Hertz's potential as the native one does (from its overlaps)
-    and closes within the case's peer tolerance (its wall dashpot's work is summed to first
-    order in dt)."""
+def test_liggghts_model_hertz_follows_the_native_trajectory(tmp_path, name, code):
+    """LIGGGHTS' `model hertz`, and LAMMPS' `hertz/material` with `damping tsuji` (its
+    coefficient and the walls' modulus as scarab.adapters.lammps sets them), are the native law
+    (the same E*, R*, m*, dashpot and clamp) in the same leapfrog: the trace is the native one
+    to round-off (positions to the bit, velocities 6e-15 m/s measured in both), it meets the
+    case's references, and the peer's own ledger measures Hertz's potential as the native one
+    does (from its overlaps) and closes within the case's peer tolerance (the wall dashpot's
+    work is summed to first order in dt: 3.1e-4 of the kinetic energy on the damped bounce in
+    both)."""
     from scarab.adapters import run_case
 
     case = load_case(case_path(name))
-    native, peer = run(case), run_case(case, "liggghts", tmp_path / "liggghts")
+    native, peer = run(case), run_case(case, code, tmp_path / code)
     assert not _failed(case, peer)
     assert np.array_equal(peer.trace[:, :2], native.trace[:, :2])
     assert np.abs(peer.trace[:, 2:5] - native.trace[:, 2:5]).max() < 1e-15
@@ -446,3 +451,49 @@ def test_liggghts_runs_the_turned_hertz_box_as_the_native_solver(tmp_path):
     given = max(abs(native.energy["work_loads"][-1]) + abs(native.energy["work_gravity"][-1]), 1e-300)
     for term in ("elastic_ball_ball", "elastic_ball_wall"):
         assert np.abs(peer.energy[term] - native.energy[term]).max() < 1e-9 * given, term
+
+
+@LAMMPS
+def test_lammps_runs_the_turned_hertz_box_with_its_resets_as_the_native_solver(tmp_path):
+    """The paper's 50-ball box with Hertz contacts, turned and shifted so that every wall is a
+    LAMMPS region wall, with its two relaxation resets (no equilibrium stop: LAMMPS refuses one
+    with Hertz pairs): its positions are the turned native ones to round-off (1.7e-16 m
+    measured) and its ledger measures the same Hertz energies and relaxation losses. Fix
+    wall/gran turns its `damping tsuji` coefficient into Tsuji's alpha at every init, so the
+    deck defines the walls again before each reset's `run 0` (without that a bounce after a
+    second init ended 2.9e-6 m off)."""
+    from scarab.adapters import run_case
+
+    case = rotated(dataclasses.replace(hertz_box(tmp_path), equilibrium=None))
+    assert len(case.relaxation.reset_at) == 2 and all(w.axis is None for w in case.walls)
+    native, peer = run(case), run_case(case, "lammps", tmp_path / "lammps")
+    assert (tmp_path / "lammps" / "deck").read_text().count("wall/gran/region granular hertz/material") == 5 * 3
+    moved = np.abs(native.positions - case.positions).max()
+    assert moved > 1e-4
+    assert np.abs(peer.positions - native.positions).max() < 1e-12 * moved
+    given = abs(native.energy["work_loads"][-1]) + abs(native.energy["work_gravity"][-1])
+    assert native.energy["removed_by_relaxation"][-1] > 1e-7 * given
+    for term in ("elastic_ball_ball", "elastic_ball_wall", "removed_by_relaxation"):
+        assert np.abs(peer.energy[term] - native.energy[term]).max() < 1e-11 * given, term
+
+
+@LAMMPS
+def test_lammps_moves_a_lid_onto_hertz_contacts_as_the_native_solver(tmp_path):
+    """DEM-03's stack pressed by its moving lid (stacked_lid_press), every contact Hertz's (E
+    = 20 MPa, nu = 0.3, e = 0.5): LAMMPS' moving region wall with hertz/material follows the
+    native run (5e-20 m of 2.6e-5 m measured) and its ledger books the lid's work alike."""
+    from scarab.adapters import run_case
+
+    text = case_path("stacked_lid_press").read_text().split("[[references]]")[0]
+    linear = text[text.index("[contact.ball_ball]"):text.index("[gravity]")]
+    path = tmp_path / "hertz_lid_press.toml"
+    path.write_text(text.replace(linear, '[contact.ball_ball]\nmodel = "hertz"\nyoung_modulus = 2e7\n'
+                                         'poisson_ratio = 0.3\nrestitution = 0.5\n\n'))
+    case = load_case(path)
+    assert case.moving_walls and case.ball_wall.hertz
+    native, peer = run(case), run_case(case, "lammps", tmp_path / "lammps")
+    moved = np.abs(native.positions - case.positions).max()
+    assert moved > 1e-5
+    assert np.abs(peer.positions - native.positions).max() < 1e-12 * moved
+    work = native.energy["work_walls"][-1]
+    assert abs(peer.energy["work_walls"][-1] - work) < 1e-9 * work

@@ -1,12 +1,15 @@
 """What is particular to the LAMMPS adapter (the shared physics tests are in test_peer_codes.py)."""
 
 import dataclasses
+import math
 import shutil
 
 import numpy as np
 import pytest
 
-from scarab.adapters import availability, run_case
+from scarab import hertz
+from scarab.adapters import availability, lammps, run_case
+from scarab.adapters.context import case_context
 from scarab.adapters.lammps import render_deck, template_values
 from scarab.case import EquilibriumStop, load_case
 from scarab.errors import NotSupportedError
@@ -27,6 +30,7 @@ def test_pulling_dashpot_drops_limit_damping(paper_case):
     ("rolling_resistance", "rolling_friction"),
     ("incline_static", "static_friction"),
     ("bonded_pair", "bonds are not exported"),
+    ("paper_50_balls_hertz", "an equilibrium stop with Hertz ball-ball contacts"),
 ])
 def test_what_lammps_cannot_express_is_refused_before_running(name, reason):
     why = availability("lammps", load_case(case_path(name)))
@@ -40,6 +44,45 @@ def test_a_tangential_dashpot_and_other_inertias_are_refused():
         template_values(dataclasses.replace(case, ball_wall=law))
     with pytest.raises(NotSupportedError, match="moments of inertia"):
         template_values(dataclasses.replace(case, inertias=case.inertias * 1.5))
+
+
+def test_hertz_with_shear_springs_or_friction_is_refused():
+    """Mindlin's tangential law is not native yet: a case with Hertz contacts and shear springs
+    or friction anywhere is refused, saying why."""
+    case = load_case(case_path("hertz_head_on"))
+    template_values(case)
+    for law in (load_case(case_path("sliding_ball")).ball_wall,
+                dataclasses.replace(load_case(case_path("resting_ball")).ball_wall, friction=0.5)):
+        with pytest.raises(NotSupportedError, match="Hertz contacts in a case with shear springs or friction"):
+            template_values(dataclasses.replace(case, ball_wall=law))
+
+
+@pytest.mark.parametrize("restitution", [0.01, 0.06, 0.3, 0.5, 0.9, 0.999])
+def test_tsuji_damping_is_the_native_hertz_dashpot(restitution):
+    """LAMMPS' tsuji dashpot alpha sqrt(m* kh sqrt(R* delta)), with the coefficient the deck
+    gives, is the native c = D delta^(1/4) (scarab.hertz) to round-off, and both moduli the deck
+    gives make LAMMPS' kh (pair granular's and fix wall/gran's rule) the native 4/3 E*."""
+    case = load_case(case_path("hertz_wall_restitution_e050"))
+    law = dataclasses.replace(case.ball_ball, restitution=restitution)
+    values = case_context(dataclasses.replace(case, ball_ball=law, ball_wall=law))["ball_ball"]
+    alpha = lammps.tsuji_alpha(lammps.tsuji_coefficient(restitution))
+    assert alpha == pytest.approx(math.sqrt(5.0) * hertz.damping_ratio(restitution), rel=1e-15)
+    radius, mass, overlap = 0.004, 0.003, 2e-6
+    kh, damping = hertz.factors(law, radius, mass)
+    assert kh == pytest.approx(values["kh"] * math.sqrt(radius), rel=1e-15)
+    native = hertz.spring_and_dashpot(kh, damping, overlap)[1]
+    assert alpha * math.sqrt(mass * values["kh"] * math.sqrt(radius * overlap)) == pytest.approx(native, rel=1e-14)
+    pair, wall = lammps.hertz_moduli(values)
+    nu = law.poisson_ratio
+    assert 4.0 / 3.0 * (1.0 / ((1.0 - nu * nu) / pair + (1.0 - nu * nu) / pair)) == values["kh"]
+    assert wall / (2.0 * (1.0 - nu)) * (4.0 / 3.0) == values["kh"]
+    assert wall == pytest.approx(law.young_modulus / (1.0 + nu), rel=1e-15)
+
+
+def test_an_undamped_hertz_contact_has_no_dashpot_and_a_damped_one_tsuji():
+    for name, damping in (("hertz_wall_impact", "damping velocity"), ("hertz_wall_restitution_e050", "damping tsuji")):
+        deck, _ = render_deck(load_case(case_path(name)))
+        assert deck.count("linear_nohistory 0.0 0.0 " + damping + " limit_damping") == 2, name  # the pair, the floor
 
 
 @pytest.fixture(scope="module")
