@@ -133,7 +133,7 @@ def refusals(case, values):
 
 def tsuji_alpha(cor):
     """alpha of LAMMPS' `damping tsuji` for its coefficient cor: Tsuji's fit, as fix wall/gran
-    (29 Sep 2021) evaluates it."""
+    (29 Sep 2021) evaluates it with pow (pair granular's products give it within an ulp)."""
     return (1.2728 - 4.2783 * cor + 11.087 * math.pow(cor, 2) - 22.348 * math.pow(cor, 3) + 27.467 * math.pow(cor, 4)
             - 18.022 * math.pow(cor, 5) + 4.8218 * math.pow(cor, 6))
 
