@@ -60,9 +60,10 @@ typedef struct {
     int64_t n_walls;
     double stiffness[2], damping[2];                        /* k_n, c_n of ball pairs [0] and ball-wall contacts [1] */
     /* Hertz contacts (scarab/hertz.py), per kind: f_el = hertz_force sqrt(R*) d^1.5, c = hertz_damping
-     * sqrt(m*) R*^(1/4) d^(1/4), i.e. 4/3 E* and 2 sqrt(5/6) beta sqrt(2 E*); hertz: the kind has them */
+     * sqrt(m*) R*^(1/4) d^(1/4), i.e. 4/3 E* and 2 sqrt(5/6) beta sqrt(2 E*); hertz: the kind has them;
+     * with rotation, Mindlin's k_t = hertz_shear sqrt(R*) d^(1/2), hertz_shear = 8 G* (0: frictionless) */
     int64_t hertz[2];
-    double hertz_force[2], hertz_damping[2];
+    double hertz_force[2], hertz_damping[2], hertz_shear[2];
     double *forces, *damp, *damp_prev;                      /* (3, n): net force, dashpot part (now, last step) */
     double *fn, *overlap, *dir;                             /* per contact; dir (3, m) */
     double gravity[3];
@@ -81,6 +82,7 @@ typedef struct {
                                                              * reloading every pointer */
     double shear_stiffness[2], friction[2], static_friction[2];  /* of ball pairs [0], ball-wall contacts [1] */
     double shear_energy, friction_loss;
+    double stiffening;                                      /* what Mindlin k_t's change at fixed xi stored, J */
     int64_t threads;                                        /* OpenMP threads asked for */
     /* set by scarab_partition for the bound contact list: the threads used, where each
      * one's balls, pairs, wall contacts and records begin (entries 0 .. team) */
@@ -95,10 +97,10 @@ typedef struct {
 #define SCENE_FIELDS(X) \
     X(n) X(m_pairs) X(m_walls) X(n_groups) X(dt) X(damped) X(may_pull) X(x) \
     X(vh) X(dx) X(dt_over_m) X(mass) X(radii) X(pi) X(pj) X(wb) \
-    X(wn) X(woff) X(wall_of) X(wall_now) X(wall_sums) X(n_walls) X(stiffness) X(damping) X(hertz) X(hertz_force) X(hertz_damping) X(forces) X(damp) X(damp_prev) X(fn) \
+    X(wn) X(woff) X(wall_of) X(wall_now) X(wall_sums) X(n_walls) X(stiffness) X(damping) X(hertz) X(hertz_force) X(hertz_damping) X(hertz_shear) X(forces) X(damp) X(damp_prev) X(fn) \
     X(overlap) X(dir) X(gravity) X(gravity_ramp) X(has_gravity) X(load_full) X(load_ramp) X(built_at) \
     X(quarter_skin_sq) X(work_gravity) X(work_loads) X(dissipated) X(rotation) X(wh) X(dt_over_inertia) X(moments) \
-    X(history) X(sliding) X(shear_stiffness) X(friction) X(static_friction) X(shear_energy) X(friction_loss) X(threads) \
+    X(history) X(sliding) X(shear_stiffness) X(friction) X(static_friction) X(shear_energy) X(friction_loss) X(stiffening) X(threads) \
     X(team) X(ball_split) X(pair_split) X(wall_split) X(record_split) X(records) X(cleared)
 
 /* The layout of KernelState, for scarab/stepping.py's ctypes mirror (scarab/_layout.h). */
@@ -148,7 +150,7 @@ typedef struct {
 
 /* The contact laws of one kind of contact, and the step's constants, as locals. */
 typedef struct {
-    double kn, cn, kt, mu, mu_s, dt, hertz_force, hertz_damping;
+    double kn, cn, kt, mu, mu_s, dt, hertz_force, hertz_damping, hertz_shear;
     int damped, may_pull, rotation, advance, hertz;
 } Law;
 
@@ -164,7 +166,7 @@ static double ramp(double t, double ramp_time)
 INLINE Law law_of(const KernelState *s, int kind, int damped, int rotation, int advance, int hertz)
 {
     return (Law){s->stiffness[kind], s->damping[kind], s->shear_stiffness[kind], s->friction[kind],
-                 s->static_friction[kind], s->dt, s->hertz_force[kind], s->hertz_damping[kind],
+                 s->static_friction[kind], s->dt, s->hertz_force[kind], s->hertz_damping[kind], s->hertz_shear[kind],
                  damped, (int)s->may_pull, rotation, advance, hertz};
 }
 
@@ -236,15 +238,18 @@ INLINE double normal_push(Push *p, const Law *law, double ov, double approach, V
  * scarab/tangential.py): the stretch xi (updated in place) grows by the contact points'
  * relative velocity `rel` times dt where the step advances, is turned onto the tangent plane
  * of the unit normal u and capped at the friction limit of fn; the shear force on the
- * second body is -k_t xi. Adds the slip's friction loss to *loss; returns 1/2 k_t |xi|^2. */
+ * second body is -kt xi, kt the stiffness now and kt_old at the step's start (Mindlin's
+ * vary). Adds the slip's friction loss to *loss and, where the step advances, the
+ * stiffening 1/2 (kt - kt_old) xi_old . xi to *stiffening; returns 1/2 kt |xi|^2. */
 INLINE double shear_push(Push *p, const Law *law, V3 *stretch, V3 u, V3 rel, double fn, uint16_t *sliding,
-                         double *loss)
+                         double kt, double kt_old, double *loss, double *stiffening)
 {
     V3 xi = *stretch;
+    const V3 old = xi;
     const double old2 = dot(xi, xi);
     if (law->advance) xi = plus(xi, times(rel, law->dt));
     xi = minus(xi, times(u, dot(xi, u)));
-    V3 f = times(xi, -law->kt);
+    V3 f = times(xi, -kt);
     double size = sqrt(dot(f, f)), pushing = fn > 0.0 ? fn : 0.0;
     double limit = law->mu * pushing;
     double threshold = *sliding ? limit : law->mu_s * pushing;
@@ -252,14 +257,15 @@ INLINE double shear_push(Push *p, const Law *law, V3 *stretch, V3 u, V3 rel, dou
     double scale = 1.0;
     if (slipping) {  /* the slip |xi_trial - xi| at the mean of the force before and after */
         scale = limit / (size > 0.0 ? size : 1.0);
-        *loss += 0.5 * (law->kt * sqrt(old2) + limit) * sqrt(dot(xi, xi)) * (1.0 - scale);
+        *loss += 0.5 * (kt_old * sqrt(old2) + limit) * sqrt(dot(xi, xi)) * (1.0 - scale);
     }
     *sliding = (uint16_t)slipping;
     xi = times(xi, scale);
     p->shear = times(f, scale);
     p->turn = cross(u, p->shear);
     *stretch = xi;
-    return 0.5 * law->kt * dot(xi, xi);
+    if (law->hertz && law->advance) *stiffening += 0.5 * (kt - kt_old) * dot(old, xi);
+    return 0.5 * kt * dot(xi, xi);
 }
 
 /* Velocity of the second body's contact point (lever lb along -u) relative to the first
@@ -280,7 +286,7 @@ INLINE V3 point_velocity(const Body *a, const Body *b, V3 u, double la, double l
 /* Where a thread's contacts go: its sums of shear energy and friction loss, its records of
  * later threads' balls, and the first ball that is not its own. */
 typedef struct {
-    double shear_energy, friction_loss;
+    double shear_energy, friction_loss, stiffening;
     Record *records;
     int64_t n_records, own_end;
     double *walls;  /* this thread's wall sums (KernelState.wall_sums), NULL without moving walls */
@@ -291,19 +297,20 @@ typedef struct {
     double *fn, *overlap, *history;
     uint16_t *sliding;
     int64_t m;
-    double shear_energy, friction_loss;
+    double shear_energy, friction_loss, stiffening;
 } Kept;
 
 static Kept kept_of(const KernelState *s, const Sink *o)
 {
     return (Kept){s->fn, s->overlap, s->history, s->sliding, s->m_pairs + s->m_walls, o->shear_energy,
-                  o->friction_loss};
+                  o->friction_loss, o->stiffening};
 }
 
 static void keep_sums(Sink *o, const Kept *kept)
 {
     o->shear_energy = kept->shear_energy;
     o->friction_loss = kept->friction_loss;
+    o->stiffening = kept->stiffening;
 }
 
 /* Contact k is open (no overlap): no force, and its shear spring is gone. Exactly what the
@@ -326,6 +333,7 @@ INLINE Push contact_push(Kept *kept, const Law *law, int64_t k, double ov, V3 e,
     V3 closing = a != NULL ? minus(b->v, a->v) : b->v;
     double approach = 0.0 - closing.x * e.x - closing.y * e.y - closing.z * e.z;
     double fn = normal_push(&p, law, ov, approach, e, a, b);
+    const double before = kept->overlap[k];  /* the overlap of the last evaluation */
     kept->fn[k] = fn;
     kept->overlap[k] = ov;
     if (law->rotation) {
@@ -333,7 +341,14 @@ INLINE Push contact_push(Kept *kept, const Law *law, int64_t k, double ov, V3 e,
         p.lever_a = a != NULL ? a->r - 0.5 * ov : 0.0;
         V3 rel = law->advance ? point_velocity(a, b, e, p.lever_a, p.lever_b) : v3(0.0, 0.0, 0.0);
         V3 xi = load(kept->history, kept->m, k);
-        kept->shear_energy += shear_push(&p, law, &xi, e, rel, fn, &kept->sliding[k], &kept->friction_loss);
+        double kt = law->kt, kt_old = law->kt;
+        if (law->hertz) {  /* Mindlin's k_t = 8 G* sqrt(R*) sqrt(d), now and at the last evaluation */
+            const double factor = law->hertz_shear * sqrt(a != NULL ? a->r * b->r / (a->r + b->r) : b->r);
+            kt = factor * sqrt(ov);
+            kt_old = factor * sqrt(before > 0.0 ? before : 0.0);
+        }
+        kept->shear_energy += shear_push(&p, law, &xi, e, rel, fn, &kept->sliding[k], kt, kt_old,
+                                         &kept->friction_loss, &kept->stiffening);
         store(kept->history, kept->m, k, xi);
     }
     return p;
@@ -586,14 +601,21 @@ INLINE void walls_loop(const KernelState *s, Sink *o, int64_t first, int64_t las
 }
 
 /* The contact loops compiled once for each combination of dashpots, rotation and advancing
- * the shear springs, and for Hertz contacts (frictionless: scarab/case/reading.py), so that
- * each has no tests of them and no arithmetic it does not use. `loop` takes the linear
- * combinations, `hertz_loop` the Hertz ones; `kind`: 0 ball pairs, 1 ball-wall contacts. */
+ * the shear springs, for linear and for Hertz contacts, so that each has no tests of them and
+ * no arithmetic it does not use. `loop` takes the linear combinations, `hertz_loop` the Hertz
+ * ones, with shear springs where the kind has Mindlin's (hertz_shear > 0; a frictionless Hertz
+ * kind in a scene whose balls turn has no shear force or moment); `kind`: 0 ball pairs, 1
+ * ball-wall contacts. */
 #define CONTACT_LOOPS(name, loop, hertz_loop, kind)                                                   \
     static void name(const KernelState *s, Sink *o, int64_t first, int64_t last, int64_t advance)     \
     {                                                                                                 \
         const int damped = s->damped != 0, rotation = s->rotation != 0;                               \
-        if (s->hertz[kind] && damped) hertz_loop(s, o, first, last, 1, 0, 0, 1);                      \
+        const int mindlin = s->hertz[kind] && rotation && s->hertz_shear[kind] > 0.0;                  \
+        if (mindlin && damped && advance) hertz_loop(s, o, first, last, 1, 1, 1, 1);                  \
+        else if (mindlin && damped) hertz_loop(s, o, first, last, 1, 1, 0, 1);                        \
+        else if (mindlin && advance) hertz_loop(s, o, first, last, 0, 1, 1, 1);                       \
+        else if (mindlin) hertz_loop(s, o, first, last, 0, 1, 0, 1);                                  \
+        else if (s->hertz[kind] && damped) hertz_loop(s, o, first, last, 1, 0, 0, 1);                 \
         else if (s->hertz[kind]) hertz_loop(s, o, first, last, 0, 0, 0, 1);                           \
         else if (damped && rotation && advance) loop(s, o, first, last, 1, 1, 1, 0);                  \
         else if (damped && rotation) loop(s, o, first, last, 1, 1, 0, 0);                             \
@@ -745,15 +767,17 @@ static void forces_of_member(KernelState *s, Sink *sinks, int64_t *counts, doubl
 static void book_forces(KernelState *s, const Sink *sinks, const double *sums, double t_prev, double t, int64_t accumulate)
 {
     const int64_t n = s->n;
-    double shear_energy = 0.0, friction_loss = 0.0, mdx[3] = {0.0, 0.0, 0.0}, damped = 0.0;
+    double shear_energy = 0.0, friction_loss = 0.0, stiffening = 0.0, mdx[3] = {0.0, 0.0, 0.0}, damped = 0.0;
     for (int64_t u = 0; u < s->team; u++) {
         shear_energy += sinks[u].shear_energy;
         friction_loss += sinks[u].friction_loss;
+        stiffening += sinks[u].stiffening;
         for (int c = 0; c < 3; c++) mdx[c] += sums[4 * u + c];
         damped += sums[4 * u + 3];
     }
     s->shear_energy = shear_energy;
     s->friction_loss += friction_loss;
+    s->stiffening += stiffening;
     if (!accumulate) return;
     if (s->has_gravity) {
         double mean = 0.5 * (ramp(t_prev, s->gravity_ramp) + ramp(t, s->gravity_ramp)), w = 0.0;
@@ -774,7 +798,7 @@ static void init_sinks(const KernelState *s, Sink *sinks)
     for (int64_t t = 0; t < s->team; t++) {
         double *walls = s->wall_of != NULL ? s->wall_sums + 6 * s->n_walls * t : NULL;
         if (walls != NULL) memset(walls, 0, sizeof(double) * 6 * s->n_walls);
-        sinks[t] = (Sink){0.0, 0.0, (Record *)s->records + s->record_split[t], 0, s->ball_split[t + 1], walls};
+        sinks[t] = (Sink){0.0, 0.0, 0.0, (Record *)s->records + s->record_split[t], 0, s->ball_split[t + 1], walls};
     }
 }
 
@@ -896,11 +920,13 @@ void scarab_directions(KernelState *s)
     for (int64_t w = 0; w < mw; w++) store(s->dir, m, mp + w, load(s->wn, mw, w));
 }
 
-/* The shear stretches ((3, m) each) and sliding flags of a rebuilt contact list: a contact
+/* The shear stretches ((3, m) each), sliding flags and (where old_overlap is not NULL: Mindlin's
+ * springs, whose k_t at a step's start needs them) overlaps of a rebuilt contact list: a contact
  * of the old list (its key in old_keys) keeps its values, a new one starts at zero. Both key
  * lists ascend (scarab/neighbours.py), so one walk through both finds every match. */
 void scarab_carry(const int64_t *old_keys, int64_t m_old, const double *old_history, const uint16_t *old_sliding,
-                  const int64_t *new_keys, int64_t m_new, double *new_history, uint16_t *new_sliding)
+                  const double *old_overlap, const int64_t *new_keys, int64_t m_new, double *new_history,
+                  uint16_t *new_sliding, double *new_overlap)
 {
     int64_t at = 0;
     for (int64_t k = 0; k < m_new; k++) {
@@ -908,6 +934,7 @@ void scarab_carry(const int64_t *old_keys, int64_t m_old, const double *old_hist
         const int kept = at < m_old && old_keys[at] == new_keys[k];
         for (int c = 0; c < 3; c++) new_history[c * m_new + k] = kept ? old_history[c * m_old + at] : 0.0;
         new_sliding[k] = kept ? old_sliding[at] : 0;
+        if (old_overlap != NULL) new_overlap[k] = kept ? old_overlap[at] : 0.0;
     }
 }
 

@@ -51,14 +51,15 @@ def force_deviation(reference, result, per_contact):
 
 def energy_input(energy):
     """Energy (J) put into a run: the work of gravity and loads, the largest the moving
-    walls' work reached (it may go back as they withdraw), plus what is stored at the start
-    (kinetic, rotational, springs, bonds)."""
+    walls' work and the Mindlin springs' stiffening reached (they may go back: walls
+    withdraw, overlaps shrink), plus what is stored at the start (kinetic, rotational,
+    springs, bonds)."""
     from .energy import STORED
 
     start = ["kinetic", "elastic_ball_ball", "elastic_ball_wall"] + sorted(STORED)
     stored = sum(float(energy[name][0]) for name in start if name in energy and np.isfinite(energy[name][0]))
-    walls = float(np.max(np.abs(energy["work_walls"]))) if "work_walls" in energy else 0.0
-    return abs(float(energy["work_gravity"][-1])) + abs(float(energy["work_loads"][-1])) + walls + abs(stored)
+    reached = sum(float(np.max(np.abs(energy[name]))) for name in ("work_walls", "shear_stiffening") if name in energy)
+    return abs(float(energy["work_gravity"][-1])) + abs(float(energy["work_loads"][-1])) + reached + abs(stored)
 
 
 def energy_error(result):

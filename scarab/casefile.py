@@ -49,8 +49,13 @@ def _length(case):
 
 def _law(law):
     if law.hertz:
-        return {"model": "hertz", "young_modulus": law.young_modulus, "poisson_ratio": law.poisson_ratio,
-                "restitution": law.restitution}
+        table = {"model": "hertz", "young_modulus": law.young_modulus, "poisson_ratio": law.poisson_ratio,
+                 "restitution": law.restitution}
+        if law.mindlin:
+            table["friction"] = law.friction
+            if law.static_friction is not None:
+                table["static_friction"] = law.static_friction
+        return table
     table = {"normal_stiffness": law.normal_stiffness, "normal_damping": law.normal_damping}
     if law.shear_stiffness > 0.0:
         table.update(shear_stiffness=law.shear_stiffness, friction=law.friction)

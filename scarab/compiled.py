@@ -31,8 +31,8 @@ def _library():
     lib.scarab_partition.restype = ctypes.c_int64
     lib.scarab_partition.argtypes = [ctypes.c_void_p]
     lib.scarab_carry.restype = None
-    lib.scarab_carry.argtypes = [ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p,
-                                 ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p]
+    lib.scarab_carry.argtypes = [ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+                                 ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
     lib.scarab_directions.restype = None
     lib.scarab_directions.argtypes = [ctypes.c_void_p]
     lib.scarab_pairs.restype = ctypes.c_int64

@@ -10,6 +10,9 @@ Terms, all in J, at whole steps n:
   motion relative to the walls where walls move)
 - work_walls (scenes with moving walls): the work the walls' contact forces do on the
   balls through the walls' displacement, summed the same way
+- shear_stiffening (scenes with Mindlin's shear springs, Hertz contacts with friction): the
+  energy their stiffening at a fixed stretch xi puts into them, sum 1/2 (k_t(n) - k_t(n-1))
+  xi(n-1) . xi(n) a step (scarab.tangential), which no force's work accounts for
 - removed_by_relaxation: kinetic plus elastic energy taken out by the paper's
   resets (mean positions, zero velocities)
 - in scenes with shear springs also kinetic_rotational (1/2 sum I |w_n|^2), elastic_shear
@@ -17,7 +20,8 @@ Terms, all in J, at whole steps n:
   bonds elastic_bonds (1/2 k_b (d - d_0)^2 of intact bonds) and released_by_bonds (the
   elastic energy a bond held when it broke)
 - balance_error = kinetic (+ rotational) + elastic (+ shear) + dissipated (+ friction)
-  + removed - work_gravity - work_loads (- work_walls) - (the stored energies at t = 0)
+  + removed - work_gravity - work_loads (- work_walls) (- shear_stiffening)
+  - (the stored energies at t = 0)
 
 The springs' work is never summed: the balance compares it with their exact
 potential, so the error measures the integration (O(dt^2) for leapfrog) and
@@ -43,10 +47,11 @@ def stored_energy(terms):
 
 def balance_error(terms, initial):
     """The ledger's balance (J), computed in one place for every code: stored + lost +
-    removed - work of gravity and loads - `initial` (the energy stored at t = 0)."""
+    removed - work of gravity, loads and moving walls - the shear springs' stiffening -
+    `initial` (the energy stored at t = 0)."""
     lost = terms["dissipated_damping"] + sum(terms[name] for name in LOST if name in terms)
     return (stored_energy(terms) + lost + terms["removed_by_relaxation"] - terms["work_gravity"]
-            - terms["work_loads"] - terms.get("work_walls", 0.0) - initial)
+            - terms["work_loads"] - terms.get("work_walls", 0.0) - terms.get("shear_stiffening", 0.0) - initial)
 
 
 def with_balance(terms):

@@ -24,6 +24,21 @@ stiffness d f_el / d delta = 3/2 K sqrt(delta) = S_n (N/m). This dashpot's resti
 not e itself (its damping grows with the overlap, the formula for beta is the linear
 spring's): tests/test_hertz.py holds a bounce to the restitution of the same equation of
 motion integrated by SciPy.
+
+With `friction` mu > 0 a Hertz contact has Mindlin's tangential stiffness, as LIGGGHTS-PUBLIC
+3.8's `model hertz tangential history` (src/normal_model_hertz.h: St = 8 Geff sqrt(reff
+deltan), kt = St; src/tangential_model_history.h: shear += vtr dt, projected on the tangent
+plane, Ft = -kt shear, rescaled to xmu |Fn| where it exceeds it):
+
+    k_t = 8 G* sqrt(R* delta)  (N/m),   1/G* = 2 (2 - nu_1)(1 + nu_1)/E_1 + 2 (2 - nu_2)(1 + nu_2)/E_2
+
+(LIGGGHTS' Geff, so G* = E / (4 (2 - nu)(1 + nu)) for one material), at the current
+overlap, on the stored incremental shear displacement exactly as the linear law's constant
+k_t (scarab.tangential). Per contact k_t = S d^(1/2) with S = 8 G* sqrt(R*) (N/m^1.5).
+LIGGGHTS' `tangential_damping` (a dashpot from the same beta while the link sticks) is off,
+as in the frictionless decks. The spring's energy 1/2 k_t |xi|^2 changes where k_t changes
+at a fixed xi, which no force's work accounts for (the incremental law is not
+conservative): the ledger books that as its own term, shear_stiffening (scarab.tangential).
 """
 
 import math
@@ -37,6 +52,19 @@ ELASTIC_SHARE = 0.4  # the spring's energy over f_el delta (2/5; a linear spring
 def effective_modulus(law):
     """E* (Pa) of two bodies of the law's material."""
     return law.young_modulus / (2.0 * (1.0 - law.poisson_ratio**2))
+
+
+def shear_modulus(law):
+    """G* (Pa) of two bodies of the law's material (LIGGGHTS' Geff)."""
+    return law.young_modulus / (4.0 * (2.0 - law.poisson_ratio) * (1.0 + law.poisson_ratio))
+
+
+def shear_factors(law, reduced_radius):
+    """S = 8 G* sqrt(R*) (N/m^1.5) of contacts of `law` with the given R* (m), arrays or
+    numbers, so that k_t = S sqrt(delta); zeros where the law has no Mindlin springs."""
+    if not law.mindlin:
+        return np.zeros_like(reduced_radius)
+    return 8.0 * shear_modulus(law) * np.sqrt(reduced_radius)
 
 
 def damping_ratio(restitution):

@@ -103,6 +103,19 @@ class ContactList:
         wall = hertz.factors(self.laws[1], self.wall_radius, masses[self.wall_ball])
         return tuple(np.concatenate([p, w]) for p, w in zip(pair, wall))
 
+    @property
+    def mindlin(self):
+        """Whether some contacts have Mindlin's shear springs (Hertz with friction)."""
+        return any(law.mindlin for law in self.laws)
+
+    @cached_property
+    def mindlin_factors(self):
+        """S = 8 G* sqrt(R*) (N/m^1.5) per contact, k_t = S sqrt(overlap) (scarab.hertz.shear_factors;
+        0 on the others)."""
+        ri, rj = self.radii[self.i], self.radii[self.j]
+        return np.concatenate([hertz.shear_factors(self.laws[0], ri * rj / (ri + rj)),
+                               hertz.shear_factors(self.laws[1], self.wall_radius)])
+
     def per_contact(self, name):
         """The contact laws' value `name` for every contact: ball pairs, then ball-wall pairs."""
         pair, wall = (getattr(law, name) for law in self.laws)

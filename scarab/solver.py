@@ -61,6 +61,7 @@ class Setup:
     damped: bool              # any normal dashpot in the scene
     hertz: bool               # some contacts follow Hertz's law
     shear: bool               # contacts have shear springs (history, friction)
+    mindlin: bool             # some shear springs are Mindlin's (Hertz with friction): k_t varies
     tangential_damping: bool  # contacts have tangential dashpots
     rolling: bool             # contacts have rolling resistance
     rotation: bool            # anything exerts moments (shear springs, turning bonds), so balls turn
@@ -79,13 +80,15 @@ class Setup:
             groups.append((load_class, full))
         damped = case.ball_ball.dashpot or (walls and case.ball_wall.dashpot)
         laws = [case.ball_ball] + ([case.ball_wall] if walls else [])
-        shear = any(law.shear_stiffness > 0.0 for law in laws)
+        shear = any(law.shear_spring for law in laws)
+        mindlin = any(law.mindlin for law in laws)
         tangential_damping = any(law.tangential_damping > 0.0 for law in laws)
         rolling = any(law.rolling_friction > 0.0 for law in laws)
         bonds = case.bonds
         rotation = shear or (bonds is not None and bonds.turning)
         named = [
             ("normal_spring", True), ("hertz", case.hertz), ("normal_damping", damped), ("shear_spring", shear),
+            ("mindlin", mindlin),
             ("friction", shear), ("tangential_damping", tangential_damping), ("rolling_resistance", rolling),
             ("rotation", rotation), ("bonds", bonds is not None), ("gravity", gravity),
             ("external_loads", bool(groups)), ("moving_walls", bool(case.moving_walls)),
@@ -105,6 +108,7 @@ class Setup:
             damped=bool(damped),
             hertz=case.hertz,
             shear=shear,
+            mindlin=mindlin,
             tangential_damping=tangential_damping,
             rolling=rolling,
             rotation=rotation,
@@ -341,7 +345,8 @@ def _run(case, progress, unsafe_dt, kernel, threads, frames):
     scene = Setup.of(case)
     stepper = stepper_for(case, scene, kernel, threads)
     stepper.start(np.array(case.velocities.T, order="C"), 0.0, np.array(case.angular_velocities.T, order="C"))
-    ledger = Ledger(ledger_columns(scene.rotation, scene.rolling, case.bonds is not None, scene.moving_walls))
+    ledger = Ledger(ledger_columns(scene.rotation, scene.rolling, case.bonds is not None, scene.moving_walls,
+                                   scene.mindlin))
     trace = Trace(case)
 
     recorded = {"energy": -1, "trace": -1, "frame": -1}  # the last step written to each

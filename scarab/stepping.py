@@ -20,7 +20,7 @@ from .compiled import LIBRARY, check_layout, struct_layout
 from .errors import UsageError
 from .forces import ContactState, hertz_dashpot, normal_contacts, spring_force, wall_forces
 from .rolling import rolling_torques
-from .tangential import carry, shear_springs
+from .tangential import carry, shear_springs, shear_stiffness
 
 
 class NumpyStepper:
@@ -37,6 +37,7 @@ class NumpyStepper:
     friction_loss = 0.0  # J, friction dissipation since t = 0 (scenes with shear springs)
     shear_energy = 0.0   # J, energy in the shear springs now
     rolling_loss = 0.0   # J, work taken out by rolling resistance since t = 0
+    stiffening = 0.0     # J, energy the Mindlin springs' stiffening put in since t = 0 (scarab.tangential)
     neighbour_s = 0.0    # s, wall time spent rebuilding contact lists
 
     work_walls = 0.0        # J, work the moving walls did on the balls since t = 0
@@ -56,6 +57,8 @@ class NumpyStepper:
         if scene.shear:
             self.history = np.zeros((3, len(self.contacts.keys)))
             self.sliding = np.zeros(len(self.contacts.keys), dtype=bool)
+        if scene.mindlin:  # each contact's overlap at the last evaluation: Mindlin's k_t before a step
+            self.overlap = np.zeros(len(self.contacts.keys))
         if case.bonds is not None:
             self.bond_links, self.bond_state = glue(case.bonds, case.walls, self.x)
             self.bond_broken_at = np.full(case.bonds.count, np.nan)  # s
@@ -73,6 +76,8 @@ class NumpyStepper:
             extra.update(elastic_bonds=self.bond_energy, released_by_bonds=self.bond_released)
         if self.scene.moving_walls:
             extra["work_walls"] = self.work_walls
+        if self.scene.mindlin:
+            extra["shear_stiffening"] = self.stiffening
         return extra
 
     def wall_forces(self):
@@ -130,14 +135,19 @@ class NumpyStepper:
         if fresh is not self.contacts:
             self.rebuilds += 1
             if self.scene.shear:
-                self.history, self.sliding = self.carried(fresh)
+                self.history, self.sliding, overlap = self.carried(fresh)
+                if overlap is not None:
+                    self.overlap = overlap
         self.contacts = fresh
         self.neighbour_s += time.perf_counter() - started
 
     def carried(self, fresh):
-        """(shear stretches, sliding flags) of the contacts of `fresh`, carried over from
-        the current list (tangential.carry)."""
-        return carry(self.contacts, fresh, self.history, self.sliding)
+        """(shear stretches, sliding flags, overlaps at the last evaluation or None without
+        Mindlin springs) of the contacts of `fresh`, carried over from the current list
+        (tangential.carry)."""
+        if self.scene.mindlin:
+            return tuple(carry(self.contacts, fresh, self.history, self.sliding, self.overlap))
+        return (*carry(self.contacts, fresh, self.history, self.sliding), None)
 
     def _evaluate(self, v, w, t, advance):
         """Forces (and moments) at x for the velocities v and spins w the contacts see."""
@@ -149,12 +159,15 @@ class NumpyStepper:
         lost_m = None
         if scene.shear:
             shear = shear_springs(v, w, scene.radii, self.contacts, self.state, self.history, self.sliding,
-                                  case.dt, advance)
+                                  case.dt, advance, self.overlap if scene.mindlin else None)
             self.history, self.sliding, self.shear_per_contact = shear.history, shear.sliding, shear.per_contact
             self.shear_energy = shear.energy
             forces += shear.forces
             moments += shear.moments
             self.friction_loss += shear.slip_loss
+            if scene.mindlin:
+                self.stiffening += shear.stiffening
+                self.overlap = self.state.overlap
             lost_f, lost_m = _add(lost_f, shear.damping_forces), shear.damping_moments
         if scene.rolling:
             self.rolling_moments = rolling_torques(w, scene.radii, self.contacts, self.state)
@@ -269,6 +282,7 @@ class KernelState(ctypes.Structure):
         ("wn", _P), ("woff", _P), ("wall_of", _I), ("wall_now", _P), ("wall_sums", _P), ("n_walls", ctypes.c_int64),
         ("stiffness", ctypes.c_double * 2), ("damping", ctypes.c_double * 2),
         ("hertz", ctypes.c_int64 * 2), ("hertz_force", ctypes.c_double * 2), ("hertz_damping", ctypes.c_double * 2),
+        ("hertz_shear", ctypes.c_double * 2),
         ("forces", _P), ("damp", _P), ("damp_prev", _P),
         ("fn", _P), ("overlap", _P), ("dir", _P),
         ("gravity", ctypes.c_double * 3), ("gravity_ramp", ctypes.c_double), ("has_gravity", ctypes.c_int64),
@@ -280,7 +294,7 @@ class KernelState(ctypes.Structure):
         ("history", _P), ("sliding", ctypes.POINTER(ctypes.c_uint16)),
         ("shear_stiffness", ctypes.c_double * 2), ("friction", ctypes.c_double * 2),
         ("static_friction", ctypes.c_double * 2),
-        ("shear_energy", ctypes.c_double), ("friction_loss", ctypes.c_double),
+        ("shear_energy", ctypes.c_double), ("friction_loss", ctypes.c_double), ("stiffening", ctypes.c_double),
         ("threads", ctypes.c_int64), ("team", ctypes.c_int64),
         ("ball_split", ctypes.c_int64 * (MAX_THREADS + 1)), ("pair_split", ctypes.c_int64 * (MAX_THREADS + 1)),
         ("wall_split", ctypes.c_int64 * (MAX_THREADS + 1)), ("record_split", ctypes.c_int64 * (MAX_THREADS + 1)),
@@ -330,6 +344,7 @@ class CompiledStepper(NumpyStepper):
         s.hertz[:] = [int(law.hertz) for law in laws]
         # K / sqrt(R*) and D / (sqrt(m*) R*^(1/4)) of each Hertz law (scarab.hertz.factors at R* = m* = 1)
         s.hertz_force[:], s.hertz_damping[:] = zip(*[[float(f) for f in hertz.factors(law, 1.0, 1.0)] for law in laws])
+        s.hertz_shear[:] = [float(hertz.shear_factors(law, 1.0)) for law in laws]  # 8 G* of each Mindlin law
         s.shear_stiffness[:] = [law.shear_stiffness for law in laws]
         s.friction[:] = [law.friction for law in laws]
         s.static_friction[:] = [law.static_limit for law in laws]
@@ -357,7 +372,9 @@ class CompiledStepper(NumpyStepper):
         self._held = [np.ascontiguousarray(a, dtype=np.int32) for a in (cl.i, cl.j, cl.wall_ball)]
         self._held += [np.ascontiguousarray(a, dtype=float) for a in (cl.wall_normal, cl.wall_offset, cl.built_at)]
         pi, pj, wb, wn, woff, built = self._held
-        self.fn, self.overlap, self.dir = np.zeros(m), np.zeros(m), np.zeros((3, m))
+        self.fn, self.dir = np.zeros(m), np.zeros((3, m))
+        if not self.scene.mindlin:  # (Mindlin's springs need the last overlaps: refresh_contacts carried them)
+            self.overlap = np.zeros(m)
         s.m_pairs, s.m_walls = cl.n_pairs, len(cl.wall_ball)
         s.pi, s.pj, s.wb = _ptr(pi, _I), _ptr(pj, _I), _ptr(wb, _I)
         s.wn, s.woff = _ptr(wn), _ptr(woff)
@@ -377,9 +394,11 @@ class CompiledStepper(NumpyStepper):
         """The same as NumpyStepper.carried, in one walk through both key lists (scarab_carry)."""
         old, m = self.contacts.keys, len(fresh.keys)
         history, sliding = np.empty((3, m)), np.empty(m, dtype=np.uint16)
+        overlap = np.empty(m) if self.scene.mindlin else None
         LIBRARY.scarab_carry(old.ctypes.data, len(old), self.history.ctypes.data, self.sliding.ctypes.data,
-                             fresh.keys.ctypes.data, m, history.ctypes.data, sliding.ctypes.data)
-        return history, sliding
+                             None if overlap is None else self.overlap.ctypes.data, fresh.keys.ctypes.data, m,
+                             history.ctypes.data, sliding.ctypes.data, None if overlap is None else overlap.ctypes.data)
+        return history, sliding, overlap
 
     def refresh_contacts(self):
         before = self.contacts
@@ -426,11 +445,11 @@ class CompiledStepper(NumpyStepper):
     @property
     def shear_per_contact(self):
         """Shear force on each contact's second body, -k_t xi (N, (3, m))."""
-        return -self.contacts.shear_stiffness * self.history
+        return -shear_stiffness(self.contacts, self.overlap) * self.history
 
     def wall_shear(self):
         mp = self.contacts.n_pairs
-        return -self.contacts.shear_stiffness[mp:] * self.history[:, mp:]
+        return -shear_stiffness(self.contacts, self.overlap)[mp:] * self.history[:, mp:]
 
     def _place_walls(self):
         """The kernel reads them per wall (wall_now), and its rebuild test counts their move."""
@@ -447,6 +466,7 @@ class CompiledStepper(NumpyStepper):
 
     shear_energy = property(lambda self: self.c.shear_energy)
     friction_loss = property(lambda self: self.c.friction_loss)
+    stiffening = property(lambda self: self.c.stiffening)
 
     def step(self, t_prev, t):
         self._state = None

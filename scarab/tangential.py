@@ -17,6 +17,20 @@ that |k_t xi| = mu fn, and the friction force (mean over the step) times that sl
 |xi_trial - xi| is the energy friction dissipates in the step. The
 moments are M = (r_K - r_centre) x F: -l_b u x F_b on b and -l_a u x F_b on a.
 
+Mindlin's springs (Hertz contacts with friction, scarab.hertz) have k_t = S sqrt(d) at the
+current overlap (S = 8 G* sqrt(R*)), used exactly as a constant k_t; the friction force at
+the step's start, which the slip loss takes, is k_t(d_old) |xi_old|. Where k_t changes at a
+fixed stretch the spring's energy changes by 1/2 |xi|^2 dk_t, which no force's work
+accounts for; the ledger books it as `shear_stiffening`, per step
+
+    1/2 (k_t(d_new) - k_t(d_old)) xi_old . xi_new
+
+(xi_new after the slip): with the balls' work on the spring taken by the trapezoidal rule,
+(k_old xi_old + k_new xi_new)/2 . (xi_trial - xi_old), this closes the step's balance exactly
+for a link in a fixed tangent plane that sticks or slides along a fixed direction (the
+trapezoid of 1/2 |xi|^2 dk_t differs from it by 1/4 dk_t |dxi|^2 a step), so the ledger's
+error stays the leapfrog's, second order in dt (tests/test_mindlin.py).
+
 An optional tangential dashpot adds -c_t v_t on b (v_t the tangential part of the
 contact points' relative velocity) while the link sticks; a slipping link carries exactly
 mu fn (as LIGGGHTS' `tangential history` and YADE's ViscEl law do).
@@ -42,6 +56,7 @@ class ShearState:
     damping_moments: np.ndarray  # and of moments, (3, n), N m; None without
     energy: float            # 1/2 sum k_t |xi|^2, J
     slip_loss: float         # energy removed by slip in this update, J
+    stiffening: float = 0.0  # energy the Mindlin springs' stiffening put in in this update, J
 
 
 def carry(old_contacts, new_contacts, *old_values):
@@ -99,7 +114,15 @@ def sum_with_moments(links, force, u, lever_a, lever_b, n, couple=None):
     return summed[:3], summed[3:]
 
 
-def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, dt, advance):
+def shear_stiffness(contacts, overlap):
+    """k_t (N/m) of every contact at the overlaps `overlap` (m): the linear laws' constant,
+    Mindlin's S sqrt(max(overlap, 0)) (0 on open contacts)."""
+    if not contacts.mindlin:
+        return contacts.shear_stiffness
+    return contacts.shear_stiffness + contacts.mindlin_factors * np.sqrt(np.maximum(overlap, 0.0))
+
+
+def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, dt, advance, overlap_before=None):
     """Shear forces and moments from the stored displacements `history`.
 
     velocities, spins: v and w the contacts see ((3, n), half-step n-1/2 in the leapfrog).
@@ -107,13 +130,17 @@ def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, 
     the stored one is only turned, capped and used (a start or a reset: no time passes).
     A sticking link (not `sliding`) holds up to the static coefficient, a sliding one slips
     at the sliding coefficient and sticks again once its force falls below that limit.
+    overlap_before: each contact's overlap (m) at the step's start, which Mindlin's k_t of
+    the slip loss and the stiffening take (None: the scene has no Mindlin springs).
     """
     n = velocities.shape[1]
     u, overlap = normal.direction, normal.overlap
     lever_a, lever_b = levers(radii, contacts, overlap)
     damped = bool(np.any(contacts.tangential_damping > 0.0))
     xi = history.copy()
-    before = contacts.shear_stiffness * np.sqrt(row_dot(history, history))  # |F_t| at the step's start
+    stiffness = shear_stiffness(contacts, overlap)
+    stiffness_before = shear_stiffness(contacts, overlap_before) if contacts.mindlin else stiffness
+    before = stiffness_before * np.sqrt(row_dot(history, history))  # |F_t| at the step's start
     if advance or damped:
         relative = point_velocity(velocities, spins, contacts, u, lever_a, lever_b, contacts.wall_velocity)
     if advance:
@@ -121,7 +148,7 @@ def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, 
     touching = overlap > 0.0
     xi -= row_dot(xi, u) * u
     xi *= touching
-    force = -contacts.shear_stiffness * xi
+    force = -stiffness * xi
     size = np.sqrt(row_dot(force, force))
     fn = np.maximum(normal.fn, 0.0)
     limit = contacts.friction * fn  # the sliding limit
@@ -137,6 +164,9 @@ def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, 
         damping_forces, damping_moments = sum_with_moments(contacts, dashpot, u, lever_a, lever_b, n)
         force = force + dashpot
     forces, moments = sum_with_moments(contacts, force, u, lever_a, lever_b, n)
+    stiffening = 0.0
+    if contacts.mindlin and advance:
+        stiffening = 0.5 * float(np.dot(stiffness - stiffness_before, row_dot(history, xi)))
     return ShearState(
         history=xi,
         sliding=slipping,
@@ -145,6 +175,7 @@ def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, 
         moments=moments,
         damping_forces=damping_forces,
         damping_moments=damping_moments,
-        energy=0.5 * float(np.dot(contacts.shear_stiffness, row_dot(xi, xi))),
+        energy=0.5 * float(np.dot(stiffness, row_dot(xi, xi))),
         slip_loss=float(np.dot(0.5 * (before + limit), slip)),
+        stiffening=stiffening,
     )

@@ -167,7 +167,9 @@ class ContactLaw:
     coefficient (-). model "hertz": Hertz's normal force 4/3 E* sqrt(R*) overlap^(3/2) of
     two bodies of Young's modulus `young_modulus` (Pa) and Poisson's ratio `poisson_ratio`,
     with LIGGGHTS' `model hertz` dashpot for the coefficient of restitution `restitution`
-    (scarab.hertz); its normal_stiffness and normal_damping are 0 (unused)."""
+    (scarab.hertz), and with friction > 0 Mindlin's shear spring k_t = 8 G* sqrt(R* overlap)
+    (scarab.hertz.shear_factors); its normal_stiffness, normal_damping and shear_stiffness are
+    0 (unused)."""
 
     normal_stiffness: float
     normal_damping: float
@@ -189,6 +191,16 @@ class ContactLaw:
     @property
     def hertz(self):
         return self.model == "hertz"
+
+    @property
+    def mindlin(self):
+        """Whether the law has Mindlin's shear springs: Hertz's law with friction."""
+        return self.hertz and self.friction > 0.0
+
+    @property
+    def shear_spring(self):
+        """Whether the law has shear springs: linear ones (k_t > 0) or Mindlin's."""
+        return self.shear_stiffness > 0.0 or self.mindlin
 
     @property
     def dashpot(self):

@@ -31,9 +31,10 @@ def expected_speed(case):
 
 
 def hertz_coefficients(case, law, wall):
-    """(normal stiffness (N/m), normal damping (N s/m)) of a Hertz contact kind (`wall`: the
-    ball-wall kind) at its reference overlap, for the time-step estimate: the tangent
-    stiffness 2 E* sqrt(R* d) and the dashpot D d^(1/4) (scarab.hertz) with the kind's
+    """(normal stiffness (N/m), normal damping (N s/m), shear stiffness (N/m)) of a Hertz
+    contact kind (`wall`: the ball-wall kind) at its reference overlap, for the time-step
+    estimate: the tangent stiffness 2 E* sqrt(R* d), the dashpot D d^(1/4) and, with friction,
+    Mindlin's k_t = 8 G* sqrt(R* d) (scarab.hertz; 0 without) with the kind's
     largest R* and m*, d the largest of the case's allowed initial overlap, the overlap of an
     impact at expected_speed (twice that between two balls) and the static overlap of one
     contact carrying all the external force, each with the smallest R* and the largest m*."""
@@ -47,20 +48,23 @@ def hertz_coefficients(case, law, wall):
     overlap = max(case.max_initial_overlap, float(hertz.impact_overlap(law, smallest, mass, speed)),
                   float((force / factor) ** (2.0 / 3.0)))
     damping = hertz.factors(law, radius, mass)[1]
-    return 2.0 * hertz.effective_modulus(law) * math.sqrt(radius * overlap), float(damping) * overlap**0.25
+    root = math.sqrt(radius * overlap)
+    shear = 8.0 * hertz.shear_modulus(law) * root if law.mindlin else 0.0
+    return 2.0 * hertz.effective_modulus(law) * root, float(damping) * overlap**0.25, shear
 
 
 def contact_coefficients(case):
     """Per contact kind (ball pair, ball-wall): (normal, tangential) stiffness (N/m) and
     damping (N s/m) coefficients, the tangential ones with the turning factor
     1 + m R^2 / I that folds the rotation they cause into the translation; a Hertz kind's
-    normal ones at its reference overlap (hertz_coefficients)."""
+    at its reference overlap (hertz_coefficients: Mindlin's k_t where it has friction)."""
     coupling = 1.0 + float(np.max(case.masses * case.radii * case.radii / case.inertias))
     kinds = []
     for wall, law in enumerate((case.ball_ball, case.ball_wall)):
-        normal = hertz_coefficients(case, law, wall) if law.hertz else (law.normal_stiffness, law.normal_damping)
-        k = [normal[0], coupling * law.shear_stiffness]
-        c = [normal[1], coupling * law.tangential_damping]
+        kn, cn, kt = (hertz_coefficients(case, law, wall) if law.hertz
+                      else (law.normal_stiffness, law.normal_damping, law.shear_stiffness))
+        k = [kn, coupling * kt]
+        c = [cn, coupling * law.tangential_damping]
         bonds = case.bonds
         if bonds is not None:  # a bond acts beside the contact of its pair
             rotational = float(np.max(case.masses / case.inertias)) * (bonds.bending_stiffness + bonds.twisting_stiffness)

@@ -187,8 +187,16 @@ def _check_motion(case, error):
 
 
 LAW_MODELS = ("linear", "hertz")
-LINEAR_ONLY = ("normal_stiffness", "normal_damping", "shear_stiffness", "friction", "static_friction",
-               "tangential_damping", "rolling_friction")  # keys a hertz table does not take (yet)
+LINEAR_ONLY = ("normal_stiffness", "normal_damping", "shear_stiffness", "tangential_damping",
+               "rolling_friction")  # keys a hertz table does not take
+HERTZ_ONLY_BECAUSE = {  # why: what a hertz table has instead
+    "normal_stiffness": "Hertz's normal stiffness comes from young_modulus and poisson_ratio",
+    "normal_damping": "Hertz's dashpot comes from restitution",
+    "shear_stiffness": "Mindlin's shear stiffness 8 G* sqrt(R* overlap) comes from young_modulus and "
+                       "poisson_ratio (give friction for it)",
+    "tangential_damping": "a Hertz contact has no tangential dashpot (LIGGGHTS' tangential_damping off)",
+    "rolling_friction": "rolling resistance on Hertz contacts is not implemented",
+}
 
 
 def _read_law(table):
@@ -199,27 +207,43 @@ def _read_law(table):
 
 
 def _read_hertz(table):
-    """A hertz table: the bodies' Young's modulus (Pa) and Poisson's ratio, and the
-    coefficient of restitution of LIGGGHTS' hertz dashpot (1: no dashpot)."""
+    """A hertz table: the bodies' Young's modulus (Pa) and Poisson's ratio, the coefficient
+    of restitution of LIGGGHTS' hertz dashpot (1: no dashpot) and the Coulomb coefficients
+    of Mindlin's shear springs (friction 0 or absent: frictionless; static_friction, default
+    friction, the limit a sticking link holds to)."""
     for key in LINEAR_ONLY:
         if table.has(key):
-            raise table.error(key, "is a linear law's: a hertz contact takes young_modulus, poisson_ratio and "
-                                   "restitution (its shear springs, Mindlin's, are not implemented yet)")
+            raise table.error(key, f"is a linear law's, not a hertz contact's: {HERTZ_ONLY_BECAUSE[key]} (a hertz "
+                                   "table takes young_modulus, poisson_ratio, restitution, friction, static_friction)")
     poisson = table.number("poisson_ratio", required=True)
     if not -1.0 < poisson < 0.5:
         raise table.error("poisson_ratio", f"must lie in (-1, 0.5) for an elastic solid, got {poisson!r}")
     restitution = table.number("restitution", 1.0, positive=True)
     if restitution > 1.0:
         raise table.error("restitution", f"must lie in (0, 1], got {restitution!r}")
-    law = ContactLaw(0.0, 0.0, model="hertz", young_modulus=table.number("young_modulus", required=True, positive=True),
+    friction, static = _coulomb(table, 0.0)
+    if static is not None and friction == 0.0:
+        raise table.error("static_friction", "needs friction > 0: a frictionless Hertz contact has no shear spring")
+    law = ContactLaw(0.0, 0.0, friction=friction, static_friction=static, model="hertz",
+                     young_modulus=table.number("young_modulus", required=True, positive=True),
                      poisson_ratio=poisson, restitution=restitution)
     table.finish()
     return law
 
 
+def _coulomb(table, default):
+    """(friction, static_friction or None) of a table: both >= 0, static_friction not below
+    friction."""
+    friction = table.number("friction", default, minimum=0.0)
+    static = table.number("static_friction", None, minimum=0.0)
+    if static is not None and friction is not None and static < friction:
+        raise table.error("static_friction", f"{static!r} is below the sliding coefficient friction = {friction!r}")
+    return friction, static
+
+
 def _read_linear(table):
     shear = table.number("shear_stiffness", 0.0, minimum=0.0)
-    friction = table.number("friction", None, minimum=0.0)
+    friction, static = _coulomb(table, None)
     if shear > 0.0 and friction is None:
         raise table.error("friction", "is required with shear_stiffness: the Coulomb coefficient mu "
                           "(a large value for links that never slip)")
@@ -227,9 +251,6 @@ def _read_linear(table):
         raise table.error("shear_stiffness", "is required with friction: the shear spring (N/m) "
                           "that carries the tangential force until it slips")
     friction = friction or 0.0
-    static = table.number("static_friction", None, minimum=0.0)
-    if static is not None and static < friction:
-        raise table.error("static_friction", f"{static!r} is below the sliding coefficient friction = {friction!r}")
     for key in ("tangential_damping", "rolling_friction"):
         if table.number(key, 0.0, minimum=0.0) > 0.0 and shear == 0.0:
             raise table.error(key, "needs shear_stiffness: without a shear spring the balls do not turn")
