@@ -238,7 +238,7 @@ class PeerAdapter(Adapter):
             raise NotSupportedError(f"not supported by {self.label}: moving walls ({names}) are not exported to "
                                     f"{self.label} yet")
         for kind, law in (("ball-ball", case.ball_ball), ("ball-wall", case.ball_wall)):
-            if law.shear_stiffness > 0.0 and law.static_limit != law.friction:
+            if law.shear_spring and law.static_limit != law.friction:
                 raise NotSupportedError(
                     f"not supported by {self.label}: {kind} static_friction {law.static_limit!r} different from "
                     f"friction {law.friction!r} ({friction_model} has one Coulomb coefficient)")

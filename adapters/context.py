@@ -51,10 +51,12 @@ def exact_argument(function, target, guess, tries=64):
 
 
 def _law(law):
-    """A contact law's numbers; a Hertz law's material (E Pa, nu, restitution e) and its
-    force factor kh = 4/3 E* (Pa), the Hertz force being kh sqrt(R*) delta^1.5 (scarab.hertz)."""
+    """A contact law's numbers (`shear`: whether it has shear springs, linear or Mindlin's); a
+    Hertz law's material (E Pa, nu, restitution e) and its force factor kh = 4/3 E* (Pa), the
+    Hertz force being kh sqrt(R*) delta^1.5 (scarab.hertz)."""
     values = {"kn": float(law.normal_stiffness), "cn": float(law.normal_damping),
-              "kt": float(law.shear_stiffness), "mu": float(law.friction),
+              "kt": float(law.shear_stiffness), "mu": float(law.friction), "shear": law.shear_spring,
+              "mindlin": law.mindlin,
               "ct": float(law.tangential_damping), "mur": float(law.rolling_friction), "hertz": law.hertz}
     if law.hertz:
         values.update(E=float(law.young_modulus), nu=float(law.poisson_ratio), e=float(law.restitution),

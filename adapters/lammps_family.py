@@ -414,7 +414,7 @@ def energy_ledger(case, deck, thermo, pairs, resets, spring):
     balance_error, by scarab.energy.ledger_table as every peer's."""
     measured = measured_terms(case, deck, thermo, pairs, resets, spring)
     return ledger_table(measured, ledger_columns(rotation=deck["rotation"], rolling=deck["rolling"],
-                                                 moving_walls=bool(deck.get("moving"))))
+                                                 moving_walls=bool(deck.get("moving")), mindlin=deck["mindlin"]))
 
 
 def wall_history(case, deck, thermo):

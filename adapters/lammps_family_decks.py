@@ -174,7 +174,8 @@ def common_deck_values(values, schedule, box, ledger, bare_steps):
         **gravity_values(values["gravity"]["g"]), half_dt=0.5 * values["dt"], loads=load_values(values["loads"]),
         skin=0.25 * min(b["r"] for b in balls), balls=data_ball_values(balls),
         box={f"{c}{end}": float(corner[i]) for end, corner in (("lo", low), ("hi", high)) for i, c in enumerate(AXES)},
-        rotation=any(law["kt"] > 0.0 for law in laws), rolling=any(law["mur"] > 0.0 for law in laws),
+        rotation=any(law["shear"] for law in laws), rolling=any(law["mur"] > 0.0 for law in laws),
+        mindlin=any(law["mindlin"] for law in laws),
         bare=bare_steps is not None, bare_steps=bare_steps, ledger=ledger, bb_dump=len(balls) > 1,
     )
 

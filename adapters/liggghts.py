@@ -20,7 +20,15 @@ Hertz contacts (scarab.hertz) are `model hertz` (its dashpot is the native one, 
 moduli without them; it refuses nu < 0 and e <= 0.05 outright, so do we); the ledger's Hertz
 terms are 2/5 f_el delta with f_el = 4/3 Y* sqrt(R*) delta^1.5 (R* from each pair's radii,
 by id; walls in the deck with R* = R). An equilibrium stop with Hertz ball pairs is refused:
-the deck's indicator sums kn delta over the pair/gran/local overlaps.
+the deck's indicator sums kn delta over the pair/gran/local overlaps. A Hertz law with friction
+is `model hertz tangential history` with its `coefficientFriction` (`tangential_damping off`):
+Mindlin's kt = 8 Geff sqrt(R* delta), Geff the native G* (scarab.hertz), the native springs
+(measured on hertz_oblique_impact: positions to 9e-19 m, velocities 7e-15 m/s, spins 9e-14
+rad/s); LIGGGHTS has one Coulomb coefficient, so static_friction != friction is refused
+(PeerAdapter.check_supported). The ledger's shear_stiffening, 1/2 (kt(n) - kt(n-1)) xi(n-1) .
+xi(n) a step, needs each contact's shear stretch at consecutive steps, which the deck does not
+dump, as it does not for elastic_shear and dissipated_friction (which a frictional balance
+needs as well): the three are NaN, so is a frictional case's balance_error.
 Moving walls (Wall.motion) are mesh walls moved by `fix move/mesh ... linear/variable`, whose
 velocity formula of `time` is the wall's mean velocity over each step (motion_formulas), so that
 at t_n the mesh is where the native solver puts the wall, knots inside steps included; the

@@ -319,7 +319,7 @@ class YadeAdapter(PeerAdapter):
                     f"not supported by YADE: {kind} tangential_damping (not exported: ViscElMat's cs is not "
                     f"verified against the native tangential dashpot yet)"
                 )
-        if case.moving_walls and any(law.shear_stiffness > 0.0 for law in (case.ball_ball, case.ball_wall)):
+        if case.moving_walls and any(law.shear_spring for law in (case.ball_ball, case.ball_wall)):
             raise NotSupportedError(
                 "not supported by YADE: shear springs with moving walls (ScGeom::rotate twists the shear force "
                 "about the normal with the balls' spin, which the native law does not: under a moving lid a "

@@ -236,20 +236,28 @@ def test_compiled_kernel_runs_hertz_as_the_numpy_one(tmp_path, name):
 
 
 @pytest.mark.skipif(LIBRARY is None, reason="the compiled kernel is not built")
-def test_kernel_threads_run_hertz_as_one_thread(tmp_path):
+@pytest.mark.parametrize("friction", ["", "friction = 0.5\n"], ids=["frictionless", "mindlin"])
+def test_kernel_threads_run_hertz_as_one_thread(tmp_path, friction):
     """A 17 x 17 x 16 block of touching Hertz balls on a floor (4624 balls: the kernel splits
-    its loops between two threads) pushed at a corner: two threads follow one to round-off."""
+    its loops between two threads) pushed at a corner, frictionless or with Mindlin's springs:
+    two threads follow one to round-off, the Mindlin springs' stiffening (summed over the
+    contacts in thread order) too."""
     block = block_case(tmp_path, 17, 16)
     text = block.path.read_text()
     law = "normal_stiffness = 1e6\nnormal_damping = 2.0\nshear_stiffness = 5e5\nfriction = 0.5\n"
     assert law in text
-    block.path.write_text(text.replace(law, HERTZ_LAW.replace("2.3e10", "1e8")))
+    block.path.write_text(text.replace(law, HERTZ_LAW.replace("2.3e10", "1e8") + friction))
     case = load_case(block.path)
     serial, parallel = run(case), run(case, threads=2)
     assert parallel.info["threads"] == 2 and parallel.info["kernel"] == "compiled"
     moved = np.abs(serial.positions - case.positions).max()
     assert moved > 1e-7
     assert np.abs(parallel.positions - serial.positions).max() < 1e-12 * moved / 1e-7
+    assert ("shear_stiffening" in serial.energy) == bool(friction)
+    if friction:
+        stiffening = serial.energy["shear_stiffening"]
+        assert np.abs(stiffening).max() > 0.0
+        assert np.abs(parallel.energy["shear_stiffening"] - stiffening).max() < 1e-10 * np.abs(stiffening).max()
 
 
 def test_what_has_no_hertz_yet_refuses_it_with_its_reason():
