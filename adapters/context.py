@@ -56,7 +56,6 @@ def _law(law):
     Hertz force being kh sqrt(R*) delta^1.5 (scarab.hertz)."""
     values = {"kn": float(law.normal_stiffness), "cn": float(law.normal_damping),
               "kt": float(law.shear_stiffness), "mu": float(law.friction), "shear": law.shear_spring,
-              "mindlin": law.mindlin,
               "ct": float(law.tangential_damping), "mur": float(law.rolling_friction), "hertz": law.hertz}
     if law.hertz:
         values.update(E=float(law.young_modulus), nu=float(law.poisson_ratio), e=float(law.restitution),
@@ -103,6 +102,7 @@ def case_context(case):
         "ball_ball": _law(case.ball_ball),
         "ball_wall": _law(case.ball_wall),
         "damping_may_pull": bool(case.damping_may_pull),
+        "mindlin": case.mindlin,
         "gravity": {"g": _floats(case.gravity.vector), "ramp_time": float(case.gravity.ramp_time)},
         # per ramp time, each loaded ball's total force (scarab's Case.load_classes)
         "loads": [

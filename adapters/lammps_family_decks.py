@@ -175,7 +175,7 @@ def common_deck_values(values, schedule, box, ledger, bare_steps):
         skin=0.25 * min(b["r"] for b in balls), balls=data_ball_values(balls),
         box={f"{c}{end}": float(corner[i]) for end, corner in (("lo", low), ("hi", high)) for i, c in enumerate(AXES)},
         rotation=any(law["shear"] for law in laws), rolling=any(law["mur"] > 0.0 for law in laws),
-        mindlin=any(law["mindlin"] for law in laws),
+        mindlin=values["mindlin"],
         bare=bare_steps is not None, bare_steps=bare_steps, ledger=ledger, bb_dump=len(balls) > 1,
     )
 

@@ -81,7 +81,7 @@ class Setup:
         damped = case.ball_ball.dashpot or (walls and case.ball_wall.dashpot)
         laws = [case.ball_ball] + ([case.ball_wall] if walls else [])
         shear = any(law.shear_spring for law in laws)
-        mindlin = any(law.mindlin for law in laws)
+        mindlin = case.mindlin
         tangential_damping = any(law.tangential_damping > 0.0 for law in laws)
         rolling = any(law.rolling_friction > 0.0 for law in laws)
         bonds = case.bonds

@@ -131,15 +131,17 @@ def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, 
     A sticking link (not `sliding`) holds up to the static coefficient, a sliding one slips
     at the sliding coefficient and sticks again once its force falls below that limit.
     overlap_before: each contact's overlap (m) at the step's start, which Mindlin's k_t of
-    the slip loss and the stiffening take (None: the scene has no Mindlin springs).
+    the slip loss and the stiffening take (None: the scene has no Mindlin springs). A start
+    books no stiffening: a relaxation reset books the change of every stored energy whole.
     """
     n = velocities.shape[1]
     u, overlap = normal.direction, normal.overlap
     lever_a, lever_b = levers(radii, contacts, overlap)
     damped = bool(np.any(contacts.tangential_damping > 0.0))
     xi = history.copy()
-    stiffness = shear_stiffness(contacts, overlap)
-    stiffness_before = shear_stiffness(contacts, overlap_before) if contacts.mindlin else stiffness
+    mindlin = overlap_before is not None
+    stiffness = shear_stiffness(contacts, overlap) if mindlin else contacts.shear_stiffness
+    stiffness_before = shear_stiffness(contacts, overlap_before) if mindlin else stiffness
     before = stiffness_before * np.sqrt(row_dot(history, history))  # |F_t| at the step's start
     if advance or damped:
         relative = point_velocity(velocities, spins, contacts, u, lever_a, lever_b, contacts.wall_velocity)
@@ -165,7 +167,7 @@ def shear_springs(velocities, spins, radii, contacts, normal, history, sliding, 
         force = force + dashpot
     forces, moments = sum_with_moments(contacts, force, u, lever_a, lever_b, n)
     stiffening = 0.0
-    if contacts.mindlin and advance:
+    if mindlin and advance:
         stiffening = 0.5 * float(np.dot(stiffness - stiffness_before, row_dot(history, xi)))
     return ShearState(
         history=xi,

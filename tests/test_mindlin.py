@@ -127,6 +127,14 @@ def test_without_friction_the_ledger_has_no_stiffening_column():
     assert "shear_stiffening" not in linear and "elastic_shear" in linear
     result = run(load_case(case_path("hertz_oblique_impact")))
     assert "mindlin" in result.info["active_effects"] and "shear_stiffening" in result.energy
+    # one ball on a linear frictional floor: its frictional Hertz ball_ball law meets no pair
+    case = load_case(case_path("oblique_impact"))
+    case = dataclasses.replace(case, ball_ball=dataclasses.replace(case.ball_ball, normal_stiffness=0.0, model="hertz",
+                                                                   young_modulus=7e10, poisson_ratio=0.3, friction=0.2))
+    assert case.ball_ball.mindlin and not case.mindlin
+    result = run(case)
+    assert "mindlin" not in result.info["active_effects"] and "shear_stiffening" not in result.energy
+    assert np.array_equal(result.positions, run(load_case(case_path("oblique_impact"))).positions)
 
 
 def test_critical_step_counts_mindlin_stiffness():

@@ -425,6 +425,11 @@ class Case:
         or more) or a ball-wall contact (a wall)."""
         return (self.n_balls > 1 and self.ball_ball.hertz) or (bool(self.walls) and self.ball_wall.hertz)
 
+    @property
+    def mindlin(self):
+        """Whether some contact the case can have has Mindlin's shear springs (Hertz with friction)."""
+        return (self.n_balls > 1 and self.ball_ball.mindlin) or (bool(self.walls) and self.ball_wall.mindlin)
+
     def index_of(self, ball_ids):
         """Array indices of the given ball ids."""
         ascending = self._ids_ascending
