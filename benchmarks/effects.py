@@ -1,6 +1,7 @@
 """What the effects a scene calls for cost: the paper case's per-step time with the minimal
 pipeline (normal springs and dashpots only, as the paper uses), with Hertz's normal law
-instead of the linear one (scarab/hertz.py), with a lid moving down onto the box (the walls'
+instead of the linear one (scarab/hertz.py), with Hertz-Mindlin (Hertz with friction:
+Mindlin's shear springs and rotation), with a lid moving down onto the box (the walls'
 places, velocities, rebuild test and work each step), with shear springs, Coulomb friction and
 rotation, and with every effect on (also tangential dashpots, rolling resistance and glued
 bonds between all touching pairs). Figures, not a test.
@@ -67,18 +68,21 @@ def main():
     shear, full = variant(False), variant(True)
     hertz_law = ContactLaw(0.0, 0.0, model="hertz", young_modulus=2.3e10, poisson_ratio=0.25, restitution=0.3)
     hertz = dataclasses.replace(case, ball_ball=hertz_law, ball_wall=hertz_law)
-    dt = 0.9 * min(critical_time_step(full), critical_time_step(hertz))  # time every scene at the smallest step
-    case, hertz, shear, full = (dataclasses.replace(c, dt=dt, end_time=args.steps * dt)
-                                for c in (case, hertz, shear, full))
+    mindlin_law = dataclasses.replace(hertz_law, friction=0.5)
+    mindlin = dataclasses.replace(case, ball_ball=mindlin_law, ball_wall=mindlin_law)
+    dt = 0.9 * min(critical_time_step(c) for c in (full, hertz, mindlin))  # time every scene at the smallest step
+    case, hertz, mindlin, shear, full = (dataclasses.replace(c, dt=dt, end_time=args.steps * dt)
+                                         for c in (case, hertz, mindlin, shear, full))
     top = float(np.max(case.positions[:, 2] + case.radii))
     lid = Wall("lid", np.array([0.0, 0.0, top + 1e-5]), np.array([0.0, 0.0, -1.0]),  # 10 um above, 0.01 m/s down
                WallMotion(np.zeros(1), np.array([[0.0, 0.0, -0.01]])))
     moving = dataclasses.replace(case, walls=case.walls + (lid,))
     rows = [("minimal, NumPy kernel", case, "numpy"), ("Hertz, NumPy kernel", hertz, "numpy"),
-            ("moving lid, NumPy kernel", moving, "numpy"),
+            ("Hertz-Mindlin, NumPy kernel", mindlin, "numpy"), ("moving lid, NumPy kernel", moving, "numpy"),
             ("friction, NumPy kernel", shear, "numpy"), ("every effect on, NumPy kernel", full, "numpy"),
             ("minimal, compiled kernel", case, "compiled"), ("Hertz, compiled kernel", hertz, "compiled"),
-            ("moving lid, compiled kernel", moving, "compiled"), ("friction, compiled kernel", shear, "compiled")]
+            ("Hertz-Mindlin, compiled kernel", mindlin, "compiled"), ("moving lid, compiled kernel", moving, "compiled"),
+            ("friction, compiled kernel", shear, "compiled")]
     times = {}
     print(f"paper case, {args.steps} steps of dt = {case.dt:.3g} s (best of 3):")
     for label, scene, kernel in rows:
@@ -87,9 +91,11 @@ def main():
         print(f"  {label:32s} {best:8.1f} us/step   effects: {', '.join(effects)}")
     print(f"ratio every effect / minimal (NumPy): {times['every effect on, NumPy kernel'] / times['minimal, NumPy kernel']:.2f}")
     for kernel in ("NumPy", "compiled"):
-        for effect in ("Hertz", "moving lid", "friction"):
+        for effect in ("Hertz", "Hertz-Mindlin", "moving lid", "friction"):
             ratio = times[f"{effect}, {kernel} kernel"] / times[f"minimal, {kernel} kernel"]
             print(f"ratio {effect} / minimal ({kernel}): {ratio:.2f}")
+        ratio = times[f"Hertz-Mindlin, {kernel} kernel"] / times[f"friction, {kernel} kernel"]
+        print(f"ratio Hertz-Mindlin / friction (linear, {kernel}): {ratio:.2f}")
 
 
 if __name__ == "__main__":
