@@ -51,10 +51,11 @@ def exact_argument(function, target, guess, tries=64):
 
 
 def _law(law):
-    """A contact law's numbers; a Hertz law's material (E Pa, nu, restitution e) and its
-    force factor kh = 4/3 E* (Pa), the Hertz force being kh sqrt(R*) delta^1.5 (scarab.hertz)."""
+    """A contact law's numbers (`shear`: whether it has shear springs, linear or Mindlin's); a
+    Hertz law's material (E Pa, nu, restitution e) and its force factor kh = 4/3 E* (Pa), the
+    Hertz force being kh sqrt(R*) delta^1.5 (scarab.hertz)."""
     values = {"kn": float(law.normal_stiffness), "cn": float(law.normal_damping),
-              "kt": float(law.shear_stiffness), "mu": float(law.friction),
+              "kt": float(law.shear_stiffness), "mu": float(law.friction), "shear": law.shear_spring,
               "ct": float(law.tangential_damping), "mur": float(law.rolling_friction), "hertz": law.hertz}
     if law.hertz:
         values.update(E=float(law.young_modulus), nu=float(law.poisson_ratio), e=float(law.restitution),
@@ -101,6 +102,7 @@ def case_context(case):
         "ball_ball": _law(case.ball_ball),
         "ball_wall": _law(case.ball_wall),
         "damping_may_pull": bool(case.damping_may_pull),
+        "mindlin": case.mindlin,
         "gravity": {"g": _floats(case.gravity.vector), "ramp_time": float(case.gravity.ramp_time)},
         # per ramp time, each loaded ball's total force (scarab's Case.load_classes)
         "loads": [

@@ -33,8 +33,8 @@ the native one). Fix wall/gran also turns its cor into alpha at every init (each
 with `pre no`), not once: where relaxation resets run `run 0`, the wall fixes are defined again
 before it (frictionless Hertz walls keep no history). The ledger's Hertz terms are 2/5 f_el
 delta, f_el = kh sqrt(R*) delta^1.5 (lammps_family.PairSpring for the pairs, the walls in the
-deck). Refused: Hertz contacts in a case with shear springs or friction (Mindlin's law, not yet
-native), and an equilibrium stop with Hertz ball pairs (its indicator needs their elastic forces,
+deck). Refused: Hertz contacts in a case with shear springs or friction (Mindlin's law, native and
+in LIGGGHTS, is not mapped onto pair granular's `tangential mindlin` here yet), and an equilibrium stop with Hertz ball pairs (its indicator needs their elastic forces,
 which pair granular does not report apart from the dashpot's, and the deck has no per-contact
 arithmetic for K delta^1.5).
 
@@ -109,7 +109,8 @@ def refusals(case, values):
     if case.hertz and (shear or any(law["mu"] > 0.0 for _, law in laws)):
         raise NotSupportedError(
             f"not supported by {LABEL}: Hertz contacts in a case with shear springs or friction (a Hertz contact's "
-            "tangential law is Mindlin's, which the native solver does not have yet)")
+            "tangential law is Mindlin's, which is not mapped onto pair granular's tangential mindlin yet; the "
+            "native solver and LIGGGHTS run it)")
     if case.hertz and values["ball_ball"]["hertz"] and case.equilibrium is not None and case.n_balls > 1:
         raise NotSupportedError(
             f"not supported by {LABEL}: an equilibrium stop with Hertz ball-ball contacts (its indicator needs their "

@@ -184,7 +184,15 @@ HERTZ = 'model = "hertz"\nyoung_modulus = 7e10\npoisson_ratio = 0.3\n'
 @pytest.mark.parametrize("table, key, words", [
     ('model = "hertzian"\n', "contact.ball_ball.model", "use one of linear, hertz"),
     (HERTZ + "normal_stiffness = 1e6\n", "contact.ball_ball.normal_stiffness", "is a linear law's"),
-    (HERTZ + "friction = 0.5\n", "contact.ball_ball.friction", "Mindlin's, are not implemented yet"),
+    (HERTZ + "shear_stiffness = 1e6\nfriction = 0.5\n", "contact.ball_ball.shear_stiffness",
+     "Mindlin's shear stiffness 8 G* sqrt(R* overlap) comes from young_modulus"),
+    (HERTZ + "friction = 0.5\ntangential_damping = 1.0\n", "contact.ball_ball.tangential_damping",
+     "no tangential dashpot"),
+    (HERTZ + "friction = 0.5\nrolling_friction = 0.1\n", "contact.ball_ball.rolling_friction", "not implemented"),
+    (HERTZ + "normal_damping = 1.0\n", "contact.ball_ball.normal_damping", "comes from restitution"),
+    (HERTZ + "friction = -0.5\n", "contact.ball_ball.friction", "must be >= 0.0"),
+    (HERTZ + "friction = 0.5\nstatic_friction = 0.4\n", "contact.ball_ball.static_friction", "is below the sliding"),
+    (HERTZ + "static_friction = 0.4\n", "contact.ball_ball.static_friction", "needs friction > 0"),
     (HERTZ.replace("0.3", "0.5"), "contact.ball_ball.poisson_ratio", "must lie in (-1, 0.5)"),
     (HERTZ.replace("young_modulus = 7e10\n", ""), "contact.ball_ball.young_modulus", "is required"),
     (HERTZ.replace("7e10", "-7e10"), "contact.ball_ball.young_modulus", "must be > 0"),
@@ -228,20 +236,28 @@ def test_compiled_kernel_runs_hertz_as_the_numpy_one(tmp_path, name):
 
 
 @pytest.mark.skipif(LIBRARY is None, reason="the compiled kernel is not built")
-def test_kernel_threads_run_hertz_as_one_thread(tmp_path):
+@pytest.mark.parametrize("friction", ["", "friction = 0.5\n"], ids=["frictionless", "mindlin"])
+def test_kernel_threads_run_hertz_as_one_thread(tmp_path, friction):
     """A 17 x 17 x 16 block of touching Hertz balls on a floor (4624 balls: the kernel splits
-    its loops between two threads) pushed at a corner: two threads follow one to round-off."""
+    its loops between two threads) pushed at a corner, frictionless or with Mindlin's springs:
+    two threads follow one to round-off, the Mindlin springs' stiffening (summed over the
+    contacts in thread order) too."""
     block = block_case(tmp_path, 17, 16)
     text = block.path.read_text()
     law = "normal_stiffness = 1e6\nnormal_damping = 2.0\nshear_stiffness = 5e5\nfriction = 0.5\n"
     assert law in text
-    block.path.write_text(text.replace(law, HERTZ_LAW.replace("2.3e10", "1e8")))
+    block.path.write_text(text.replace(law, HERTZ_LAW.replace("2.3e10", "1e8") + friction))
     case = load_case(block.path)
     serial, parallel = run(case), run(case, threads=2)
     assert parallel.info["threads"] == 2 and parallel.info["kernel"] == "compiled"
     moved = np.abs(serial.positions - case.positions).max()
     assert moved > 1e-7
     assert np.abs(parallel.positions - serial.positions).max() < 1e-12 * moved / 1e-7
+    assert ("shear_stiffening" in serial.energy) == bool(friction)
+    if friction:
+        stiffening = serial.energy["shear_stiffening"]
+        assert np.abs(stiffening).max() > 0.0
+        assert np.abs(parallel.energy["shear_stiffening"] - stiffening).max() < 1e-10 * np.abs(stiffening).max()
 
 
 def test_what_has_no_hertz_yet_refuses_it_with_its_reason():

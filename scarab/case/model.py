@@ -167,7 +167,9 @@ class ContactLaw:
     coefficient (-). model "hertz": Hertz's normal force 4/3 E* sqrt(R*) overlap^(3/2) of
     two bodies of Young's modulus `young_modulus` (Pa) and Poisson's ratio `poisson_ratio`,
     with LIGGGHTS' `model hertz` dashpot for the coefficient of restitution `restitution`
-    (scarab.hertz); its normal_stiffness and normal_damping are 0 (unused)."""
+    (scarab.hertz), and with friction > 0 Mindlin's shear spring k_t = 8 G* sqrt(R* overlap)
+    (scarab.hertz.shear_factors); its normal_stiffness, normal_damping and shear_stiffness are
+    0 (unused)."""
 
     normal_stiffness: float
     normal_damping: float
@@ -189,6 +191,16 @@ class ContactLaw:
     @property
     def hertz(self):
         return self.model == "hertz"
+
+    @property
+    def mindlin(self):
+        """Whether the law has Mindlin's shear springs: Hertz's law with friction."""
+        return self.hertz and self.friction > 0.0
+
+    @property
+    def shear_spring(self):
+        """Whether the law has shear springs: linear ones (k_t > 0) or Mindlin's."""
+        return self.shear_stiffness > 0.0 or self.mindlin
 
     @property
     def dashpot(self):
@@ -412,6 +424,11 @@ class Case:
         """Whether some contact the case can have follows Hertz's law: a ball pair (two balls
         or more) or a ball-wall contact (a wall)."""
         return (self.n_balls > 1 and self.ball_ball.hertz) or (bool(self.walls) and self.ball_wall.hertz)
+
+    @property
+    def mindlin(self):
+        """Whether some contact the case can have has Mindlin's shear springs (Hertz with friction)."""
+        return (self.n_balls > 1 and self.ball_ball.mindlin) or (bool(self.walls) and self.ball_wall.mindlin)
 
     def index_of(self, ball_ids):
         """Array indices of the given ball ids."""
