@@ -232,7 +232,7 @@ class PeerAdapter(Adapter):
             raise NotSupportedError(f"not supported by {self.label}: bonds are not exported to {self.label} yet")
         if not self.exports_hertz and case.hertz:
             raise NotSupportedError(f"not supported by {self.label}: Hertz contacts are not exported to {self.label} "
-                                    "yet (the native solver and LIGGGHTS run them)")
+                                    "yet (the native solver, LIGGGHTS and YADE run them)")
         if not self.exports_motion and case.moving_walls:
             names = ", ".join(repr(w.name) for w in case.moving_walls)
             raise NotSupportedError(f"not supported by {self.label}: moving walls ({names}) are not exported to "

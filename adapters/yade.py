@@ -24,7 +24,12 @@ partner of the ball-wall values; each contact type gets its friction angle from 
 MatchMaker. On balls rolling or sliding on planes YADE then agrees with the
 native solver to round-off; in a packing YADE's ScGeom::rotate also twists the
 shear force about the normal with the balls' mean spin, which the native solver
-does not (a stated, looser tolerance in such cases). The driver's docstring
+does not (a stated, looser tolerance in such cases). Frictionless Hertz contacts
+(scarab.hertz) are FrictMat + Ip2_FrictMat_FrictMat_MindlinPhys +
+Law2_ScGeom_MindlinPhys_Mindlin with betan = sqrt(5/6) beta(e) (`hertz_betan`: then the
+native dashpot) and wall materials that make up for YADE's wall R* (`hertz_materials`); a
+Hertz kind beside a linear one in use, Hertz with friction and a pulling Hertz dashpot are
+refused (`hertz_refusals`). The driver's docstring
 documents the time semantics, what differs and why, and the ledger; its bare mode
 (`render_bare_script`) runs the same scene without the harness's bookkeeping, which
 benchmarks time as the program's own cost.
@@ -41,6 +46,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from scarab import hertz
 from scarab.case import Wall
 from scarab.columns import ledger_columns
 from scarab.energy import ledger_table
@@ -66,6 +72,10 @@ RESULT_LINE = re.compile(
     r"^YADE_RESULT stop=(\w+) n=(\d+) t=(\S+) ratio=(\S+) loop_s=([\d.]+) script_s=([\d.]+)"
 )
 BARE_LINE = re.compile(r"^YADE_BARE n=(\d+) loop_s=([\d.]+) script_s=([\d.]+)", re.MULTILINE)
+# R* that Ip2_FrictMat_FrictMat_MindlinPhys takes for a wall contact, over the ball's R (the native
+# R* = R): from ScGeom's refR1 = refR2 = R of a utils.wall plane R/2, from a facet's refR1 = 2 R
+# 2 R / 3 (read in YADE 2023.02a)
+WALL_RADIUS_SHARE = {"wall": 0.5, "facet": 2.0 / 3.0}
 
 
 def series_partner(target, own, what):
@@ -149,6 +159,10 @@ def case_data(case, bare_steps=None):
     bb, bw = values["ball_ball"], values["ball_wall"]
     shear = bb["kt"] > 0.0 or bw["kt"] > 0.0
     facets = [w for w in values["walls"] if shear or w["axis"] is None]
+    contact_hertz = {} if not case.hertz else {"hertz": {
+        "materials": hertz_materials(case), "elastic_share": hertz.ELASTIC_SHARE,
+        "kh": {kind: values[kind].get("kh", 0.0) for kind in ("ball_ball", "ball_wall")},
+        "betan": {kind: hertz_betan(values[kind]) for kind in ("ball_ball", "ball_wall")}}}
     return {
         "format": CASE_FORMAT,
         "name": values["name"],
@@ -175,6 +189,7 @@ def case_data(case, bare_steps=None):
         "trace": values["trace"],
         "energy_every": values["energy_every"],
         "ledger_columns": measured_columns(shear, bool(case.moving_walls)),
+        **contact_hertz,
     }
 
 
@@ -204,6 +219,60 @@ def materials(ball_ball, ball_wall):
     return {"ball": {"kn": kb, "cn": cb, "ks": sb},
             "wall": {"kn": series_partner(ball_wall["kn"], kb, "kn"), "cn": series_partner(ball_wall["cn"], cb, "cn"),
                      "ks": series_partner(ball_wall["kt"], sb, "ks")}}
+
+
+def hertz_betan(law):
+    """MindlinPhys' betan (-) that makes Law2_ScGeom_MindlinPhys_Mindlin's dashpot, 2 betan
+    sqrt(m* kn) with kn = 3/2 kno sqrt(delta) = S_n, the native one: sqrt(5/6) beta(e)
+    (scarab.hertz); 0 for a linear law (unused). Not Ip2's `en`: YADE 2023.02a turns e into
+    betan by Thornton et al.'s (2013) fit, so that the bounce restitutes e itself."""
+    return hertz.SQRT_FIVE_SIXTHS * hertz.damping_ratio(law["e"]) if law["hertz"] else 0.0
+
+
+def hertz_materials(case):
+    """FrictMat Young's modulus (Pa) and Poisson's ratio of the balls, the plane walls and the
+    facets of a Hertz case, for Ip2_FrictMat_FrictMat_MindlinPhys: it combines two materials
+    as the native solver, 1/E* = (1 - nu_1^2)/E_1 + (1 - nu_2^2)/E_2, and sets kno = 4/3 E*
+    sqrt(R*) and the dashpot's alpha from the same E* sqrt(R*), but takes a wall contact's R*
+    as WALL_RADIUS_SHARE s of the ball's R, not R. The balls get the Hertz law's material, each
+    wall kind the Poisson's ratio 0 and the modulus E_w with E* sqrt(s) = the native E*_bw
+    (1/E_w = sqrt(s) / E*_bw - (1 - nu^2)/E), so that kno and alpha are the native K and D."""
+    own = case.ball_ball if case.ball_ball.hertz else case.ball_wall  # the other is then unused
+    ball = {"young": float(own.young_modulus), "poisson": float(own.poisson_ratio)}
+    out = {"ball": ball}
+    for kind, share in WALL_RADIUS_SHARE.items():
+        out[kind] = ball
+        if case.walls and case.ball_wall.hertz:
+            inverse = math.sqrt(share) / hertz.effective_modulus(case.ball_wall) - (1.0 - own.poisson_ratio**2) / own.young_modulus
+            if not inverse > 0.0:
+                raise NotSupportedError(
+                    f"not supported by YADE: a Hertz ball-wall E* of {hertz.effective_modulus(case.ball_wall):.6g} Pa "
+                    f"with balls of E = {own.young_modulus!r} Pa, nu = {own.poisson_ratio!r} (in series with the ball "
+                    f"material, a {kind}'s material cannot give it at YADE's wall R* = {share:.4g} R)")
+            out[kind] = {"young": 1.0 / inverse, "poisson": 0.0}
+    return out
+
+
+def hertz_refusals(case):
+    """NotSupportedError for the Hertz cases YADE cannot run as the native solver: a Hertz kind
+    with a linear kind in use (a ball has one material, which picks one Ip2 for all its
+    contacts), Hertz with friction or shear springs (Law2_ScGeom_MindlinPhys_Mindlin's tangential
+    law is Mindlin's, not verified against a native one yet) and a pulling Hertz dashpot (the law
+    clamps the normal force at >= 0)."""
+    used = [(kind, law) for kind, law, meets in (("ball-ball", case.ball_ball, case.n_balls > 1),
+                                                 ("ball-wall", case.ball_wall, bool(case.walls))) if meets]
+    for kind, law in used:
+        if not law.hertz:
+            raise NotSupportedError(
+                f"not supported by YADE: linear {kind} contacts with Hertz ones (a ball has one material, which "
+                f"picks the contact law of all its contacts: ViscElMat or FrictMat with MindlinPhys)")
+        if law.friction > 0.0 or law.shear_stiffness > 0.0:
+            raise NotSupportedError(
+                f"not supported by YADE: Hertz {kind} contacts with friction (Law2_ScGeom_MindlinPhys_Mindlin's "
+                f"tangential law, Mindlin's, is not verified against the native solver yet)")
+    if case.damping_may_pull and any(law.dashpot for _, law in used):
+        raise NotSupportedError("not supported by YADE: damping_may_pull = true (Law2_ScGeom_MindlinPhys_Mindlin "
+                                "always clamps the normal force at >= 0)")
 
 
 def facet_triangles(case, walls):
@@ -304,10 +373,13 @@ class YadeAdapter(PeerAdapter):
     name = "yade"
     label = "YADE"
     step_log = ("stdout.log", r"^YADE_STEP (\d+)$")  # the driver's (StepReport)
+    exports_hertz = True
     exports_motion = True
 
     def check_supported(self, case):
         self.refuse_shared_gaps(case, "Law2_ScGeom_ViscElPhys_Basic")
+        if case.hertz:
+            hertz_refusals(case)
         for kind, law in (("ball-ball", case.ball_ball), ("ball-wall", case.ball_wall)):
             if law.rolling_friction > 0.0:
                 raise NotSupportedError(

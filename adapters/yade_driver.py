@@ -23,6 +23,15 @@ Model: ViscElMat + Ip2_ViscElMat_ViscElMat_ViscElPhys + Law2_ScGeom_ViscElPhys_B
   The adapter chooses material values whose combinations are the case's per-contact values;
   the driver checks phys.kn, cn, ks and tangensOfFrictionAngle of every contact it samples.
 
+Hertz contacts (the case file's `hertz`; scarab.hertz), frictionless: FrictMat +
+  Ip2_FrictMat_FrictMat_MindlinPhys + Law2_ScGeom_MindlinPhys_Mindlin, friction angle 0 and
+  betas 0 (no tangential force). fn = kno overlap^(3/2) + cn v_approach, clamped at fn >= 0,
+  kno = 4/3 E* sqrt(R*) with the native combination of the materials, cn = 2 betan sqrt(m*
+  kn), kn = 3/2 kno sqrt(overlap) (the tangent stiffness S_n), m* the ball's mass at a wall.
+  The adapter gives betan = sqrt(5/6) beta(e), which makes cn the native dashpot, and wall
+  and facet materials that make up for the R* YADE takes at a wall (R/2 at a utils.wall, 2R/3
+  at a facet; natively R). The driver checks kno of every contact it samples.
+
 Frame: walls off the case's axes but mutually parallel or perpendicular (a rotated box, an
   incline) are built in the frame of their normals (`frame`, when not None), where they are
   utils.wall planes or facets flat along an axis: a tilted facet's bounding box holds every
@@ -68,7 +77,8 @@ Time stepping (YADE iteration n starts with O.iter == n, positions x_n, velociti
   whole-step spin w_n = w_{n-1/2} + M_n dt/(2I); a relaxation reset sets w_n = 0.
   Relaxation resets and equilibrium checks happen at the schedule's steps (`windows`,
   `checks`); the equilibrium criterion is scarab.schedule.unbalanced_ratio's: max |net force
-  on a ball| over the mean elastic normal force kn overlap of the contacts that overlap.
+  on a ball| over the mean elastic normal force kn overlap (Hertz: kno overlap^(3/2)) of the
+  contacts that overlap.
 
 Moving walls (a plane's or facet's `motion`: knots of a piecewise-linear velocity): fixed
   bodies that NewtonIntegrator moves at their state.vel, which the hook sets at every
@@ -83,7 +93,8 @@ Energy ledger: the driver writes the measured terms, the columns `ledger_columns
 file (scarab.energy.ledger_columns without balance_error); the adapter computes the balance
 from them with scarab.energy.with_balance, as for every code.
   kinetic            1/2 sum m v_n^2 with the whole-step v_n, at the sample steps only.
-  elastic_ball_*     1/2 sum kn overlap^2 over active contacts, at the sample steps only.
+  elastic_ball_*     1/2 sum kn overlap^2 over active contacts, at the sample steps only;
+                     Hertz: 2/5 sum kno overlap^(5/2) (the case's elastic_share).
   work_gravity       from YADE's O.trackEnergy 'gravWork' (C++, per step, uses the half-step
                      velocity before the update: sum_k m g_k . (x_k - x_{k-1})), corrected for
                      the pending step, the iteration-0 term, velocity edits at resets, and
@@ -94,6 +105,10 @@ from them with scarab.energy.with_balance, as for every code.
                      v_n,c = Fv/cn the approach speed at k-1/2 used by the dashpot,
                      Fv_eff = Fv, or -kn overlap where the clamp acts (force 0: the spring
                      energy then vanishes without doing work). Midpoint rule in time.
+                     Hertz (whose cn changes with the overlap, so that the midpoint rule would be
+                     first order): the native trapezoid, minus 1/2 (D_(k-1) + D_k) . v_(k-1/2) dt
+                     summed over the bodies, D the dashpot part of a body's contact forces,
+                     |Fn| - kno overlap^(3/2) per contact (`trapezoid_work`).
   removed_by_relaxation  (kinetic + elastic + potential of gravity and loads held at t) just
                      before minus just after each reset; the jump's work is booked in work_*.
   With shear springs also
@@ -237,6 +252,21 @@ def dashpot_work(interactions, dt, cn_pairs, cn_walls):
     return s * dt
 
 
+def trapezoid_work(before, after, displacement):
+    """Work (J) the dashpots took out over a step, the native ledger's trapezoid: minus the sum
+    over bodies of 1/2 (D0 + D1) . dx, D0 and D1 the dashpot forces on a body (N; `before`
+    and `after`, {body: vector}, a body absent counting 0) at the step's two ends and dx =
+    displacement(body) its displacement over the step (m)."""
+    work = 0.0
+    for body in set(before) | set(after):
+        if body in before and body in after:
+            mean = before[body] + after[body]
+        else:
+            mean = before[body] if body in before else after[body]
+        work -= 0.5 * mean.dot(displacement(body))
+    return work
+
+
 class StepReport:
     """Prints `YADE_STEP n` (flushed: the adapter reads stdout.log while YADE runs) for a
     step n at most every `every` s of wall time, or always with `last`."""
@@ -366,12 +396,11 @@ class YadeScene:
         frame = case["frame"]
         self.frame = None if frame is None else yade.Matrix3(*[c for row in frame for c in row])
         O.reset()
-        angles = case["friction_angle"]
-        ball_mat = O.materials.append(self.material(case["materials"]["ball"], angles["ball_ball"], 'balls'))
-        wall_mat = O.materials.append(self.material(case["materials"]["wall"], angles["ball_wall"], 'walls'))
+        self.hertz = case.get("hertz")  # None: linear springs
+        materials = self.materials(case)
         balls = case["balls"]
-        self.ids = [self.add_ball(b, ball_mat) for b in balls]
-        self.wall_ids = self.add_walls(case, wall_mat)
+        self.ids = [self.add_ball(b, materials[0]) for b in balls]
+        self.wall_ids = self.add_walls(case, *materials[1:])
         self.nb = len(balls)
         self.case_ids = [b["id"] for b in balls]
         if self.ids != list(range(self.nb)):
@@ -379,6 +408,7 @@ class YadeScene:
         self.yid = {b["id"]: bid for b, bid in zip(balls, self.ids)}  # case ball id -> YADE body id
         self.states = [O.bodies[bid].state for bid in self.ids]  # live references
         self.masses = [b["mass"] for b in balls]
+        self.radii = [b["radius"] for b in balls]
         self.inertias = [b["inertia"] for b in balls]
         gravity = case["gravity"]
         self.gravity, self.gravity_ramp = V(*gravity["vector"]), gravity["ramp_time"]
@@ -392,7 +422,7 @@ class YadeScene:
                        if w.get("motion") is not None]
         for bid, motion in self.moving:
             O.bodies[bid].state.vel = V(*motion["velocities"][0])
-        self.engines(yade, ball_mat, wall_mat, angles)
+        self.engines(yade, materials, case["friction_angle"])
 
     def move_walls(self, n):
         """Each moving wall's velocity over the step after whole step n (NewtonIntegrator moves
@@ -400,11 +430,22 @@ class YadeScene:
         for bid, motion in self.moving:
             self.O.bodies[bid].state.vel = self.yade.Vector3(*wall_step_velocity(motion, n, self.dt))
 
-    def material(self, values, angle, label):
-        """A ViscElMat with the given kn, cn, ks (series partners of the case's per-contact
-        values) and friction angle (rad); density is irrelevant, masses are set outright."""
-        return self.yade.ViscElMat(kn=values["kn"], cn=values["cn"], ks=values["ks"], cs=0.0,
-                                   frictionAngle=angle, density=1000.0, label=label)
+    def materials(self, case):
+        """The ids of the ball, plane-wall and facet materials: ViscElMat with the given kn, cn,
+        ks (series partners of the case's per-contact values) and friction angles (rad), the
+        walls and facets one; with Hertz contacts FrictMat of the given Young's moduli (Pa) and
+        Poisson's ratios, frictionless. Density is irrelevant, masses are set outright."""
+        append, yade = self.O.materials.append, self.yade
+        if self.hertz is not None:
+            return [append(yade.FrictMat(young=m["young"], poisson=m["poisson"], frictionAngle=0.0, density=1000.0,
+                                         label=label))
+                    for m, label in zip((self.hertz["materials"][k] for k in ("ball", "wall", "facet")),
+                                        ('balls', 'walls', 'facets'))]
+        angles, values = case["friction_angle"], case["materials"]
+        ball, wall = [append(yade.ViscElMat(kn=v["kn"], cn=v["cn"], ks=v["ks"], cs=0.0, frictionAngle=angles[kind],
+                                            density=1000.0, label=label))
+                      for v, kind, label in ((values["ball"], "ball_ball", 'balls'), (values["wall"], "ball_wall", 'walls'))]
+        return [ball, wall, wall]
 
     def add_ball(self, ball, material):
         """A sphere with the ball's position (m), radius (m), mass (kg), inertia (kg m^2),
@@ -418,28 +459,38 @@ class YadeScene:
         st.angVel = V(*ball["spin"])  # w_0 likewise
         return bid
 
-    def add_walls(self, case, material):
+    def add_walls(self, case, plane_material, facet_material):
         """The planes (utils.wall normal to an axis), then the facets; returns their body ids."""
         O, utils, V = self.O, self.yade.utils, self.yade.Vector3
-        planes = [O.bodies.append(utils.wall(w["position"], axis=w["axis"], sense=w["sense"], material=material))
+        planes = [O.bodies.append(utils.wall(w["position"], axis=w["axis"], sense=w["sense"], material=plane_material))
                   for w in case["planes"]]
-        return planes + [O.bodies.append(utils.facet([V(*v) for v in f["vertices"]], material=material, fixed=True))
+        return planes + [O.bodies.append(utils.facet([V(*v) for v in f["vertices"]], material=facet_material,
+                                                     fixed=True))
                          for f in case["facets"]]
 
-    def engines(self, yade, ball_mat, wall_mat, angles):
+    def engines(self, yade, materials, angles):
         """The engines of every step (O.engines is set by the run) and O.dt."""
         self.newton = yade.NewtonIntegrator(damping=0.0, gravity=yade.Vector3(0, 0, 0), label='newton')
         self.force_reset = yade.ForceResetter()
         self.collider = yade.InsertionSortCollider([yade.Bo1_Sphere_Aabb(), yade.Bo1_Wall_Aabb(),
                                                     yade.Bo1_Facet_Aabb()])
-        # avoidGranularRatcheting=False: geom.shearInc is then the contact-point velocity Law2 itself uses
-        # (Law2 ignores shearInc; the friction ledger reads it). The MatchMaker gives each contact type its angle.
-        matches = ((ball_mat, ball_mat, angles["ball_ball"]), (ball_mat, wall_mat, angles["ball_wall"]))
+        ball, wall, facet = materials
+        if self.hertz is None:
+            # avoidGranularRatcheting=False: geom.shearInc is then the contact-point velocity Law2 itself uses
+            # (Law2 ignores shearInc; the friction ledger reads it). The MatchMaker gives each contact type its angle.
+            matches = ((ball, ball, angles["ball_ball"]), (ball, wall, angles["ball_wall"]))
+            ip2 = yade.Ip2_ViscElMat_ViscElMat_ViscElPhys(frictAngle=yade.MatchMaker(matches=matches))
+            self.law = yade.Law2_ScGeom_ViscElPhys_Basic()
+        else:  # each contact type's betan (the normal dashpot, 0: none); no tangential dashpot (betas)
+            b = self.hertz["betan"]
+            pairs = ((ball, ball, "ball_ball"), (ball, wall, "ball_wall"), (ball, facet, "ball_wall"))
+            ip2 = yade.Ip2_FrictMat_FrictMat_MindlinPhys(
+                betan=yade.MatchMaker(matches=[(m1, m2, b[kind]) for m1, m2, kind in pairs]),
+                betas=yade.MatchMaker(matches=[(m1, m2, 0.0) for m1, m2, _ in pairs]))
+            self.law = yade.Law2_ScGeom_MindlinPhys_Mindlin()
         self.iloop = yade.InteractionLoop(
             [yade.Ig2_Sphere_Sphere_ScGeom(avoidGranularRatcheting=False), yade.Ig2_Wall_Sphere_ScGeom(),
-             yade.Ig2_Facet_Sphere_ScGeom()],
-            [yade.Ip2_ViscElMat_ViscElMat_ViscElPhys(frictAngle=yade.MatchMaker(matches=matches))],
-            [yade.Law2_ScGeom_ViscElPhys_Basic()])
+             yade.Ig2_Facet_Sphere_ScGeom()], [ip2], [self.law])
         self.O.dt = self.dt
 
     def start_engines(self, hook):
@@ -593,11 +644,30 @@ class Contacts:
         laws = case["contact_laws"]
         self.expected = {kind: tuple(laws[name][k] for k in ("kn", "cn", "ks", "mu"))
                          for kind, name in (('bb', "ball_ball"), ('bw', "ball_wall"))}
+        self.hertz = hertz = case.get("hertz")
+        if hertz is not None:
+            self.kh = {'bb': hertz["kh"]["ball_ball"], 'bw': hertz["kh"]["ball_wall"]}
 
-    def check_phys(self, a, b, p, kind):
-        """kn, cn, ks and tan(friction angle) of a contact must be the case's per-contact values."""
-        for name, value, expected in zip(('kn', 'cn', 'ks', 'tangensOfFrictionAngle'),
-                                         (p.kn, p.cn, p.ks, p.tangensOfFrictionAngle), self.expected[kind]):
+    def hertz_factor(self, I, kind):
+        """K = kh sqrt(R*) (N/m^1.5) of a Hertz contact, as the native solver has it: kh = 4/3 E*
+        of the contact's kind, R* = R1 R2 / (R1 + R2) of two balls, the ball's R at a wall."""
+        r = self.scene.radii
+        if kind == 'bb':
+            radius = r[I.id1] * r[I.id2] / (r[I.id1] + r[I.id2])
+        else:
+            radius = r[min(I.id1, I.id2)]  # the ball: ball ids come first
+        return self.kh[kind] * math.sqrt(radius)
+
+    def check_phys(self, a, b, I, kind):
+        """kn, cn, ks and tan(friction angle) of a contact must be the case's per-contact values;
+        of a Hertz contact kno (YADE's K) and tan(friction angle) = 0."""
+        p = I.phys
+        if self.hertz is None:
+            checks = zip(('kn', 'cn', 'ks', 'tangensOfFrictionAngle'),
+                         (p.kn, p.cn, p.ks, p.tangensOfFrictionAngle), self.expected[kind])
+        else:
+            checks = (self.stiffness(I, kind), ('tangensOfFrictionAngle', p.tangensOfFrictionAngle, 0.0))
+        for name, value, expected in checks:
             if abs(value - expected) > PHYS_RELATIVE * max(abs(expected), 1e-300):
                 raise RuntimeError('contact %s-%s has %s=%r, expected %r' % (a, b, name, value, expected))
 
@@ -628,37 +698,66 @@ class Contacts:
                 if a > b:
                     a, b, nrm, ft = b, a, -nrm, -ft
                 kind = 'bb'
-            self.check_phys(a, b, p, kind)
+            self.check_phys(a, b, I, kind)
             rows.append((a, b, fn, pen, to_case(nrm), to_case(ft), kind))
         return rows
 
     def elastic(self):
-        """(ball-ball, ball-wall) elastic energy 1/2 kn overlap^2 (J); checks kn of every contact."""
+        """(ball-ball, ball-wall) elastic energy 1/2 kn overlap^2 (J), or Hertz's 2/5 kno
+        overlap^(5/2) (2/5: the case's elastic_share, scarab.hertz.ELASTIC_SHARE); checks kn
+        (kno) of every contact."""
         ebb = ebw = 0.0
         nb = self.scene.nb
-        kn_bb, kn_bw = self.expected['bb'][0], self.expected['bw'][0]
+        hertz = self.hertz is not None
+        share = self.hertz["elastic_share"] if hertz else 0.5
         for I in self.interactions.all(True):
-            pen = I.geom.penetrationDepth
-            kn = I.phys.kn
             bb = I.id1 < nb and I.id2 < nb
-            kexp = kn_bb if bb else kn_bw
-            if kn != kexp and abs(kn - kexp) > PHYS_RELATIVE * abs(kexp):
-                raise RuntimeError('contact %d-%d has kn=%r, expected %r' % (I.id1, I.id2, kn, kexp))
+            name, k, expected = self.stiffness(I, 'bb' if bb else 'bw')
+            if k != expected and abs(k - expected) > PHYS_RELATIVE * abs(expected):
+                raise RuntimeError('contact %d-%d has %s=%r, expected %r' % (I.id1, I.id2, name, k, expected))
+            pen = I.geom.penetrationDepth
             if pen > 0.0:
+                energy = share * k * pen * pen
+                if hertz:
+                    energy *= math.sqrt(pen)
                 if bb:
-                    ebb += 0.5 * kn * pen * pen
+                    ebb += energy
                 else:
-                    ebw += 0.5 * kn * pen * pen
+                    ebw += energy
         return ebb, ebw
+
+    def stiffness(self, I, kind):
+        """(name, value, the case's value) of a contact's spring factor: kn (N/m), or a Hertz
+        contact's kno (N/m^1.5, hertz_factor)."""
+        if self.hertz is None:
+            return 'kn', I.phys.kn, self.expected[kind][0]
+        return 'kno', I.phys.kno, self.hertz_factor(I, kind)
 
     def shear_energy(self):
         """Energy of the shear springs, sum |F_s|^2 / (2 ks) over the contacts that have them (J)."""
         return sum(0.5 * I.phys.shearForce.squaredNorm() / I.phys.ks
                    for I in self.interactions.all(True) if I.phys.ks > 0.0)
 
+    def dashpots(self):
+        """{body id: the Hertz dashpots' force on it (N)}: per contact that overlaps the normal
+        force less its spring's, (|Fn| - kno overlap^(3/2)) n on id2 and minus that on id1 (n
+        from id1 to id2; with the clamp's, as natively)."""
+        out = {}
+        for I in self.interactions.all(True):
+            pen = I.geom.penetrationDepth
+            if pen > 0.0:
+                p = I.phys
+                force = I.geom.normal * (p.normalForce.norm() - p.kno * pen * math.sqrt(pen))
+                for body, f in ((I.id1, -force), (I.id2, force)):
+                    out[body] = out[body] + f if body in out else f
+        return out
+
     def elastic_normal_forces(self):
         """kn overlap (N) of every contact that overlaps: Law2's phys.Fn, which it computes as
-        phys.kn * geom.penetrationDepth."""
+        phys.kn * geom.penetrationDepth; Hertz's kno overlap^(3/2)."""
+        if self.hertz is not None:
+            return [I.phys.kno * pen * math.sqrt(pen) for I in self.interactions.all(True)
+                    for pen in (I.geom.penetrationDepth,) if pen > 0.0]
         return [I.phys.Fn for I in self.interactions.all(True) if I.geom.penetrationDepth > 0.0]
 
     def drop_initial_shear_increment(self):
@@ -692,6 +791,7 @@ class Ledger:
         laws = case["contact_laws"]
         self.cn_pairs, self.cn_walls = laws["ball_ball"]["cn"], laws["ball_wall"]["cn"]
         self.work_loads = self.dissipated = self.friction = self.removed = self.work_walls = 0.0
+        self.dashpots = {}  # Hertz contacts at the last step: (id1, id2) -> (dashpot force, overlap)
         self.walls_before = None  # the moving walls' (force on them, position) at the last step
         self.gw0 = self.gw_corr = 0.0  # gravWork at iteration 1; corrections to YADE's gravity work
         self.grav_abel = None  # gravity_ramp_correction at the ramp's end
@@ -703,6 +803,11 @@ class Ledger:
              "dissipated_damping", "removed_by_relaxation", "kinetic_rotational", "elastic_shear",
              "dissipated_friction", "work_walls")
 
+    def step_displacement(self, body):
+        """A body's displacement over the step that ended at this whole step, v dt (m): a ball's
+        velocity is v(n-1/2), a moving wall's its velocity over that step (move_walls)."""
+        return self.scene.O.bodies[body].state.vel * self.scene.dt
+
     def grav_work_yade(self):
         """YADE's own gravity work sum (negative where gravity puts energy in), J."""
         energy = self.scene.O.energy
@@ -711,6 +816,8 @@ class Ledger:
     def start(self):
         self.starts = [self.scene.yade.Vector3(st.pos) for st in self.scene.states]
         self.walls_before = self.moving_walls()
+        if self.scene.hertz is not None:
+            self.dashpots = self.contacts.dashpots()
 
     def moving_walls(self):
         """(force on it from the balls, position) of each moving wall now (copies)."""
@@ -741,7 +848,12 @@ class Ledger:
         if n == 1:
             self.gw0 = self.grav_work_yade()
         self.work_loads += load_work(self.loads, (n - 1) * scene.dt, t, scene.dt)
-        self.dissipated += dashpot_work(self.contacts.interactions.all(True), scene.dt, self.cn_pairs, self.cn_walls)
+        if scene.hertz is None:
+            self.dissipated += dashpot_work(self.contacts.interactions.all(True), scene.dt, self.cn_pairs, self.cn_walls)
+        else:
+            now = self.contacts.dashpots()
+            self.dissipated += trapezoid_work(self.dashpots, now, self.step_displacement)
+            self.dashpots = now
         if scene.moving:
             self.work_walls += self.wall_work()
         if self.shear:
@@ -867,6 +979,8 @@ class Ledger:
             # gravWork of this iteration will see the edited velocity; the real x_n - x_{n-1} used v_old
             self.gw_corr += m * g.dot(v_old) * dt
         scene.recompute_forces(n)  # dashpots see v = 0 (whole-step velocity zero at t_r); Law2 turns the shear forces
+        if scene.hertz is not None:  # the next step's dashpot work starts from the state after the reset
+            self.dashpots = self.contacts.dashpots()
         if self.energy and self.shear:
             self.friction += self.friction_increment(True)
         for T, balls in scene.loads:
