@@ -252,19 +252,18 @@ def dashpot_work(interactions, dt, cn_pairs, cn_walls):
     return s * dt
 
 
-def trapezoid_work(before, after, displacement):
-    """Work (J) the dashpots took out over a step, the native ledger's trapezoid: minus the sum
-    over bodies of 1/2 (D0 + D1) . dx, D0 and D1 the dashpot forces on a body (N; `before`
-    and `after`, {body: vector}, a body absent counting 0) at the step's two ends and dx =
-    displacement(body) its displacement over the step (m)."""
+def trapezoid_work(before, after, velocities, dt):
+    """Work (J) the dashpots took out over a step of dt (s), the native ledger's trapezoid,
+    minus the sum over bodies of 1/2 (D0 + D1) . v dt with D0, D1 a body's dashpot forces at
+    the step's two ends and v its velocity over the step: per contact (a, b) minus 1/2 (f0 +
+    f1) . (v_b - v_a) dt, f0 and f1 (N) the dashpot's force on b in `before` and `after`
+    ({(a, b): vector}, a contact absent counting 0) and `velocities` (m/s) by body id."""
     work = 0.0
-    for body in set(before) | set(after):
-        if body in before and body in after:
-            mean = before[body] + after[body]
-        else:
-            mean = before[body] if body in before else after[body]
-        work -= 0.5 * mean.dot(displacement(body))
-    return work
+    for key in before.keys() | after.keys():
+        f0, f1 = before.get(key), after.get(key)
+        mean = f0 if f1 is None else f1 if f0 is None else f0 + f1
+        work -= mean.dot(velocities[key[1]] - velocities[key[0]])
+    return 0.5 * work * dt
 
 
 class StepReport:
@@ -535,6 +534,11 @@ class YadeScene:
         """Net moment at the whole step (N m; contacts only: gravity and loads act at the centre)."""
         return self.O.forces.t(bid, True)
 
+    def body_velocities(self):
+        """Every body's velocity (m/s) by body id, over the step that ended at this whole step:
+        a ball's v(n-1/2), a moving wall's over that step (move_walls), a fixed wall's 0."""
+        return [st.vel for st in self.states] + [self.O.bodies[w].state.vel for w in self.wall_ids]
+
     def whole_step_velocity(self, bid):
         """v_n = v_{n-1/2} + a_n dt/2 (m/s; the forces of this step must be complete)."""
         return self.states[bid].vel + self.net_force(bid) * (0.5 * self.dt / self.masses[bid])
@@ -739,17 +743,16 @@ class Contacts:
                    for I in self.interactions.all(True) if I.phys.ks > 0.0)
 
     def dashpots(self):
-        """{body id: the Hertz dashpots' force on it (N)}: per contact that overlaps the normal
-        force less its spring's, (|Fn| - kno overlap^(3/2)) n on id2 and minus that on id1 (n
-        from id1 to id2; with the clamp's, as natively)."""
+        """{(id1, id2): the Hertz dashpot's force on id2 (N)} of the contacts that overlap: the
+        normal force less its spring's, (|Fn| - kno overlap^(3/2)) n (n from id1 to id2; with
+        the clamp's share, as natively; minus that on id1)."""
         out = {}
         for I in self.interactions.all(True):
-            pen = I.geom.penetrationDepth
+            g = I.geom
+            pen = g.penetrationDepth
             if pen > 0.0:
                 p = I.phys
-                force = I.geom.normal * (p.normalForce.norm() - p.kno * pen * math.sqrt(pen))
-                for body, f in ((I.id1, -force), (I.id2, force)):
-                    out[body] = out[body] + f if body in out else f
+                out[I.id1, I.id2] = g.normal * (p.normalForce.norm() - p.kno * pen * math.sqrt(pen))
         return out
 
     def elastic_normal_forces(self):
@@ -803,11 +806,6 @@ class Ledger:
              "dissipated_damping", "removed_by_relaxation", "kinetic_rotational", "elastic_shear",
              "dissipated_friction", "work_walls")
 
-    def step_displacement(self, body):
-        """A body's displacement over the step that ended at this whole step, v dt (m): a ball's
-        velocity is v(n-1/2), a moving wall's its velocity over that step (move_walls)."""
-        return self.scene.O.bodies[body].state.vel * self.scene.dt
-
     def grav_work_yade(self):
         """YADE's own gravity work sum (negative where gravity puts energy in), J."""
         energy = self.scene.O.energy
@@ -852,7 +850,7 @@ class Ledger:
             self.dissipated += dashpot_work(self.contacts.interactions.all(True), scene.dt, self.cn_pairs, self.cn_walls)
         else:
             now = self.contacts.dashpots()
-            self.dissipated += trapezoid_work(self.dashpots, now, self.step_displacement)
+            self.dissipated += trapezoid_work(self.dashpots, now, scene.body_velocities(), scene.dt)
             self.dashpots = now
         if scene.moving:
             self.work_walls += self.wall_work()
