@@ -28,8 +28,8 @@ REFERENCE_CASES = sorted(p.stem for p in CASES.glob("*.toml"))
 # the cases a peer cannot express (it says why); every other case runs in every code
 BONDED = {"bonded_pair", "bonded_column", "bonded_shear", "bonded_spin"}
 HERTZ = {"hertz_wall_impact", "hertz_head_on", "hertz_wall_restitution_e050", "chung_ooi_1_glass",
-         "chung_ooi_2_aluminium", "paper_50_balls_hertz"}  # LIGGGHTS alone has Hertz so far
-REFUSED = {"yade": BONDED | HERTZ | {"head_on_c14", "head_on_c43", "incline_static", "rolling_resistance",
+         "chung_ooi_2_aluminium", "paper_50_balls_hertz"}  # LIGGGHTS and YADE alone have Hertz so far
+REFUSED = {"yade": BONDED | {"head_on_c14", "head_on_c43", "incline_static", "rolling_resistance",
                                      "mfix_dem01_falling", "mfix_dem02_bouncing", "uniaxial_compression"},  # the last: shear springs, moving lid
            "liggghts": BONDED | {"incline_static", "paper_50_balls_hertz"},  # the last: equilibrium stop, Hertz pairs
            "lammps": BONDED | HERTZ | {"incline_static", "rolling_resistance",

@@ -25,7 +25,7 @@ from scarab.stepping import LIBRARY
 from scarab.timestep import critical_time_step
 from scarab.transform import moved, rescaled
 
-from conftest import assert_runs_agree, block_case, case_path, rotated
+from conftest import SHIFT, TURN, assert_runs_agree, block_case, case_path, rotated
 
 IMPACTS = {"hertz_wall_impact": (1, "floor"), "hertz_head_on": (1, 2)}
 
@@ -245,14 +245,14 @@ def test_kernel_threads_run_hertz_as_one_thread(tmp_path):
 
 
 def test_what_has_no_hertz_yet_refuses_it_with_its_reason():
-    """YADE and LAMMPS refuse Hertz contacts, each saying so; a damping sweep, which sets
-    c_n, too."""
+    """LAMMPS refuses Hertz contacts, saying so (YADE runs them: tests/test_yade.py); a damping
+    sweep, which sets c_n, too."""
     from scarab.adapters.registry import get_adapter
 
     case = load_case(case_path("hertz_wall_impact"))
-    for code in ("yade", "lammps"):
-        with pytest.raises(NotSupportedError, match="Hertz contacts are not exported"):
-            get_adapter(code).check_supported(case)
+    get_adapter("yade").check_supported(case)
+    with pytest.raises(NotSupportedError, match="Hertz contacts are not exported"):
+        get_adapter("lammps").check_supported(case)
     with pytest.raises(CaseError, match="Hertz contacts"):
         with_damping(case, 1.0)
 
@@ -446,3 +446,24 @@ def test_liggghts_runs_the_turned_hertz_box_as_the_native_solver(tmp_path):
     given = max(abs(native.energy["work_loads"][-1]) + abs(native.energy["work_gravity"][-1]), 1e-300)
     for term in ("elastic_ball_ball", "elastic_ball_wall"):
         assert np.abs(peer.energy[term] - native.energy[term]).max() < 1e-9 * given, term
+
+
+@pytest.mark.skipif(shutil.which("yade") is None, reason="yade is not installed")
+def test_yade_stops_the_turned_hertz_box_where_the_native_solver_does(tmp_path):
+    """The paper's box with Hertz contacts (paper_50_balls_hertz, to its equilibrium stop),
+    turned and shifted off every axis (YADE builds its walls as planes in their frame): YADE
+    stops at the native step (4200) with the native positions turned, to round-off (3.3e-16 m
+    measured), and the native contact forces (its ledger, without the per-step sums that would
+    double its time here, is held to the native one unturned in tests/test_yade.py and
+    tests/test_compare.py)."""
+    from scarab.adapters import run_case
+
+    case = load_case(case_path("paper_50_balls_hertz"))
+    native, peer = run(case), run_case(rotated(case), "yade", tmp_path / "yade", ledger=False)
+    assert peer.info["equilibrium_reached"] and peer.info["steps"] == native.info["steps"]
+    assert np.abs(peer.positions - (native.positions @ TURN.T + SHIFT)).max() < 1e-14
+    ours, theirs = dict(zip(native.contacts.keys(), native.contacts.fn)), dict(zip(peer.contacts.keys(), peer.contacts.fn))
+    assert ours.keys() == theirs.keys()
+    assert max(abs(theirs[k] - ours[k]) for k in ours) < 1e-9 * max(ours.values())
+    for term in ("elastic_ball_ball", "elastic_ball_wall", "kinetic"):
+        assert np.abs(peer.energy[term] - native.energy[term]).max() < 1e-10 * native.energy["work_loads"][-1], term

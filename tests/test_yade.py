@@ -17,8 +17,10 @@ from scipy.spatial.transform import Rotation
 
 import scarab.adapters.yade_driver as driver
 from scarab.adapters import run_case
-from scarab.adapters.yade import CASE_FILE, SCRIPT, measured_columns, render_bare_script, render_script, run_bare_script
-from scarab.case import Ramp, Wall, load_case
+from scarab import hertz
+from scarab.adapters.yade import (CASE_FILE, SCRIPT, WALL_RADIUS_SHARE, YadeAdapter, measured_columns, render_bare_script,
+                                  render_script, run_bare_script)
+from scarab.case import ContactLaw, Ramp, Wall, load_case
 from scarab.checks import check_references
 from scarab.columns import ledger_columns
 from scarab.errors import NotSupportedError
@@ -369,3 +371,107 @@ def test_rotated_box_runs_in_the_frame_of_its_walls(tmp_path, paper_case, paper_
     turned_native = np.stack([native[c] for c in ("fx", "fy", "fz")], axis=1) @ rotation.T
     ours = np.stack([walls[c] for c in ("fx", "fy", "fz")], axis=1)
     assert np.abs(ours - turned_native).max() < 1e-9 * np.abs(turned_native).max()
+
+
+# ----------------------------------------------------------------------------- Hertz contacts
+def hertz_law(young=7e10, poisson=0.3, restitution=0.5):
+    return ContactLaw(0.0, 0.0, model="hertz", young_modulus=young, poisson_ratio=poisson, restitution=restitution)
+
+
+def test_hertz_materials_give_the_native_factors():
+    """With the materials the case file gives, Ip2_FrictMat_FrictMat_MindlinPhys's kno = 4/3 E
+    sqrt(R) (its E = Ea Eb / ((1 - Va^2) Eb + (1 - Vb^2) Ea), its R at a wall the share s R of
+    the ball's R) is the native K = 4/3 E* sqrt(R*) at a plane, a facet and between balls, also
+    for a wall material other than the balls'; betan is sqrt(5/6) beta(e) per kind."""
+    case = dataclasses.replace(load_case(case_path("hertz_wall_impact")), ball_wall=hertz_law(9e10, 0.25, 0.8))
+    data = json.loads(render_script(case))["hertz"]
+    ball = data["materials"]["ball"]
+    assert ball == {"young": 7e10, "poisson": 0.3}
+
+    def kno(a, b, radius):
+        modulus = a["young"] * b["young"] / ((1 - a["poisson"] ** 2) * b["young"] + (1 - b["poisson"] ** 2) * a["young"])
+        return 4.0 / 3.0 * modulus * math.sqrt(radius)
+
+    radius = 0.01
+    assert kno(ball, ball, radius / 2) == pytest.approx(data["kh"]["ball_ball"] * math.sqrt(radius / 2), rel=1e-15)
+    for kind, share in WALL_RADIUS_SHARE.items():
+        native = 4.0 / 3.0 * hertz.effective_modulus(case.ball_wall) * math.sqrt(radius)
+        assert kno(ball, data["materials"][kind], share * radius) == pytest.approx(native, rel=1e-15), kind
+    assert data["betan"] == {"ball_ball": 0.0, "ball_wall": hertz.SQRT_FIVE_SIXTHS * hertz.damping_ratio(0.8)}
+
+
+def test_hertz_dashpots_work_is_the_native_trapezoid():
+    """trapezoid_work: minus 1/2 (f0 + f1) . (v_b - v_a) dt per contact (a, b), f the dashpot's
+    force on b, a contact absent at one end counting 0 there."""
+    before = {(0, 1): Vector3(1.0, 0.0, 2.0), (0, 3): Vector3(0.0, -3.0, 0.0)}
+    after = {(0, 1): Vector3(3.0, 0.0, 0.0), (2, 3): Vector3(0.0, 0.0, 4.0)}
+    velocities = [Vector3(0.0, 0.5, 0.0), Vector3(0.1, 0.0, 0.2), Vector3(0.0, 0.0, -0.25), Vector3(0.0, 0.0, 0.0)]
+    expected = -0.5 * 1e-3 * ((4.0 * 0.1 + 2.0 * 0.2) + 3.0 * 0.5 + 4.0 * 0.25)
+    assert driver.trapezoid_work(before, after, velocities, 1e-3) == pytest.approx(expected, rel=1e-15)
+
+
+def test_yade_refuses_the_hertz_cases_it_cannot_run():
+    """Hertz with linear contacts in use (a ball's one material picks one law), Hertz with
+    friction (Mindlin's tangential law is not verified yet), a pulling Hertz dashpot (the law
+    clamps) and a wall material YADE's series combination cannot give, each with its reason;
+    the Hertz cases themselves pass."""
+    yade = YadeAdapter()
+    box = load_case(case_path("paper_50_balls_hertz"))
+    impact, head_on = load_case(case_path("hertz_wall_restitution_e050")), load_case(case_path("hertz_head_on"))
+    for case in (box, impact, head_on):
+        yade.check_supported(case)
+    for case, words in (
+            (dataclasses.replace(box, ball_wall=ContactLaw(1e6, 0.0)), "linear ball-wall contacts with Hertz ones"),
+            (dataclasses.replace(head_on, ball_ball=dataclasses.replace(head_on.ball_ball, friction=0.5)),
+             "Hertz ball-ball contacts with friction"),
+            (dataclasses.replace(impact, damping_may_pull=True), "damping_may_pull = true .Law2_ScGeom_MindlinPhys_Mindlin"),
+            (dataclasses.replace(impact, ball_wall=hertz_law(2e11)), "cannot give it at YADE's wall R.")):
+        with pytest.raises(NotSupportedError, match="^not supported by YADE: .*" + words):
+            yade.check_supported(case)
+
+
+def assert_ledgers_agree(case, native, peer, relative):
+    """Every ledger term of `peer` within `relative` of the energy the native run was given."""
+    given = max(native.energy["kinetic"][0], abs(native.energy["work_loads"][-1]) + abs(native.energy["work_gravity"][-1]),
+                np.abs(native.energy.get("work_walls", [0.0])).max())
+    for term in native.energy:
+        assert np.abs(peer.energy[term] - native.energy[term]).max() < relative * given, term
+
+
+@needs_yade
+def test_yade_runs_the_damped_hertz_bounce_as_the_native_solver(tmp_path):
+    """Law2_ScGeom_MindlinPhys_Mindlin with the adapter's betan and wall material is the native
+    law in the same leapfrog: the trace to the bit (measured: positions 0, velocities 1.1e-16
+    m/s), the case's references (restitution 0.5503, where Ip2's own `en` gives 0.49999), and
+    the ledger's every term to round-off (measured 3.5e-16 of the energy given; the dashpot's
+    work by the native trapezoid: YADE's own midpoint sum, normDampDissip, is 3.1e-4 off).
+    The undamped impacts run through `scarab compare` (tests/test_compare.py)."""
+    case = load_case(case_path("hertz_wall_restitution_e050"))
+    native, peer = run(case), run_case(case, "yade", tmp_path / "yade")
+    assert not [c.name for c in check_references(case, peer) if not c.passed]
+    assert np.array_equal(peer.trace[:, :2], native.trace[:, :2])
+    assert np.abs(peer.trace[:, 2:5] - native.trace[:, 2:5]).max() < 1e-16
+    assert np.abs(peer.trace[:, 5:8] - native.trace[:, 5:8]).max() < 1e-15
+    assert_ledgers_agree(case, native, peer, 1e-14)
+
+
+@needs_yade
+def test_yade_runs_hertz_facets_and_moving_walls_of_other_materials(tmp_path):
+    """Facets (a groove of two walls 75 degrees apart, neither normal to an axis) and a moving
+    lid, each with a ball-wall material other than the balls', damped: YADE follows the native
+    solver to round-off (measured: positions 2e-16 and 4e-17 m, ledger terms 7e-14 and 5e-12
+    of the energy given)."""
+    groove = load_case(case_path("v_groove"))
+    right = Wall("right", np.zeros(3), np.array([-0.5, 0.0, math.sqrt(0.75)]))
+    groove = dataclasses.replace(groove, walls=(groove.walls[0], right), ball_ball=hertz_law(1e9),
+                                 ball_wall=hertz_law(1.2e9, 0.2, 0.7), equilibrium=None, end_time=4e-3, references=())
+    lid = load_case(case_path("stacked_lid_press"))
+    lid = dataclasses.replace(lid, ball_ball=hertz_law(1e7), ball_wall=hertz_law(8e6, 0.25, 0.6), end_time=3e-4,
+                              references=())
+    for case, kind, relative in ((groove, "facets", 1e-12), (lid, "planes", 1e-10)):
+        data = json.loads(render_script(case))
+        assert len(data[kind]) == len(case.walls)
+        native, peer = run(case), run_case(case, "yade", tmp_path / case.name)
+        moved_by = np.abs(native.positions - case.positions).max()
+        assert moved_by > 1e-5 and np.abs(peer.positions - native.positions).max() < 1e-15
+        assert_ledgers_agree(case, native, peer, relative)
