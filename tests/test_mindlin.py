@@ -273,13 +273,14 @@ def test_liggghts_model_hertz_tangential_history_follows_the_native_run(tmp_path
 
 def test_liggghts_refuses_a_static_coefficient_on_hertz():
     """LIGGGHTS' tangential history has one Coulomb coefficient: a Hertz law with
-    static_friction != friction is refused, saying so; YADE and LAMMPS refuse Hertz itself."""
+    static_friction != friction is refused, saying so; YADE and LAMMPS refuse frictional Hertz,
+    each saying why."""
     from scarab.adapters.registry import get_adapter
 
     case = load_case(case_path("hertz_oblique_impact"))
     with pytest.raises(NotSupportedError, match="static_friction 0.2 different from friction 0.1"):
         get_adapter("liggghts").check_supported(_with(case, static_friction=0.2))
     get_adapter("liggghts").check_supported(_with(case, static_friction=0.1))
-    for peer in ("yade", "lammps"):
-        with pytest.raises(NotSupportedError, match="Hertz contacts are not exported"):
+    for peer, reason in (("yade", "Hertz ball-wall contacts with friction"), ("lammps", "shear springs or friction")):
+        with pytest.raises(NotSupportedError, match=reason):
             get_adapter(peer).check_supported(case)
