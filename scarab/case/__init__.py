@@ -18,7 +18,7 @@ the file and key. The package, one job a module:
 
 from .model import (
     BALL_QUANTITIES, METRIC_NAMES, PRECISION_NAMES, QUANTITIES, SCENE_QUANTITIES, VECTOR_QUANTITIES,
-    Bonds, Case, ContactLaw, EquilibriumStop, Load, LoadClass, Ramp, Reference, Relaxation, StabilityLimits, SweepGrid, Tolerances,
+    Bonds, Case, ContactLaw, EquilibriumStop, Load, LoadClass, Ramp, Reference, Relaxation, StabilityLimits, Statistics, SweepGrid, Tolerances,
     Wall, WallMotion,
 )
 from .reading import load_case
@@ -27,5 +27,5 @@ from .variants import with_damping, with_time_step
 __all__ = [
     "BALL_QUANTITIES", "METRIC_NAMES", "PRECISION_NAMES", "QUANTITIES", "SCENE_QUANTITIES",
     "VECTOR_QUANTITIES", "Bonds", "Case", "ContactLaw", "EquilibriumStop", "Load", "LoadClass", "Ramp", "Reference",
-    "Relaxation", "StabilityLimits", "SweepGrid", "Tolerances", "Wall", "WallMotion", "load_case", "with_damping", "with_time_step",
+    "Relaxation", "StabilityLimits", "Statistics", "SweepGrid", "Tolerances", "Wall", "WallMotion", "load_case", "with_damping", "with_time_step",
 ]

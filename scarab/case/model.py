@@ -38,6 +38,19 @@ QUANTITIES = {
 SCENE_QUANTITIES = ("kinetic_energy",)
 VECTOR_QUANTITIES = ("position", "velocity", "spin", "acceleration")
 BALL_QUANTITIES = VECTOR_QUANTITIES + ("parabola",)
+STATISTICS_MEASURES = {  # scarab.bulk computes them
+    "packing_fraction": "solid fraction in `region`",
+    "coordination": "mean contacts per ball (rattlers apart) and their distribution",
+    "force_distribution": "P(f/<f>) of the ball-ball normal forces",
+    "fabric": "anisotropy of the contact normals' fabric tensor",
+    "wall_force": "each wall's normal force",
+    "kinetic_energy": "kinetic energy of all balls",
+    "speed": "mean and spread of the balls' speeds",
+}
+PERTURBATIONS = {
+    "positions": "each ball's initial position moved by 1e-12 of its radius (normal, seeded by the member)",
+    "relabel": "the balls numbered in a random order (seeded by the member)",
+}
 
 
 @dataclass(frozen=True)
@@ -309,6 +322,22 @@ class SweepGrid:
 
 
 @dataclass(frozen=True)
+class Statistics:
+    """A case judged by bulk measures (scarab.bulk) instead of ball by ball: the measures
+    (names of STATISTICS_MEASURES), the measurement region ((2, 3) low and high corners, m;
+    None: no packing fraction), the native ensemble's size and perturbation (a key of
+    PERTURBATIONS), the z-score limit of scalars and the significance of the distributions'
+    two-sample test. Measured at the end of the run."""
+
+    measures: tuple
+    region: np.ndarray = None
+    ensemble: int = 6
+    perturbation: str = "positions"
+    z: float = 3.0
+    significance: float = 0.01
+
+
+@dataclass(frozen=True)
 class Reference:
     """A reference value a run is checked against (published, analytical or exact)."""
 
@@ -365,6 +394,7 @@ class Case:
     stability: StabilityLimits = field(default_factory=StabilityLimits)
     sweep: SweepGrid = None
     vtk_every: int = None  # steps between ParaView frames of a native run (scarab.paraview); None: no frames
+    statistics: Statistics = None  # judged by bulk measures against a native ensemble; None: ball by ball
 
     @property
     def n_balls(self):
