@@ -159,6 +159,12 @@ def case_document(case):
             doc["sweep"]["accuracy"] = sweep.accuracy
         if sweep.damping != (None,):
             doc["sweep"]["damping"] = _vector(sweep.damping)
+    if case.statistics is not None:
+        stats = case.statistics
+        doc["statistics"] = {"measures": list(stats.measures), "ensemble": stats.ensemble,
+                             "perturbation": stats.perturbation, "z": stats.z, "significance": stats.significance}
+        if stats.region is not None:
+            doc["statistics"]["region"] = [_vector(corner) for corner in stats.region]
     if case.bonds is not None:
         doc["bonds"] = _bonds(case)
     if case.references:

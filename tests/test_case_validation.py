@@ -354,3 +354,36 @@ def test_a_bond_error_in_a_base_file_names_the_base(tmp_path):
     with pytest.raises(CaseError) as info:
         load_case(child)
     assert info.value.path == str(base) and info.value.key == "bonds.pairs" and "bonded to itself" in info.value.problem
+
+
+STATISTICS = '\n[statistics]\nregion = [[-0.1, -0.1, 0.0], [0.1, 0.1, 0.05]]\n'
+
+
+@pytest.mark.parametrize("extra, key, words", [
+    ('measures = ["packing", "coordination"]', "statistics.measures[0]", "'packing' is not a measure; valid: packing_fraction"),
+    ('measures = ["coordination", "coordination"]', "statistics.measures[1]", "is listed twice"),
+    ('measures = ["coordination"]', "statistics.region", "give it exactly when measures include packing_fraction"),
+    ("ensemble = 2", "statistics.ensemble", "must be >= 3"),
+    ("ensemble = 5000", "statistics.ensemble", "at most 1000"),
+    ('perturbation = "shuffle"', "statistics.perturbation", "'positions': each ball's initial position"),
+    ("z = 0.0", "statistics.z", "must be > 0"),
+    ("significance = 1.0", "statistics.significance", "must lie in (0, 1)"),
+    ("time = 0.5", "statistics.time", "unknown key; valid keys here: ensemble, measures"),
+])
+def test_statistics_rules(tmp_path, extra, key, words):
+    """Every key of [statistics] is checked, naming the key, what is wrong and what is valid."""
+    error = error_of(tmp_path, MINIMAL + STATISTICS + extra + "\n")
+    assert error.key == key and words in error.problem, (error.key, error.problem)
+
+
+def test_statistics_region_must_be_a_box(tmp_path):
+    error = error_of(tmp_path, MINIMAL + STATISTICS.replace("0.05]", "-0.05]"))
+    assert error.key == "statistics.region" and "z0 < z1" in error.problem
+    case = load_case(write(tmp_path, MINIMAL + STATISTICS))
+    assert case.statistics.measures[0] == "packing_fraction" and case.statistics.z == 3.0
+    assert case.statistics.ensemble == 6 and case.statistics.significance == 0.01
+    from scarab.casefile import write_case
+
+    write_case(case, tmp_path / "again.toml")
+    again = load_case(tmp_path / "again.toml").statistics
+    assert again.measures == case.statistics.measures and np.array_equal(again.region, case.statistics.region)

@@ -20,9 +20,9 @@ from .checks import check_rates, check_resets, check_resources, check_steps, ram
 from .files import read_tables
 from .geometry import check_initial_overlaps, check_inside_walls, check_spread, touching, wall_normal
 from .model import (
-    BALL_QUANTITIES, METRIC_NAMES, PRECISION_NAMES, QUANTITIES, SCENE_QUANTITIES, VECTOR_QUANTITIES,
-    Bonds, Case, ContactLaw, EquilibriumStop, Load, Ramp, Reference, Relaxation, StabilityLimits, SweepGrid, Tolerances,
-    Wall, WallMotion,
+    BALL_QUANTITIES, METRIC_NAMES, PERTURBATIONS, PRECISION_NAMES, QUANTITIES, SCENE_QUANTITIES, STATISTICS_MEASURES,
+    VECTOR_QUANTITIES, Bonds, Case, ContactLaw, EquilibriumStop, Load, Ramp, Reference, Relaxation, StabilityLimits,
+    Statistics, SweepGrid, Tolerances, Wall, WallMotion,
 )
 
 
@@ -87,6 +87,7 @@ def _build(path, sha256, root):
     tolerances = _read_tolerances(root.table("tolerances"))
     stability = _read_stability(root.table("stability"))
     sweep = _read_sweep(root.table("sweep"))
+    statistics = _read_statistics(root.table("statistics"))
     root.finish()
 
     case = Case(
@@ -95,7 +96,7 @@ def _build(path, sha256, root):
         gravity=gravity_ramp, loads=loads, dt=dt, end_time=end_time,
         max_initial_overlap=max_overlap, relaxation=relaxation, equilibrium=equilibrium, bonds=None,
         trace_balls=trace_balls, trace_every=trace_every, energy_every=energy_every, vtk_every=vtk_every,
-        references=references, tolerances=tolerances, stability=stability, sweep=sweep,
+        references=references, tolerances=tolerances, stability=stability, sweep=sweep, statistics=statistics,
     )
     check_spread(case, root.error_at)
     check_inside_walls(case, root.error_at)
@@ -394,6 +395,43 @@ def _read_sweep(table):
                      tuple(damping) if damping else (None,))
     table.finish()
     return grid
+
+
+MAX_ENSEMBLE = 1000  # native runs a [statistics] ensemble may ask for
+
+
+def _read_statistics(table):
+    """[statistics]: the bulk measures a case is judged by (scarab.bulk), the measurement
+    region, the native ensemble and the tests' limits."""
+    if table is None:
+        return None
+    measures = table.strings("measures", list(STATISTICS_MEASURES))
+    for i, name in enumerate(measures):
+        if name not in STATISTICS_MEASURES or name in measures[:i]:
+            problem = "is listed twice" if name in STATISTICS_MEASURES else "is not a measure"
+            valid = "; ".join(f"{k}: {v}" for k, v in STATISTICS_MEASURES.items())
+            raise table.error(f"measures[{i}]", f"{shown(name)} {problem}; valid: {valid}")
+    region = table.vectors("region", count=2)
+    if ("packing_fraction" in measures) != (region is not None):
+        raise table.error("region", "is the packing fraction's measurement box [[x0, y0, z0], [x1, y1, z1]] (m): "
+                                    "give it exactly when measures include packing_fraction")
+    if region is not None and not all(low < high for low, high in zip(*region)):
+        raise table.error("region", f"must be [[x0, y0, z0], [x1, y1, z1]] with x0 < x1, y0 < y1, z0 < z1 (m), "
+                                    f"got {region}")
+    ensemble = table.integer("ensemble", Statistics.ensemble, minimum=3)
+    if ensemble > MAX_ENSEMBLE:
+        raise table.error("ensemble", f"must be at most {MAX_ENSEMBLE} native runs, got {ensemble}")
+    perturbation = table.string("perturbation", Statistics.perturbation)
+    if perturbation not in PERTURBATIONS:
+        valid = "; ".join(f"{k!r}: {v}" for k, v in PERTURBATIONS.items())
+        raise table.error("perturbation", f"{shown(perturbation)} is not known; valid: {valid}")
+    significance = table.number("significance", Statistics.significance, positive=True)
+    if significance >= 1.0:
+        raise table.error("significance", f"must lie in (0, 1), got {significance!r}")
+    statistics = Statistics(tuple(measures), None if region is None else np.array(region), ensemble, perturbation,
+                            table.number("z", Statistics.z, positive=True), significance)
+    table.finish()
+    return statistics
 
 
 def _read_reference(table, ids, walls):
