@@ -14,6 +14,7 @@ from scarab.accuracy import METRICS
 
 from scarab.comparison import BUDGET_TERMS, NEAR_LIMIT
 from scarab.runfolder import open_atomic, write_table, write_text
+from . import statistics
 from .figures import all_figures
 from .sweep import HEADER as SWEEP_HEADER
 from .sweep import all_figures as sweep_figures
@@ -56,7 +57,8 @@ def _sweep_context(sweep):
 def render_html(cmp):
     """The report as one HTML string, with the sweep's section where the comparison has one."""
     return environment().get_template("report.html.j2").render(
-        cmp=cmp, figures=all_figures(cmp), budget_terms=BUDGET_TERMS, near_limit=NEAR_LIMIT,
+        cmp=cmp, figures=all_figures(cmp) + statistics.figures(cmp), budget_terms=BUDGET_TERMS, near_limit=NEAR_LIMIT,
+        statistics_header=statistics.HEADER, statistics_rows=statistics.rows(cmp),
         **_sweep_context(cmp.extras.get("sweep")))
 
 
@@ -93,6 +95,7 @@ def as_dict(cmp):
         "passed": cmp.passed,
         "reference": cmp.reference_name,
         "reference_note": cmp.reference_note or None,
+        "mode": cmp.mode, "mode_reason": cmp.mode_reason,
         "runs": [{"code": r.code, "status": r.status, "reason": r.reason, "folder": r.folder} for r in cmp.runs],
         "checks": [{"code": c.code, "name": c.name, "tier": c.tier, "measured": plain(c.measured),
                     "tolerance": c.tolerance, "status": c.status, "detail": c.detail, "group": c.group,
@@ -110,6 +113,7 @@ def as_dict(cmp):
         "provenance": cmp.provenance,
         **({"sweep": plain(sweep_dict(cmp.extras["sweep"]))} if cmp.extras.get("sweep") is not None else {}),
         **({"sweep_failure": cmp.extras["sweep_failure"]} if "sweep_failure" in cmp.extras else {}),
+        **({"statistics": plain(statistics.as_dict(cmp))} if cmp.mode == "statistics" else {}),
     }
 
 
@@ -134,6 +138,9 @@ def write_tables(cmp, stem):
                            cmp.shear_contacts)
     if cmp.extras.get("sweep") is not None:
         tables["sweep"] = (SWEEP_HEADER, sweep_rows(cmp.extras["sweep"]))
+    if cmp.mode == "statistics":
+        tables["statistics"] = (statistics.HEADER, statistics.rows(cmp))
+        tables["ensemble"] = (statistics.MEMBER_HEADER, statistics.member_rows(cmp))
     for name, (header, rows) in tables.items():
         write_table(f"{stem}_{name}.csv", pd.DataFrame(rows, columns=header))
 

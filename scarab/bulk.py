@@ -199,7 +199,17 @@ def scalar_judgement(code, name, value, ensemble, z):
 
 def distribution_judgement(code, name, samples, pooled, significance):
     """The two-sample Kolmogorov-Smirnov test of `samples` against `pooled` (Smirnov's
-    asymptotic distribution, so that p and the limit D come from one formula)."""
+    asymptotic distribution, so that p and the limit D come from one formula).
+
+    Why this test: neither P(f/<f>) (roughly exponential above the mean) nor the contacts per
+    ball (small integers) has a closed form to fit, so the test must be free of any assumed
+    distribution; KS compares the whole CDFs, is most sensitive where most samples lie (a
+    shift or a change of width), and gives p from D and the two counts alone. Its null
+    assumes independent samples, and a packing's forces are correlated along its chains;
+    measured, twelve tests of a second ensemble of the same physics against the first gave p
+    from 0.16 to 1, none below 0.01. On integers, ties make it conservative (p too large:
+    fewer false alarms, less power). Anderson-Darling (anderson_ksamp) weighs the tails more,
+    but SciPy clips its p-value to [0.001, 0.25] unless it runs permutations."""
     from scipy.stats import kstwo, ks_2samp
 
     samples, pooled = np.asarray(samples, dtype=float), np.asarray(pooled, dtype=float)

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from .accuracy import contact_forces, energy_error, force_deviation, position_deviation
+from .bulk import judge, measure
 from .checks import check_references
 from .solver import active_effects
 
@@ -30,7 +31,8 @@ NEAR_LIMIT = 0.5          # measured / tolerance above which a pass is near its 
 # the check groups of the summary, in its order: (group, what its checks measure)
 GROUPS = (("run", "the run finished"), ("references", "published and analytical references"),
           ("equilibrium", "against the exact equilibrium"), ("native", "against the native solver"),
-          ("energy", "energy balance"), ("regression", "against the stored baseline"))
+          ("statistics", "bulk measures against the native ensemble"), ("energy", "energy balance"),
+          ("regression", "against the stored baseline"))
 BUDGET_TERMS = ("work_gravity", "work_loads", "elastic_ball_ball", "elastic_ball_wall", "elastic_shear",
                 "elastic_bonds", "kinetic", "kinetic_rotational", "dissipated_damping", "dissipated_friction",
                 "dissipated_rolling", "released_by_bonds", "removed_by_relaxation", "balance_error")
@@ -150,6 +152,8 @@ class Comparison:
     provenance: dict
     extras: dict = field(default_factory=dict)  # arrays the figures use
     reference_note: str = ""  # which exact equilibrium the reference is, where the case has more than one
+    mode: str = "ball by ball"  # or "statistics": judged by bulk measures against a native ensemble
+    mode_reason: str = ""     # why the comparison is in its mode
 
     @cached_property
     def summary(self):
@@ -370,15 +374,46 @@ def baseline_of(runs):
     }
 
 
-def build_comparison(case, runs, equilibrium=None, baseline=None, reference_failure=None, reference_note=None):
+def _statistics_checks(case, ran, ensemble):
+    """The verdict lines of every code that ran against the native `ensemble` (a list of
+    BulkMeasures, scarab.ensemble), and code -> (its BulkMeasures, its Judgements)."""
+    lines, judged = [], {}
+    for run in ran:
+        measures = measure(case, run.result, case.statistics)
+        judged[run.code] = measures, judge(run.code, measures, ensemble, case.statistics)
+        lines += [VerdictLine(run.code, f"{j.name} vs ensemble ({'z-score' if j.kind == 'scalar' else 'KS test'})",
+                              "reference", j.statistic, j.limit, PASS if j.passed else FAIL, j.describe(), "statistics")
+                  for j in judged[run.code][1]]
+    return lines, judged
+
+
+def mode_of(case):
+    """(the comparison's mode, why): "statistics" where the case has a [statistics] table."""
+    stats = case.statistics
+    if stats is None:
+        return "ball by ball", ("the case has no [statistics] table: every code's final positions and contact forces "
+                                "are matched ball by ball and contact by contact")
+    return "statistics", (f"the case has a [statistics] table: its runs are chaotic (a packing's stick-slip "
+                          f"decisions amplify round-off), so every code is judged by bulk measures against an "
+                          f"ensemble of {stats.ensemble} native runs ({stats.perturbation} perturbed): scalars by "
+                          f"|x - mean| <= {stats.z:g} std, distributions by a two-sample Kolmogorov-Smirnov test at "
+                          f"significance {stats.significance:g}; not ball by ball")
+
+
+def build_comparison(case, runs, equilibrium=None, baseline=None, reference_failure=None, reference_note=None,
+                     ensemble=None):
     """The comparison of `runs` (CodeRun list) of `case`; equilibrium: a RunResult or None;
     reference_failure: why the exact equilibrium the case calls for could not be found (a
     failed check; the native run is then the reference); reference_note: which of the
-    case's exact equilibria `equilibrium` is, where it has more than one."""
+    case's exact equilibria `equilibrium` is, where it has more than one; ensemble: the
+    native ensemble's BulkMeasures of a case with a [statistics] table, which then judges
+    every code instead of the ball-by-ball checks."""
     ran = [r for r in runs if r.status == "ran"]
-    native = next((r.result for r in ran if r.code == "scarab"), None)
+    mode, mode_reason = mode_of(case)
+    native = next((r.result for r in ran if r.code == "scarab"), None) if ensemble is None else None
     reference = equilibrium if equilibrium is not None else native
-    reference_name = "exact equilibrium" if equilibrium is not None else "scarab"
+    reference_name = ("native ensemble" if ensemble is not None else
+                      "exact equilibrium" if equilibrium is not None else "scarab")
     checks = []
     if reference_failure is not None:
         checks.append(VerdictLine("exact", "the exact equilibrium was found", "reference", math.nan, 0.0, FAIL,
@@ -390,6 +425,10 @@ def build_comparison(case, runs, equilibrium=None, baseline=None, reference_fail
             checks.extend(_code_checks(case, run, equilibrium, native, baseline))
     if equilibrium is not None:
         checks.extend(_references("exact", check_references(case, equilibrium)))
+    judged = {}
+    if ensemble is not None:
+        lines, judged = _statistics_checks(case, ran, ensemble)
+        checks.extend(lines)
     checks = with_consensus(checks)
 
     positions, position_summary = [], []
@@ -450,6 +489,7 @@ def build_comparison(case, runs, equilibrium=None, baseline=None, reference_fail
         positions=positions, position_summary=position_summary, published=published, contacts=contacts, missing_contacts=missing,
         shear_contacts=shear_contacts,
         budgets=budgets, costs=costs, provenance=provenance,
-        extras={"case": case, "reference": reference, "equilibrium": equilibrium},
-        reference_note=reference_note or "",
+        extras={"case": case, "reference": reference, "equilibrium": equilibrium,
+                **({"ensemble": ensemble, "judgements": judged} if ensemble is not None else {})},
+        reference_note=reference_note or "", mode=mode, mode_reason=mode_reason,
     )

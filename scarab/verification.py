@@ -103,6 +103,16 @@ def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=F
             progress(f"  {code}: not available ({reason})")
             runs[code] = CodeRun(code, "not available", reason)
     todo = [code for code in codes if code not in runs]
+    ensemble = None
+    if case.statistics is not None:  # chaotic: judged against the native ensemble's spread (scarab.ensemble)
+        from scarab.comparison import mode_of
+        from scarab.ensemble import run_ensemble
+
+        progress(f"  statistics mode: {mode_of(case)[1]}")
+        try:
+            ensemble = run_ensemble(case, out / "ensemble", scheduler, overwrite=overwrite, progress=progress)
+        except ScarabError as exc:  # a member failed: without the ensemble there is no verdict
+            raise ComparisonError(f"the native ensemble of {case.name} could not run: {exc}") from None
     started = time.perf_counter()
     equilibrium, reference_failure, interrupted = None, None, False
     with executor(scheduler, max(1, min(len(todo), os.cpu_count() or 1)), _worker_signals) as pool:
@@ -111,7 +121,7 @@ def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=F
         try:
             # frictional and bonded statics depend on the loading path: the exact solver is no
             # reference for them, so such a case is judged against the native solver
-            if has_exact_equilibrium(case):
+            if has_exact_equilibrium(case) and ensemble is None:
                 equilibrium, reference_failure = _exact_reference(case, out / "equilibrium", overwrite, progress)
             for future in as_completed(futures):
                 runs[futures[future]] = _outcome(futures[future], future, out, started, progress)
@@ -140,7 +150,7 @@ def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=F
         path.parent.mkdir(parents=True, exist_ok=True)
         write_text(path, json.dumps(baseline, indent=1) + "\n")
         progress(f"  baseline written: {path}")
-    result = build_comparison(case, ordered, equilibrium, baseline, reference_failure, reference_note)
+    result = build_comparison(case, ordered, equilibrium, baseline, reference_failure, reference_note, ensemble)
     if sweep and case.sweep is not None and not interrupted:
         from scarab.sweep import run_sweep
 
