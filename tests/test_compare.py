@@ -24,7 +24,9 @@ from conftest import CASES, case_path
 
 CHROMIUM = shutil.which("chromium")
 ALL_CODES = ("scarab", "yade", "liggghts", "lammps")
-REFERENCE_CASES = sorted(p.stem for p in CASES.glob("*.toml"))
+# cases judged by bulk statistics against a native ensemble: tests/test_statistics_mode.py runs them
+STATISTICS = {"poured_packing"}
+REFERENCE_CASES = sorted(p.stem for p in CASES.glob("*.toml") if p.stem not in STATISTICS)
 # the cases a peer cannot express (it says why); every other case runs in every code
 BONDED = {"bonded_pair", "bonded_column", "bonded_shear", "bonded_spin"}
 HERTZ = {"hertz_wall_impact", "hertz_head_on", "hertz_wall_restitution_e050", "chung_ooi_1_glass",
