@@ -74,8 +74,9 @@ def _same_physics_passes(comparison, code, out, small):
 
 
 def _members_differ(folder, small):
-    """A 1e-12 perturbation of a radius ends as a packing that differs grain for grain (a
-    centre moves by a good part of a radius), so the members' spread is physical."""
+    """A 1e-12 perturbation of a radius ends as a packing that differs grain for grain (the
+    median centre 0.18 of a radius from its place in the other member, measured), so the
+    members' spread is physical."""
     first, second = (read_result(folder / f"member_{k:03d}") for k in (0, 1))
     assert np.median(np.linalg.norm(first.positions - second.positions, axis=1)) > 0.1 * small.radii.min()
     start = member_case(small, 0).positions - small.positions
@@ -133,3 +134,18 @@ def test_ensembles_run_alike_on_local_processes_and_a_dask_cluster(small, tmp_pa
     assert not np.array_equal(first.ids[np.argsort(first.positions[:, 2])], second.ids[np.argsort(second.positions[:, 2])])
     assert np.array_equal(np.sort(first.positions[:, 2]), np.sort(small.positions[:, 2]))  # the same balls
     assert len(run_ensemble(relabel, tmp_path / "relabel", progress=_quiet)) == 3
+
+
+def test_the_1000_ball_pour_passes_in_the_native_solver_and_liggghts(request, tmp_path):
+    """The full reference case (8 members of 1000 balls; 4.6 min on 2 busy cores): the
+    native run and LIGGGHTS pass every bulk measure. YADE and LAMMPS are left out: both put
+    less force on all four side walls (YADE 1.8-6.3 std below the mean, failing one wall;
+    LAMMPS 0.8-4.0) and 1.7-1.8 std less on the floor, as a friction 10 % off does natively
+    (README, "Statistics mode")."""
+    if not request.config.getoption("--full"):
+        pytest.skip("the 1000-ball pour runs with --full")
+    comparison, code = compare(CASES / "poured_packing.toml", ("scarab", "liggghts"), tmp_path, ledger=False,
+                               progress=_quiet)
+    lines = [c for c in comparison.checks if c.group == "statistics"]
+    assert code == 0 and comparison.mode == "statistics"
+    assert len(lines) == 2 * 11 and all(c.status == "pass" for c in lines)  # 9 scalars, 2 distributions a code
