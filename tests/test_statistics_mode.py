@@ -83,10 +83,10 @@ def _members_differ(folder, small):
     assert 0.0 < np.abs(start).max() < 1e-11 * small.radii.max()
 
 
-# The friction factor of the known difference. 10 % is below what 120 balls resolve: two
-# members at 0.9 reached |z| 2.9 at most (packing fraction), one at 1.1 |z| 7.7 (coordination)
-# but so did a member of the same physics (coordination 5.0, mean speed 9.9); halved, 4.4 and
-# 6.7 (coordination); at 0.2, 12.9 and 14.0 and the KS test of the contacts per ball fails.
+# The friction factor of the known difference. 10 % is below what 120 balls resolve: of four
+# members at 0.9 one failed (coordination, z 4.03), of four at 1.1 two (5.4, 7.7), and so did
+# one of six of the same physics (coordination 5.0); halved, two members gave 4.4 and 6.7
+# (coordination); at 0.2, 12.9 and 14.0, and the KS test of the contacts per ball fails.
 # The 1000-ball case resolves 10 % barely (README, "Statistics mode").
 KNOWN_DIFFERENCE = 0.2
 
