@@ -24,7 +24,9 @@ from conftest import CASES, case_path
 
 CHROMIUM = shutil.which("chromium")
 ALL_CODES = ("scarab", "yade", "liggghts", "lammps")
-REFERENCE_CASES = sorted(p.stem for p in CASES.glob("*.toml"))
+# cases judged by bulk statistics against a native ensemble: tests/test_statistics_mode.py runs them
+STATISTICS = {"poured_packing"}
+REFERENCE_CASES = sorted(p.stem for p in CASES.glob("*.toml") if p.stem not in STATISTICS)
 # the cases a peer cannot express (it says why); every other case runs in every code
 BONDED = {"bonded_pair", "bonded_column", "bonded_shear", "bonded_spin"}
 REFUSED = {"yade": BONDED | {"head_on_c14", "head_on_c43", "incline_static", "rolling_resistance",
