@@ -256,8 +256,8 @@ def hertz_materials(case):
 def hertz_refusals(case):
     """NotSupportedError for the Hertz cases YADE cannot run as the native solver: a Hertz kind
     with a linear kind in use (a ball has one material, which picks one Ip2 for all its
-    contacts), Hertz with friction or shear springs (Law2_ScGeom_MindlinPhys_Mindlin's tangential
-    law is Mindlin's, not verified against a native one yet) and a pulling Hertz dashpot (the law
+    contacts), Hertz with friction (Law2_ScGeom_MindlinPhys_Mindlin's tangential law is not
+    verified against the native Mindlin law yet) and a pulling Hertz dashpot (the law
     clamps the normal force at >= 0)."""
     used = [(kind, law) for kind, law, meets in (("ball-ball", case.ball_ball, case.n_balls > 1),
                                                  ("ball-wall", case.ball_wall, bool(case.walls))) if meets]
@@ -266,7 +266,7 @@ def hertz_refusals(case):
             raise NotSupportedError(
                 f"not supported by YADE: linear {kind} contacts with Hertz ones (a ball has one material, which "
                 f"picks the contact law of all its contacts: ViscElMat or FrictMat with MindlinPhys)")
-        if law.friction > 0.0 or law.shear_stiffness > 0.0:
+        if law.friction > 0.0:
             raise NotSupportedError(
                 f"not supported by YADE: Hertz {kind} contacts with friction (Law2_ScGeom_MindlinPhys_Mindlin's "
                 f"tangential law, Mindlin's, is not verified against the native solver yet)")
@@ -377,9 +377,9 @@ class YadeAdapter(PeerAdapter):
     exports_motion = True
 
     def check_supported(self, case):
-        self.refuse_shared_gaps(case, "Law2_ScGeom_ViscElPhys_Basic")
-        if case.hertz:
+        if case.hertz:  # first: a frictional Hertz case is refused for its tangential law, not for a coefficient
             hertz_refusals(case)
+        self.refuse_shared_gaps(case, "Law2_ScGeom_ViscElPhys_Basic")
         for kind, law in (("ball-ball", case.ball_ball), ("ball-wall", case.ball_wall)):
             if law.rolling_friction > 0.0:
                 raise NotSupportedError(

@@ -79,11 +79,18 @@ def cdf_figures(cmp):
     for name in (ensemble[0].distributions if ensemble else ()):
         fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")
         for k, member in enumerate(ensemble):
-            ax.ecdf(member.distributions[name], color="0.75", lw=0.8, label="members" if k == 0 else None)
-        ax.ecdf(np.concatenate([m.distributions[name] for m in ensemble]), color="k", lw=1.5, label="pooled ensemble")
+            if len(member.distributions[name]):
+                ax.ecdf(member.distributions[name], color="0.75", lw=0.8, label="members" if k == 0 else None)
+        pooled = np.concatenate([m.distributions[name] for m in ensemble])
+        if len(pooled):
+            ax.ecdf(pooled, color="k", lw=1.5, label="pooled ensemble")
         for code, (measures, judgements) in judged.items():
             test = next(j for j in judgements if j.name == name)
-            ax.ecdf(measures.distributions[name], lw=1.2, label=f"{code}: D = {test.statistic:.3g}, p = {test.p_value:.3g}")
+            label = f"{code}: D = {test.statistic:.3g}, p = {test.p_value:.3g}"
+            if len(measures.distributions[name]):
+                ax.ecdf(measures.distributions[name], lw=1.2, label=label)
+            else:  # no samples (no loaded contacts): its test fails; nothing to draw
+                ax.plot([], [], lw=1.2, label=f"{code}: no samples (fails)")
         ax.set_xlabel(name.replace("_", " "))
         ax.set_ylabel("cumulative fraction")
         ax.legend(loc="lower right", fontsize=8)

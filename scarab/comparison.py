@@ -33,7 +33,7 @@ GROUPS = (("run", "the run finished"), ("references", "published and analytical 
           ("equilibrium", "against the exact equilibrium"), ("native", "against the native solver"),
           ("statistics", "bulk measures against the native ensemble"), ("energy", "energy balance"),
           ("regression", "against the stored baseline"))
-BUDGET_TERMS = ("work_gravity", "work_loads", "elastic_ball_ball", "elastic_ball_wall", "elastic_shear",
+BUDGET_TERMS = ("work_gravity", "work_loads", "work_walls", "shear_stiffening", "elastic_ball_ball", "elastic_ball_wall", "elastic_shear",
                 "elastic_bonds", "kinetic", "kinetic_rotational", "dissipated_damping", "dissipated_friction",
                 "dissipated_rolling", "released_by_bonds", "removed_by_relaxation", "balance_error")
 
@@ -333,6 +333,8 @@ def _code_checks(case, run, reference, native, baseline):
                           "" if same_times else "trace times differ", "native"))
         if native.walls is not None and result.walls is not None:
             out.append(_wall_check(code, native.walls, result.walls, tol.force_relative))
+    if case.statistics is not None:  # chaotic runs: no ball-by-ball regression either (verification keeps none)
+        return out
     stored = (baseline or {}).get(code)
     if stored is None:
         detail = "no baseline stored for this code (scarab compare --update-baseline)"

@@ -718,7 +718,12 @@ def falling_modes(hessian):
     if hessian.shape[0] <= SMALL_MATRIX:
         values = np.linalg.eigvalsh(hessian.toarray())
         return int(np.count_nonzero(values < -floor)), float(values.min(initial=math.inf))
-    factors = Factors(hessian + floor * scipy.sparse.identity(hessian.shape[0], format="csc"))
+    if floor == 0.0:  # no contact holds anything: nothing can fall
+        return 0, None
+    try:
+        factors = Factors(hessian + floor * scipy.sparse.identity(hessian.shape[0], format="csc"))
+    except RuntimeError:  # SuperLU: exactly singular (a mode at -floor): the count is not known
+        return None, None
     if not np.array_equal(factors.lu.perm_r, factors.lu.perm_c):
         return None, None
     return int(np.count_nonzero(factors.lu.U.diagonal() < 0.0)), None

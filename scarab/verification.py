@@ -144,7 +144,9 @@ def compare(case, codes=tuple(CODES), out=None, require=False, update_baseline=F
 
     path = baseline_path(case)
     baseline = json.loads(path.read_text()) if path.exists() else None
-    if update_baseline and not interrupted:
+    if update_baseline and case.statistics is not None:
+        progress("  no baseline written: a case judged by its [statistics] is not compared ball by ball")
+    elif update_baseline and not interrupted:
         # the codes that ran replace their entries; a code that failed keeps its old one
         baseline = {**(baseline or {}), **baseline_of(ordered)}
         path.parent.mkdir(parents=True, exist_ok=True)

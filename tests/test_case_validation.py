@@ -363,6 +363,9 @@ STATISTICS = '\n[statistics]\nregion = [[-0.1, -0.1, 0.0], [0.1, 0.1, 0.05]]\n'
     ('measures = ["packing", "coordination"]', "statistics.measures[0]", "'packing' is not a measure; valid: packing_fraction"),
     ('measures = ["coordination", "coordination"]', "statistics.measures[1]", "is listed twice"),
     ('measures = ["coordination"]', "statistics.region", "give it exactly when measures include packing_fraction"),
+    ("measures = []", "statistics.measures", "must be a string or a non-empty list of strings"),
+    ('measures = ["coordination", "fabric"]', "statistics.measures[1]", "fabric measures ball-ball contacts, and "
+     "the case has one ball"),
     ("ensemble = 2", "statistics.ensemble", "must be >= 3"),
     ("ensemble = 5000", "statistics.ensemble", "at most 1000"),
     ('perturbation = "shuffle"', "statistics.perturbation", "'positions': each ball's initial position"),

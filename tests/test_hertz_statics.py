@@ -114,8 +114,8 @@ def _hertz_member(seed, family=Family(balls=(10, 40))):
 
 def test_the_hessian_is_the_derivative_of_the_hertz_forces():
     """At a generated Hertz packing's equilibrium, moved off it: the exact Hessian times a
-    small displacement is minus the change of the net forces, to second order (the
-    central difference's error falls fourfold with the displacement's halving), and the energy
+    small displacement is minus the change of the net forces (the central difference's
+    error falls at least twofold with the displacement's halving: fourfold in exact arithmetic), and the energy
     change of a step is minus the work of the mean force along it."""
     case = _hertz_member(3)
     statics = Statics(case)

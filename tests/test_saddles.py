@@ -68,8 +68,7 @@ def test_a_ball_balanced_on_a_ball_is_a_saddle_of_the_lowest_stiffness_the_geome
 
 def test_the_sparse_count_of_falling_modes_is_the_dense_one(tmp_path):
     """60 stacks (360 degrees of freedom, above the dense limit): the L D L^T inertia counts
-    the 120 falling modes that the dense eigenvalues count (2 a stack), and a stable packing
-    of the generated closed family none, as its eigenvalues say."""
+    the 120 falling modes that the dense eigenvalues count (2 a stack)."""
     case = load_case(_stacks_file(tmp_path, 60))
     exact = solve_equilibrium(case)
     hessian = _linearised(Statics(case), exact.positions)[3]
@@ -79,6 +78,7 @@ def test_the_sparse_count_of_falling_modes_is_the_dense_one(tmp_path):
     floor = 1e-10 * hessian.diagonal().max()
     assert falling == int(np.count_nonzero(values < -floor)) == 120 and lowest is None
     assert exact.info["falling_modes"] == 120
+    assert falling_modes(0.0 * hessian) == (0, None)  # no contact holds anything: nothing falls
 
 
 def test_compare_says_its_reference_is_a_saddle(tmp_path):

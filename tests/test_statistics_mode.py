@@ -58,7 +58,7 @@ def _same_physics_passes(comparison, code, out, small):
         assert [r.status for r in comparison.runs] == ["ran", "ran"]
     lines = [c for c in comparison.checks if c.group == "statistics"]
     assert code == 0 and lines and all(c.status == "pass" for c in lines), [c for c in lines if c.status != "pass"]
-    assert not [c for c in comparison.checks if c.group in ("native", "equilibrium")]
+    assert not [c for c in comparison.checks if c.group in ("native", "equilibrium", "regression")]  # not ball by ball
     ran = len(comparison.ran())
     assert len(lines) == ran * (len(comparison.extras["ensemble"][0].scalars) + 2)  # two distributions
     page = (out / "report.html").read_text()

@@ -87,7 +87,7 @@ def _build(path, sha256, root):
     tolerances = _read_tolerances(root.table("tolerances"))
     stability = _read_stability(root.table("stability"))
     sweep = _read_sweep(root.table("sweep"))
-    statistics = _read_statistics(root.table("statistics"))
+    statistics = _read_statistics(root.table("statistics"), walls, len(ids))
     root.finish()
 
     case = Case(
@@ -421,17 +421,28 @@ def _read_sweep(table):
 MAX_ENSEMBLE = 1000  # native runs a [statistics] ensemble may ask for
 
 
-def _read_statistics(table):
+def _read_statistics(table, walls, n_balls):
     """[statistics]: the bulk measures a case is judged by (scarab.bulk), the measurement
-    region, the native ensemble and the tests' limits."""
+    region, the native ensemble and the tests' limits; a measure the scene cannot give (wall
+    forces without walls, contact measures of a single ball) is refused, so that no case is
+    judged by nothing."""
     if table is None:
         return None
-    measures = table.strings("measures", list(STATISTICS_MEASURES))
+    def needs(name):  # what the scene lacks for the measure, or None
+        if name == "wall_force" and not walls:
+            return "wall_force needs walls, and the case has none"
+        if name in ("force_distribution", "fabric") and n_balls < 2:
+            return f"{name} measures ball-ball contacts, and the case has one ball"
+        return None
+
+    measures = table.strings("measures", [m for m in STATISTICS_MEASURES if needs(m) is None])
     for i, name in enumerate(measures):
         if name not in STATISTICS_MEASURES or name in measures[:i]:
             problem = "is listed twice" if name in STATISTICS_MEASURES else "is not a measure"
             valid = "; ".join(f"{k}: {v}" for k, v in STATISTICS_MEASURES.items())
             raise table.error(f"measures[{i}]", f"{shown(name)} {problem}; valid: {valid}")
+        if needs(name) is not None:
+            raise table.error(f"measures[{i}]", needs(name))
     region = table.vectors("region", count=2)
     if ("packing_fraction" in measures) != (region is not None):
         raise table.error("region", "is the packing fraction's measurement box [[x0, y0, z0], [x1, y1, z1]] (m): "
