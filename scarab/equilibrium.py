@@ -152,7 +152,9 @@ class Statics:
         self.wall_points = scene.walls_at(math.inf).points  # m: where moving walls come to rest
         self.reach = 0.5 * float(case.radii.min())  # m, the largest move of a ball in one iteration
         # N/m: the damping metric's floor where no contact is stiffer than the laws' springs
-        self.metric_floor = D_FLOOR * max(reference_stiffness(law, float(case.radii.min())) for law in self.laws)
+        smallest = float(case.radii.min())
+        self.metric_floor = D_FLOOR * max(reference_stiffness(self.laws[0], smallest),
+                                          reference_stiffness(self.laws[1], smallest, wall=True))
         self._ordered = (None, None)  # (contacts, the fill-reducing order of their last factorisation)
 
     def candidates(self, x):
@@ -311,15 +313,15 @@ class Statics:
         return -row_dot(state.direction, _relative(contacts, step))
 
 
-def reference_stiffness(law, radius):
+def reference_stiffness(law, radius, wall=False):
     """N/m: a contact law's normal stiffness on the scale of balls of `radius` (m): k_n, or a
-    Hertz law's tangent stiffness between two such balls squeezed by SOFT_STRAIN of it (the
-    continuation's softest overlap)."""
+    Hertz law's secant f / overlap = K sqrt(overlap) at SOFT_STRAIN of the radius (the
+    continuation's softest overlap) between two such balls (R* = R / 2), or between a ball
+    and a wall (`wall`: R* = R)."""
     if not law.hertz:
         return law.normal_stiffness
-    overlap = SOFT_STRAIN * radius
-    force, _ = hertz.factors(law, 0.5 * radius, 0.0)
-    return float(hertz.tangent_stiffness(force, overlap))
+    force, _ = hertz.factors(law, radius if wall else 0.5 * radius, 0.0)
+    return float(force * math.sqrt(SOFT_STRAIN * radius))
 
 
 def _relative(contacts, p):
@@ -514,7 +516,7 @@ def softenings(case):
     total = float(np.sum(magnitudes(Statics(case).external)))
     smallest = float(case.radii.min())
     stiffness = min(reference_stiffness(case.ball_ball, smallest),
-                    reference_stiffness(case.ball_wall, smallest) if case.walls else math.inf)
+                    reference_stiffness(case.ball_wall, smallest, wall=True) if case.walls else math.inf)
     softest = total / (SOFT_STRAIN * smallest * stiffness)
     if not 0.0 < softest < 1.0:
         return []

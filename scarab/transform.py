@@ -50,11 +50,18 @@ def moved(case, rotation, shift, name=None):
         references.append(dataclasses.replace(ref, value=value))
     positions, velocities, spins = _frozen(turn(case.positions) + shift, turn(case.velocities),
                                            turn(case.angular_velocities))
+    statistics = case.statistics
+    if statistics is not None and statistics.region is not None:
+        if not np.array_equal(np.abs(rotation), np.abs(rotation).round()):
+            raise ValueError("a [statistics] region is an axis-aligned box: only rotations that map the axes onto "
+                             "the axes carry it")
+        corners = turn(statistics.region) + shift
+        statistics = dataclasses.replace(statistics, region=np.sort(corners, axis=0))
     return dataclasses.replace(
         case, name=name or case.name, positions=positions, velocities=velocities, angular_velocities=spins,
         walls=walls, gravity=Ramp(turn(case.gravity.vector), case.gravity.ramp_time),
         loads=tuple(dataclasses.replace(load, vector=turn(load.vector)) for load in case.loads),
-        references=tuple(references),
+        references=tuple(references), statistics=statistics,
     )
 
 
@@ -120,6 +127,9 @@ def rescaled(case, length=1.0, mass=1.0, time=1.0, name=None):
     if relaxation is not None:
         relaxation = dataclasses.replace(relaxation, average_from=relaxation.average_from * time,
                                          reset_at=tuple(t * time for t in relaxation.reset_at))
+    statistics = case.statistics
+    if statistics is not None and statistics.region is not None:
+        statistics = dataclasses.replace(statistics, region=statistics.region * length)
     sweep = case.sweep
     if sweep is not None:
         sweep = dataclasses.replace(sweep, dt=tuple(dt * time for dt in sweep.dt),
@@ -136,6 +146,7 @@ def rescaled(case, length=1.0, mass=1.0, time=1.0, name=None):
         loads=tuple(Load(load.vector * unit(1, 1, -2), load.ramp_time * time, load.balls) for load in case.loads),
         dt=case.dt * time, end_time=case.end_time * time, max_initial_overlap=case.max_initial_overlap * length,
         relaxation=relaxation, bonds=bonds, references=tuple(references), tolerances=tolerances, sweep=sweep,
+        statistics=statistics,
     )
 
 

@@ -390,3 +390,24 @@ def test_statistics_region_must_be_a_box(tmp_path):
     write_case(case, tmp_path / "again.toml")
     again = load_case(tmp_path / "again.toml").statistics
     assert again.measures == case.statistics.measures and np.array_equal(again.region, case.statistics.region)
+
+
+def test_a_static_coefficient_needs_a_shear_spring(tmp_path):
+    """static_friction on a linear table without shear_stiffness would be ignored: refused."""
+    text = MINIMAL.replace("normal_stiffness = 1e6\n", "normal_stiffness = 1e6\nstatic_friction = 0.5\n")
+    error = error_of(tmp_path, text)
+    assert error.key == "contact.ball_ball.static_friction" and "needs shear_stiffness" in error.problem
+
+
+def test_turning_and_rescaling_carry_the_statistics_region(tmp_path):
+    """The packing fraction's box turns with the scene (a quarter turn about z maps the axes
+    onto the axes) and scales with its lengths; a turn off the axes cannot carry a box."""
+    from scarab.transform import moved, rescaled
+
+    case = load_case(write(tmp_path, MINIMAL + STATISTICS))
+    quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    turned = moved(case, quarter, np.array([1.0, 2.0, 3.0]))
+    assert np.allclose(turned.statistics.region, [[0.9, 1.9, 3.0], [1.1, 2.1, 3.05]], rtol=0, atol=1e-15)
+    assert np.array_equal(rescaled(case, length=1e3).statistics.region, case.statistics.region * 1e3)
+    with pytest.raises(ValueError, match="axis-aligned box"):
+        moved(case, np.array([[0.6, -0.8, 0.0], [0.8, 0.6, 0.0], [0.0, 0.0, 1.0]]), np.zeros(3))

@@ -252,6 +252,8 @@ def _read_linear(table):
         raise table.error("shear_stiffness", "is required with friction: the shear spring (N/m) "
                           "that carries the tangential force until it slips")
     friction = friction or 0.0
+    if static is not None and shear == 0.0:
+        raise table.error("static_friction", "needs shear_stiffness: without a shear spring no link sticks")
     for key in ("tangential_damping", "rolling_friction"):
         if table.number(key, 0.0, minimum=0.0) > 0.0 and shear == 0.0:
             raise table.error(key, "needs shear_stiffness: without a shear spring the balls do not turn")
