@@ -53,6 +53,13 @@ def paper_equilibrium(paper_case):
     return solve_equilibrium(paper_case)
 
 
+def needs_full(request, cost):
+    """Skip unless pytest runs with --full; `cost` says what the test takes (the suite keeps
+    under 10 minutes on 2 cores, and these are its longest checks of what others cover too)."""
+    if not request.config.getoption("--full"):
+        pytest.skip(f"{cost}: run with --full")
+
+
 def pytest_addoption(parser):
     parser.addoption("--full", action="store_true",
                      help="also run the large hard cases, and the long ones in the peer codes")

@@ -316,9 +316,9 @@ def test_a_generated_case_passes_the_comparison_in_every_code(family, tmp_path):
 
 
 KEPT = sorted(p.stem for p in (CASES / "generated").glob("*.toml"))
-# 92 balls: 3 minutes through four codes; 42 balls: 40 s (generated_53_closed keeps the path in the suite,
-# which the 10-minute budget on 2 cores does not let hold all three)
-KEPT_FULL_ONLY = {"generated_78_closed", "generated_168_closed"}
+# 92 balls: 3 minutes through four codes, 42 balls 40 s, 11 balls 33 s: the suite's 10 minutes on 2 cores
+# do not hold them; test_a_generated_case_passes_the_comparison_in_every_code runs the family's path
+KEPT_FULL_ONLY = {"generated_78_closed", "generated_168_closed", "generated_53_closed"}
 
 
 @pytest.mark.parametrize("name", KEPT)

@@ -19,6 +19,7 @@ HARD = sorted(p.stem for p in (CASES / "hard").glob("*.toml"))
 LARGE = {"poured_packing_large"}  # only with --full
 PEERS_FULL_ONLY = {"long_undamped"}  # 1e6 steps: the peers' per-step ledgers take minutes
 PEERS_NO_LEDGER = {"poured_packing", "poured_packing_large", "radius_ratio", "stiffness_contrast"}  # ledgers: minutes
+YADE_FULL_ONLY = {"poured_packing", "radius_ratio"}  # 11-17 s each in YADE (the other peers run them in the suite)
 
 
 @pytest.mark.parametrize("code", ["scarab", "yade", "liggghts", "lammps"])
@@ -27,7 +28,7 @@ def test_hard_case_keeps_its_property(name, code, tmp_path, request):
     full = request.config.getoption("--full")
     if name in LARGE and not full:
         pytest.skip("large variant: run with --full")
-    if code != "scarab" and name in PEERS_FULL_ONLY and not full:
+    if (code != "scarab" and name in PEERS_FULL_ONLY or code == "yade" and name in YADE_FULL_ONLY) and not full:
         pytest.skip("long run in a peer code: run with --full")
     case = load_case(CASES / "hard" / f"{name}.toml")
     assert case.stability.expect in ("stable", "unstable"), "a hard case states the property it keeps"

@@ -25,7 +25,7 @@ from scarab.stepping import LIBRARY
 from scarab.timestep import critical_time_step
 from scarab.transform import moved, rescaled
 
-from conftest import SHIFT, TURN, assert_runs_agree, block_case, case_path, rotated
+from conftest import SHIFT, TURN, assert_runs_agree, block_case, case_path, needs_full, rotated
 
 IMPACTS = {"hertz_wall_impact": (1, "floor"), "hertz_head_on": (1, 2)}
 
@@ -469,7 +469,7 @@ def test_liggghts_runs_the_turned_hertz_box_as_the_native_solver(tmp_path):
 
 
 @LAMMPS
-def test_lammps_runs_the_turned_hertz_box_with_its_resets_as_the_native_solver(tmp_path):
+def test_lammps_runs_the_turned_hertz_box_with_its_resets_as_the_native_solver(tmp_path, request):
     """The paper's 50-ball box with Hertz contacts, turned and shifted so that every wall is a
     LAMMPS region wall, with its two relaxation resets (no equilibrium stop: LAMMPS refuses one
     with Hertz pairs): its positions are the turned native ones to round-off (1.7e-16 m
@@ -479,6 +479,7 @@ def test_lammps_runs_the_turned_hertz_box_with_its_resets_as_the_native_solver(t
     second init ended 2.9e-6 m off)."""
     from scarab.adapters import run_case
 
+    needs_full(request, "the turned box in LAMMPS: 11-30 s (test_compare runs every Hertz case in it)")
     case = rotated(dataclasses.replace(hertz_box(tmp_path), equilibrium=None))
     assert len(case.relaxation.reset_at) == 2 and all(w.axis is None for w in case.walls)
     native, peer = run(case), run_case(case, "lammps", tmp_path / "lammps")

@@ -7,7 +7,7 @@ import pytest
 from scarab.adapters import run_case
 from scarab.case import load_case
 
-from conftest import block_case, case_path
+from conftest import block_case, case_path, needs_full
 
 
 def _two_ways(case, code, tmp_path, **options):
@@ -18,9 +18,11 @@ def _two_ways(case, code, tmp_path, **options):
 
 
 @pytest.mark.parametrize("code", ["liggghts", "yade"])
-def test_two_processes_agree_with_one_on_the_paper_case(code, tmp_path):
+def test_two_processes_agree_with_one_on_the_paper_case(code, tmp_path, request):
     """Splitting the work changes the order of the force sums only: positions to round-off
     amplified over the run (1e-12 m), contact forces to 1e-9."""
+    if code == "yade":
+        needs_full(request, "YADE's two threads on the paper case: 32 s")
     case = load_case(case_path("paper_50_balls"))
     serial, parallel = _two_ways(case, code, tmp_path, ledger=False)
     assert parallel.info["equilibrium_reached"] and serial.info["equilibrium_reached"]

@@ -73,7 +73,8 @@ def _localised_and_full(case, monkeypatch):
         return timestep.network_limit(case), full
 
 
-def test_the_localised_estimate_of_big_packings_is_safe_and_close_to_the_full_eigensolver(tmp_path, monkeypatch):
+def test_the_localised_estimate_of_big_packings_is_safe_and_close_to_the_full_eigensolver(tmp_path, monkeypatch,
+                                                                                          request):
     """Above SPARSE_EXACT degrees of freedom the highest modes are sought in patches around
     the stiffest and most damped balls and refined in the whole packing: the estimate, with
     its margin, is no higher than ARPACK's over the whole matrix and within 2 % of it, on a
@@ -83,7 +84,9 @@ def test_the_localised_estimate_of_big_packings_is_safe_and_close_to_the_full_ei
     import scarab.timestep as timestep
     from scipy.spatial.transform import Rotation
 
-    from conftest import block_case
+    from conftest import block_case, needs_full
+
+    needs_full(request, "the full eigensolver on six packings of up to 4913 balls: 18 s")
     from scarab.generate import Family, generated_case
     from scarab.transform import moved, rescaled
 
