@@ -223,10 +223,11 @@ def materials(ball_ball, ball_wall):
 
 def hertz_betan(law):
     """MindlinPhys' betan (-) that makes Law2_ScGeom_MindlinPhys_Mindlin's dashpot, 2 betan
-    sqrt(m* kn) with kn = 3/2 kno sqrt(delta) = S_n, the native one: sqrt(5/6) beta(e)
-    (scarab.hertz); 0 for a linear law (unused). Not Ip2's `en`: YADE 2023.02a turns e into
-    betan by Thornton et al.'s (2013) fit, so that the bounce restitutes e itself."""
-    return hertz.SQRT_FIVE_SIXTHS * hertz.damping_ratio(law["e"]) if law["hertz"] else 0.0
+    sqrt(m* kn) with kn = 3/2 kno sqrt(delta) = S_n, the native one (scarab.hertz.dashpot_ratio:
+    sqrt(5/6) beta(e) for LIGGGHTS' dashpot, Thornton et al.'s fit for theirs, which is what
+    YADE 2023.02a's Ip2 `en` computes); 0 for a linear law (unused). Given as betan, not as
+    `en`, so that both dashpots are the native arithmetic to the bit."""
+    return law["betan"] if law["hertz"] else 0.0
 
 
 def hertz_materials(case):

@@ -51,6 +51,8 @@ def _law(law):
     if law.hertz:
         table = {"model": "hertz", "young_modulus": law.young_modulus, "poisson_ratio": law.poisson_ratio,
                  "restitution": law.restitution}
+        if law.damping_fit != "liggghts":
+            table["damping_fit"] = law.damping_fit
         if law.mindlin:
             table["friction"] = law.friction
             if law.static_friction is not None:

@@ -67,6 +67,33 @@ def shear_factors(law, reduced_radius):
     return 8.0 * shear_modulus(law) * np.sqrt(reduced_radius)
 
 
+# Thornton, Cummins & Cleary (2013), Powder Technol. 233, 30-46: the fit of ln(gamma / e-terms) in e
+# for a Hertz spring-dashpot without attraction, as YADE 2023.02a's Ip2_FrictMat_FrictMat_MindlinPhys
+# takes its `en` (and its examples of Chung & Ooi's benchmarks write it out)
+THORNTON_FIT = (-6.918798, -16.41105, 146.8049, -796.4559, 2928.711, -7206.864, 11494.29, -11342.18, 6276.757,
+                -1489.915)
+DAMPING_FITS = {
+    "liggghts": "LIGGGHTS' `model hertz`: betan = sqrt(5/6) beta(e), a linear spring's beta (restitutes above e)",
+    "thornton": "Thornton et al. (2013), YADE's Ip2 `en`: betan from their fit, so that a bounce restitutes e",
+}
+
+
+def dashpot_ratio(law):
+    """betan (-) of a Hertz law's dashpot c = 2 betan sqrt(m* S_n), S_n = 2 E* sqrt(R* delta)
+    (YADE's MindlinPhys form; LIGGGHTS' 2 sqrt(5/6) beta sqrt(S_n m*) is betan = sqrt(5/6) beta),
+    from its restitution e by its `damping_fit` (DAMPING_FITS); 0 for e = 1."""
+    e = law.restitution
+    if e == 1.0:
+        return 0.0
+    if law.damping_fit == "liggghts":
+        return SQRT_FIVE_SIXTHS * damping_ratio(e)
+    alpha = 0.0
+    for h in reversed(THORNTON_FIT):  # alpha = e (h1 + e (h2 + ... + e h10))
+        alpha = h + e * alpha
+    alpha *= e
+    return math.sqrt(1.0 / (1.0 - (1.0 + e) ** 2 * math.exp(alpha)) - 1.0)
+
+
 def damping_ratio(restitution):
     """beta = -ln e / sqrt(ln^2 e + pi^2) (>= 0; 0 for e = 1)."""
     log = math.log(restitution)
@@ -81,7 +108,7 @@ def factors(law, reduced_radius, reduced_mass):
         return zero, zero
     modulus = effective_modulus(law)
     force = 4.0 / 3.0 * modulus * np.sqrt(reduced_radius)
-    damping = (2.0 * SQRT_FIVE_SIXTHS * damping_ratio(law.restitution) * np.sqrt(2.0 * modulus * reduced_mass)
+    damping = (2.0 * dashpot_ratio(law) * np.sqrt(2.0 * modulus * reduced_mass)
                * np.sqrt(np.sqrt(reduced_radius)))
     return force, damping
 

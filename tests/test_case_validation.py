@@ -411,3 +411,10 @@ def test_turning_and_rescaling_carry_the_statistics_region(tmp_path):
     assert np.array_equal(rescaled(case, length=1e3).statistics.region, case.statistics.region * 1e3)
     with pytest.raises(ValueError, match="axis-aligned box"):
         moved(case, np.array([[0.6, -0.8, 0.0], [0.8, 0.6, 0.0], [0.0, 0.0, 1.0]]), np.zeros(3))
+
+
+def test_a_hertz_damping_fit_is_one_that_exists(tmp_path):
+    text = MINIMAL.replace("normal_stiffness = 1e6\n", 'model = "hertz"\nyoung_modulus = 1e9\npoisson_ratio = 0.3\n'
+                           'restitution = 0.5\ndamping_fit = "tsuji"\n')
+    error = error_of(tmp_path, text)
+    assert error.key == "contact.ball_ball.damping_fit" and "'thornton': Thornton et al. (2013)" in error.problem

@@ -1,5 +1,5 @@
 """Chung & Ooi's (2011) benchmarks of DEM codes at the particle-impact level (Granular Matter
-13, 643-656), tests 1 and 2, from the paper's own materials written out here (not read from
+13, 643-656), tests 1, 2 and 3 (its restitution sweep), from the paper's own materials written out here (not read from
 the case files, whose numbers they check): the elastic impact of two glass spheres and of an
 aluminium-alloy sphere on a rigid plane, against Hertz's peak overlap and contact duration."""
 
@@ -40,3 +40,26 @@ def test_the_impact_presses_and_lasts_as_hertz_says_for_the_papers_materials(nam
     assert max_overlap(case, result, pair) == pytest.approx(peak, rel=1e-6)
     assert contact_duration(case, result, pair) == pytest.approx(0.8 * beta(0.4, 0.5) * peak / speed, rel=2e-5)
     assert restitution(case, result, pair) == pytest.approx(1.0, abs=1e-8)
+
+
+@pytest.mark.parametrize("restitution", [0.2, 0.4, 0.6, 0.8, 1.0])
+def test_thorntons_dashpot_restitutes_the_restitution_it_is_given(restitution, tmp_path):
+    """Test 3's sweep (alumina on a rigid plane at 3.9 m/s) with damping_fit = "thornton":
+    the bounce restitutes e to 2e-3 (measured 1.2e-3 at e = 0.2, 5.6e-5 at 0.5: the fit's own
+    error and the step's), where LIGGGHTS' dashpot (the default fit) restitutes more than e
+    (0.808 at 0.8, 0.55 at 0.5)."""
+    path = tmp_path / "sweep.toml"
+    text = case_path("chung_ooi_3_alumina").read_text()
+    path.write_text(text.replace("restitution = 0.5", f"restitution = {restitution!r}")
+                    .replace("value = 0.5\n", f"value = {restitution!r}\n"))
+    case = load_case(path)
+    result = run(case)
+    assert restitution_of(case, result) == pytest.approx(restitution, rel=2e-3)
+    if restitution < 1.0:
+        path.write_text(path.read_text().replace('damping_fit = "thornton"\n', ""))
+        default = load_case(path)
+        assert restitution_of(default, run(default)) > restitution * 1.005
+
+
+def restitution_of(case, result):
+    return restitution(case, result, (1, "plane"))

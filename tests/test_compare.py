@@ -32,10 +32,12 @@ BONDED = {"bonded_pair", "bonded_column", "bonded_shear", "bonded_spin"}
 REFUSED = {"yade": BONDED | {"head_on_c14", "head_on_c43", "incline_static", "rolling_resistance",
                                      "mfix_dem01_falling", "mfix_dem02_bouncing", "uniaxial_compression",  # shear springs, moving lid
                                      "hertz_oblique_impact"},  # Hertz with friction (Mindlin)
-           "liggghts": BONDED | {"incline_static", "paper_50_balls_hertz"},  # the last: equilibrium stop, Hertz pairs
+           "liggghts": BONDED | {"incline_static", "paper_50_balls_hertz",  # equilibrium stop, Hertz pairs
+                                 "chung_ooi_3_alumina"},  # Thornton's damping fit
            "lammps": BONDED | {"incline_static", "rolling_resistance", "uniaxial_compression",  # shear springs, moving lid
                                "paper_50_balls_hertz",  # equilibrium stop, Hertz pairs
-                               "hertz_oblique_impact"}}  # Hertz with friction (Mindlin)
+                               "hertz_oblique_impact",  # Hertz with friction (Mindlin)
+                               "chung_ooi_3_alumina"}}  # Thornton's damping fit
 
 
 def _quiet(message):

@@ -195,6 +195,7 @@ class ContactLaw:
     young_modulus: float = 0.0     # Pa, of both bodies (hertz)
     poisson_ratio: float = 0.0     # of both bodies (hertz)
     restitution: float = 1.0       # coefficient of restitution of LIGGGHTS' hertz dashpot (hertz)
+    damping_fit: str = "liggghts"  # how restitution sets the Hertz dashpot: a key of scarab.hertz.DAMPING_FITS
 
     @property
     def static_limit(self):

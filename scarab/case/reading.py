@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..codenames import peer_names
+from ..hertz import DAMPING_FITS
 from ..tomlschema import Table, shown
 from .balls import read_balls
 from .checks import check_rates, check_resets, check_resources, check_steps, ramp_times
@@ -222,12 +223,16 @@ def _read_hertz(table):
     restitution = table.number("restitution", 1.0, positive=True)
     if restitution > 1.0:
         raise table.error("restitution", f"must lie in (0, 1], got {restitution!r}")
+    damping_fit = table.string("damping_fit", "liggghts")
+    if damping_fit not in DAMPING_FITS:
+        valid = "; ".join(f"{k!r}: {v}" for k, v in DAMPING_FITS.items())
+        raise table.error("damping_fit", f"{shown(damping_fit)} is not a Hertz damping fit; valid: {valid}")
     friction, static = _coulomb(table, 0.0)
     if static is not None and friction == 0.0:
         raise table.error("static_friction", "needs friction > 0: a frictionless Hertz contact has no shear spring")
     law = ContactLaw(0.0, 0.0, friction=friction, static_friction=static, model="hertz",
                      young_modulus=table.number("young_modulus", required=True, positive=True),
-                     poisson_ratio=poisson, restitution=restitution)
+                     poisson_ratio=poisson, restitution=restitution, damping_fit=damping_fit)
     table.finish()
     return law
 
