@@ -221,13 +221,15 @@ class PeerAdapter(Adapter):
     label = "the program"  # its name in messages
     exports_hertz = False  # whether its input can carry Hertz contacts (scarab.hertz)
     exports_motion = False  # whether its input can move walls (Wall.motion)
+    mindlin_model = None  # its law of Mindlin's shear springs on Hertz contacts, where it exports them
     step_log = None  # (file in the run folder, LogProgress pattern) where it writes its step count as it runs
 
     def refuse_shared_gaps(self, case, friction_model):
         """What no peer exports: bonds, Hertz contacts (but where `exports_hertz`), moving walls
         (but where `exports_motion`), and a
         static friction coefficient apart from the sliding one on contacts with shear springs
-        (`friction_model` has one coefficient)."""
+        (`friction_model`, or on Hertz contacts its `mindlin_model`, has one coefficient; a peer
+        without a mindlin_model refuses frictional Hertz itself, saying why)."""
         if case.bonds is not None:
             raise NotSupportedError(f"not supported by {self.label}: bonds are not exported to {self.label} yet")
         if not self.exports_hertz and case.hertz:
@@ -239,9 +241,12 @@ class PeerAdapter(Adapter):
                                     f"{self.label} yet")
         for kind, law in (("ball-ball", case.ball_ball), ("ball-wall", case.ball_wall)):
             if law.shear_spring and law.static_limit != law.friction:
+                if law.hertz and self.mindlin_model is None:
+                    continue  # it refuses frictional Hertz itself, for its tangential law
+                model = self.mindlin_model if law.hertz else friction_model
                 raise NotSupportedError(
                     f"not supported by {self.label}: {kind} static_friction {law.static_limit!r} different from "
-                    f"friction {law.friction!r} ({friction_model} has one Coulomb coefficient)")
+                    f"friction {law.friction!r} ({model} has one Coulomb coefficient)")
 
     def profile(self, precision):
         """The Profile that runs `precision` ("double" or a higher one); NotSupportedError else."""

@@ -417,6 +417,7 @@ class LiggghtsAdapter(DeckAdapter):
     version_line = VERSION_LINE
     derived = "lg"
     friction_model = "hooke/stiffness"
+    mindlin_model = "model hertz tangential history"
     exports_hertz = True
     exports_motion = True
 

@@ -281,6 +281,9 @@ def test_liggghts_refuses_a_static_coefficient_on_hertz():
     with pytest.raises(NotSupportedError, match="static_friction 0.2 different from friction 0.1"):
         get_adapter("liggghts").check_supported(_with(case, static_friction=0.2))
     get_adapter("liggghts").check_supported(_with(case, static_friction=0.1))
+    with pytest.raises(NotSupportedError, match="model hertz tangential history has one Coulomb coefficient"):
+        get_adapter("liggghts").check_supported(_with(case, static_friction=0.2))
     for peer, reason in (("yade", "Hertz ball-wall contacts with friction"), ("lammps", "shear springs or friction")):
-        with pytest.raises(NotSupportedError, match=reason):
-            get_adapter(peer).check_supported(case)
+        for variant in (case, _with(case, static_friction=0.2)):  # refused for the tangential law, not mu_s
+            with pytest.raises(NotSupportedError, match=reason):
+                get_adapter(peer).check_supported(variant)
