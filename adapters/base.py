@@ -222,6 +222,7 @@ class PeerAdapter(Adapter):
     exports_hertz = False  # whether its input can carry Hertz contacts (scarab.hertz)
     exports_motion = False  # whether its input can move walls (Wall.motion)
     mindlin_model = None  # its law of Mindlin's shear springs on Hertz contacts, where it exports them
+    damping_fits = ("liggghts",)  # the Hertz dashpots (scarab.hertz.DAMPING_FITS) its input can carry
     step_log = None  # (file in the run folder, LogProgress pattern) where it writes its step count as it runs
 
     def refuse_shared_gaps(self, case, friction_model):
@@ -235,6 +236,11 @@ class PeerAdapter(Adapter):
         if not self.exports_hertz and case.hertz:
             raise NotSupportedError(f"not supported by {self.label}: Hertz contacts are not exported to {self.label} "
                                     "yet (the native solver, YADE, LIGGGHTS and LAMMPS run them)")
+        for kind, law in (("ball-ball", case.ball_ball), ("ball-wall", case.ball_wall)):
+            if law.hertz and law.restitution < 1.0 and law.damping_fit not in self.damping_fits:
+                raise NotSupportedError(
+                    f"not supported by {self.label}: {kind} damping_fit {law.damping_fit!r} (its Hertz dashpot is "
+                    f"scarab.hertz's {' or '.join(map(repr, self.damping_fits))})")
         if not self.exports_motion and case.moving_walls:
             names = ", ".join(repr(w.name) for w in case.moving_walls)
             raise NotSupportedError(f"not supported by {self.label}: moving walls ({names}) are not exported to "

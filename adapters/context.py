@@ -59,7 +59,7 @@ def _law(law):
               "ct": float(law.tangential_damping), "mur": float(law.rolling_friction), "hertz": law.hertz}
     if law.hertz:
         values.update(E=float(law.young_modulus), nu=float(law.poisson_ratio), e=float(law.restitution),
-                      kh=4.0 / 3.0 * effective_modulus(law), betan=dashpot_ratio(law), damping_fit=law.damping_fit)
+                      kh=4.0 / 3.0 * effective_modulus(law), betan=dashpot_ratio(law))
     return values
 
 

@@ -111,10 +111,6 @@ def refusals(case, values):
             f"not supported by {LABEL}: Hertz contacts in a case with shear springs or friction (a Hertz contact's "
             "tangential law is Mindlin's, which is not mapped onto pair granular's tangential mindlin yet; the "
             "native solver and LIGGGHTS run it)")
-    for kind, law in laws:
-        if law["hertz"] and law["damping_fit"] != "liggghts" and law["e"] < 1.0:
-            raise NotSupportedError(f"not supported by {LABEL}: {kind} damping_fit {law['damping_fit']!r} (the deck "
-                                    "maps damping tsuji onto scarab.hertz's 'liggghts' dashpot only)")
     if case.hertz and values["ball_ball"]["hertz"] and case.equilibrium is not None and case.n_balls > 1:
         raise NotSupportedError(
             f"not supported by {LABEL}: an equilibrium stop with Hertz ball-ball contacts (its indicator needs their "

@@ -269,9 +269,6 @@ def hertz_refusals(case):
         if law.restitution <= 0.05:
             raise NotSupportedError(f"not supported by {LABEL}: restitution {law.restitution!r} (it takes 0.05 < "
                                     "coefficientRestitution <= 1)")
-        if law.damping_fit != "liggghts" and law.restitution < 1.0:
-            raise NotSupportedError(f"not supported by {LABEL}: damping_fit {law.damping_fit!r} (model hertz's "
-                                    "dashpot is scarab.hertz's 'liggghts' one)")
     if case.ball_ball.hertz and case.equilibrium is not None and case.n_balls > 1:
         raise NotSupportedError(f"not supported by {LABEL}: an equilibrium stop with Hertz ball-ball contacts (the "
                                 "deck's indicator cannot sum their forces K delta^1.5 in 3.8.0)")

@@ -376,6 +376,7 @@ class YadeAdapter(PeerAdapter):
     step_log = ("stdout.log", r"^YADE_STEP (\d+)$")  # the driver's (StepReport)
     exports_hertz = True
     exports_motion = True
+    damping_fits = tuple(hertz.DAMPING_FITS)  # MindlinPhys takes any betan (hertz_betan)
 
     def check_supported(self, case):
         if case.hertz:  # first: a frictional Hertz case is refused for its tangential law, not for a coefficient

@@ -61,5 +61,18 @@ def test_thorntons_dashpot_restitutes_the_restitution_it_is_given(restitution, t
         assert restitution_of(default, run(default)) > restitution * 1.005
 
 
+def test_only_yade_among_the_peers_takes_thorntons_dashpot():
+    """The damping fit is refused where a peer's Hertz dashpot is LIGGGHTS' only, saying so."""
+    from scarab.adapters.registry import get_adapter
+    from scarab.errors import NotSupportedError
+
+    case = load_case(case_path("chung_ooi_3_alumina"))
+    get_adapter("yade").check_supported(case)
+    for code in ("liggghts", "lammps"):
+        with pytest.raises(NotSupportedError, match="ball-ball damping_fit 'thornton' \\(its Hertz dashpot is "
+                                                    "scarab.hertz's 'liggghts'\\)"):
+            get_adapter(code).check_supported(case)
+
+
 def restitution_of(case, result):
     return restitution(case, result, (1, "plane"))
